@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>asv_bringup</name>
+  <version>0.1.0</version>
+  <description>Mission runner, episode recorder (MCAP, rosbag2 layout) and replay for the ASV stack.</description>
+  <maintainer email="asv-maintainers@example.com">ASV maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>asv_msgs</exec_depend>
+  <exec_depend>asv_sim</exec_depend>
+  <exec_depend>asv_mpc_controller</exec_depend>
+  <exec_depend>asv_learner</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>asv_mpc_controller</name>
+  <version>0.1.0</version>
+  <description>Parametrised MPC policy pi_theta with its sensitivity grad_theta pi_theta, as a ROS node publishing thruster commands.</description>
+  <maintainer email="asv-maintainers@example.com">ASV maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>asv_msgs</exec_depend>
+  <exec_depend>asv_sim</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

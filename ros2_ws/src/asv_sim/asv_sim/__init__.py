@@ -1,0 +1,3 @@
+"""asv_sim: Vessel simulator (the "real system"): 3-DOF ASV dynamics, disturbances,
+RL stage cost, lockstep and real-time stepping.
+"""
