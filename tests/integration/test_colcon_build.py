@@ -1,0 +1,113 @@
+"""colcon builds the workspace from the venv, and the result is usable the ROS way.
+
+The workspace is built into a temporary build/install base with the venv as the underlay
+(AMENT_PREFIX_PATH, CMAKE_PREFIX_PATH). Checked: the console scripts land where ``ros2 run``
+looks (install/<pkg>/lib/<pkg>/), the ament index and package.xml are installed, asv_msgs'
+generated python module is in its install space, and after ``source install/setup.bash`` the
+installed ``mission`` script runs (importing asv_msgs from the install space).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow  # a full colcon build: about a minute on 2 cores
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+EXECUTABLES = {
+    "asv_sim": ["simulator_node"],
+    "asv_mpc_controller": ["mpc_controller_node", "check_sensitivity"],
+    "asv_learner": ["learner_node"],
+    "asv_bringup": ["mission", "recorder_node", "replay"],
+}
+
+
+@pytest.fixture(scope="module")
+def colcon_install(tmp_path_factory) -> Path:
+    base = tmp_path_factory.mktemp("colcon")
+    venv = sys.prefix
+    env = {
+        **os.environ,
+        "AMENT_PREFIX_PATH": venv,
+        "CMAKE_PREFIX_PATH": venv,
+        "VIRTUAL_ENV": venv,
+        "PATH": os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]),
+    }
+    command = [
+        str(Path(sys.executable).parent / "colcon"),
+        "--log-base",
+        str(base / "log"),
+        "build",
+        "--base-paths",
+        str(REPO_ROOT / "ros2_ws" / "src"),
+        "--build-base",
+        str(base / "build"),
+        "--install-base",
+        str(base / "install"),
+        "--cmake-args",
+        "-DBUILD_TESTING=OFF",
+        f"-DPython3_EXECUTABLE={sys.executable}",
+    ]
+    result = subprocess.run(
+        command, cwd=base, env=env, capture_output=True, text=True, timeout=600, check=False
+    )
+    assert result.returncode == 0, f"colcon build failed:\n{result.stdout[-6000:]}{result.stderr}"
+    return base / "install"
+
+
+def _site_packages(prefix: Path) -> Path:
+    relative = Path(sysconfig.get_path("purelib")).relative_to(sys.prefix)
+    return prefix / relative
+
+
+@pytest.mark.parametrize("package", EXECUTABLES)
+def test_console_scripts_where_ros2_run_looks(colcon_install, package):
+    lib = colcon_install / package / "lib" / package
+    for executable in EXECUTABLES[package]:
+        script = lib / executable
+        assert script.is_file(), (
+            f"{script} missing; {lib} has {sorted(p.name for p in lib.iterdir())}"
+        )
+        assert script.stat().st_mode & 0o111, f"{script} is not executable"
+    share = colcon_install / package / "share"
+    assert (share / "ament_index" / "resource_index" / "packages" / package).is_file()
+    assert (share / package / "package.xml").is_file()
+
+
+def test_asv_msgs_python_module_installed(colcon_install):
+    package = _site_packages(colcon_install / "asv_msgs") / "asv_msgs"
+    assert (package / "msg" / "_vessel_state.py").is_file()
+    assert (package / "srv" / "_reset_episode.py").is_file()
+    assert list(package.glob("asv_msgs_s__rosidl_typesupport_c*.so"))
+    assert (
+        colcon_install / "asv_msgs" / "share" / "asv_msgs" / "msg" / "VesselState.msg"
+    ).is_file()
+
+
+def test_installed_workspace_runs_after_sourcing(colcon_install, subprocess_env):
+    script = f"""
+set -e
+export AMENT_PREFIX_PATH="{sys.prefix}"
+source "{colcon_install}/setup.bash"
+python -c 'import asv_msgs.msg, sys; print("asv_msgs from", asv_msgs.__file__)'
+"{colcon_install}/asv_bringup/lib/asv_bringup/mission" --timeout 20
+"""
+    result = subprocess.run(
+        ["bash", "-c", script],
+        env=subprocess_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output
+    assert f"asv_msgs from {colcon_install}" in output
+    assert "arrived intact" in output
