@@ -1,0 +1,40 @@
+# ASV stack on a regular ROS 2 Jazzy install (Ubuntu 24.04 "noble").
+# UNVERIFIED: written without a Docker engine at hand; checked by reading only (see README).
+# Build from the repository root:  docker build -f docker/Dockerfile -t asv-stack .
+FROM ros:jazzy
+
+SHELL ["/bin/bash", "-o", "pipefail", "-c"]
+ENV DEBIAN_FRONTEND=noninteractive \
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST \
+    ROS_LOG_DIR=/tmp/ros_log \
+    PIP_NO_CACHE_DIR=1
+
+# Python headers for the generated interface extensions; numpy/yaml/pytest from apt (rclpy and
+# the generated interfaces are built against apt's numpy).
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends \
+      python3-dev python3-pip python3-numpy python3-yaml python3-pytest \
+ && rm -rf /var/lib/apt/lists/*
+
+# What apt lacks, at requirements.txt's versions; numpy is held at apt's version so pip does not
+# shadow it with another one in /usr/local.
+COPY requirements.txt /tmp/requirements.txt
+RUN echo "numpy==$(python3 -c 'import numpy; print(numpy.__version__)')" > /tmp/constraints.txt \
+ && grep -E '^(casadi|scipy|mcap|rosbags|matplotlib|tqdm)==' /tmp/requirements.txt \
+      > /tmp/requirements-pip.txt \
+ && pip install --break-system-packages -c /tmp/constraints.txt -r /tmp/requirements-pip.txt
+
+WORKDIR /ws
+COPY ros2_ws/src /ws/src
+RUN apt-get update \
+ && rosdep update --rosdistro "$ROS_DISTRO" \
+ && rosdep install --from-paths src --ignore-src -y --rosdistro "$ROS_DISTRO" \
+ && rm -rf /var/lib/apt/lists/*
+RUN source "/opt/ros/$ROS_DISTRO/setup.bash" \
+ && colcon build --cmake-args -DBUILD_TESTING=OFF \
+ && rm -rf build log
+
+COPY docker/entrypoint.sh /asv_entrypoint.sh
+RUN chmod +x /asv_entrypoint.sh
+ENTRYPOINT ["/asv_entrypoint.sh"]
+CMD ["bash"]
