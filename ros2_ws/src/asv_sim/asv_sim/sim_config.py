@@ -1,0 +1,90 @@
+"""Simulator settings (SPEC section 6): the single source of the simulator node's defaults.
+
+Each field's ``metadata`` (description, read_only, range) is what ``asv_sim.ros_params``
+turns into the ROS parameter descriptor; the dataclass validation is what the node's
+set-parameters callback runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from asv_sim.config_io import load_yaml, require
+
+
+def _meta(description: str, read_only: bool = True, **extra: Any) -> dict[str, Any]:
+    return {"description": description, "read_only": read_only, **extra}
+
+
+@dataclass(frozen=True)
+class SimulatorConfig:
+    """How the simulator runs; the physics and the mission live in the vessel/scenario files."""
+
+    mode: Literal["lockstep", "realtime"] = field(
+        default="lockstep",
+        metadata=_meta("lockstep: step once per command of the current step; realtime: every dt"),
+    )
+    substeps: int = field(
+        default=4, metadata=_meta("RK4 sub-steps per dt (eq. df)", range=(1, 1000))
+    )
+    seed: int = field(
+        default=0,
+        metadata=_meta(
+            "base seed of the disturbance; an episode's seed derives from it and the episode id",
+            read_only=False,
+            range=(0, 2**31 - 1),
+        ),
+    )
+    watchdog_timeout: float = field(
+        default=0.75,
+        metadata=_meta(
+            "realtime: simulated seconds without a fresh command before zero thrust (1.5 dt)",
+            read_only=False,
+            range=(1e-3, 3600.0),
+        ),
+    )
+    time_scale: float = field(
+        default=1.0,
+        metadata=_meta("realtime: simulated seconds per wall second", range=(1e-3, 1000.0)),
+    )
+    auto_start: bool = field(
+        default=False,
+        metadata=_meta("start episode 1 from the scenario's start state when the node starts"),
+    )
+    vessel_file: str = field(
+        default="", metadata=_meta("vessel YAML; empty = shipped default vessel")
+    )
+    scenario_file: str = field(
+        default="", metadata=_meta("scenario YAML; empty = shipped default scenario")
+    )
+    publish_clock: bool = field(
+        default=True, metadata=_meta("lockstep: publish the simulated time on /clock")
+    )
+    frame_id: str = field(default="ned", metadata=_meta("header frame_id of the state"))
+    state_topic: str = field(default="vessel_state", metadata=_meta("VesselState topic"))
+    command_topic: str = field(default="thruster_command", metadata=_meta("ThrusterCommand topic"))
+    reset_service: str = field(default="reset_episode", metadata=_meta("ResetEpisode service"))
+    clock_topic: str = field(default="/clock", metadata=_meta("Clock topic (lockstep)"))
+    qos_depth: int = field(
+        default=100,
+        metadata=_meta("keep-last depth of state and command (reliable)", range=(100, 100000)),
+    )
+
+    def __post_init__(self) -> None:
+        require(self.substeps >= 1, "substeps", "must be >= 1")
+        require(0 <= self.seed < 2**31, "seed", "must be in [0, 2^31)")
+        require(self.watchdog_timeout > 0.0, "watchdog_timeout", "must be > 0")
+        require(self.time_scale > 0.0, "time_scale", "must be > 0")
+        require(self.qos_depth >= 100, "qos_depth", "must be >= 100 (lockstep must never drop)")
+        for name in ("state_topic", "command_topic", "reset_service", "clock_topic"):
+            require(bool(getattr(self, name)), name, "must not be empty")
+
+
+def load_simulator_config(path: str | Path) -> SimulatorConfig:
+    """Load a SimulatorConfig YAML (every field optional)."""
+    return load_yaml(SimulatorConfig, path)
+
+
+__all__ = ["SimulatorConfig", "load_simulator_config"]

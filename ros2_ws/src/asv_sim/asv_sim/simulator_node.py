@@ -1,0 +1,261 @@
+"""Simulator node (SPEC section 6): wiring of ``Simulator`` to topics, a service and /clock.
+
+lockstep: steps exactly once when the command for the current (episode, step) arrives. A
+command for another episode, a stale or future step, or with NaN/inf is rejected: counted,
+logged, not applied, and nothing is published (the controller may resend for the same step;
+the state never sees NaN). Simulated time is monotonic across episodes and goes on /clock.
+realtime: a timer steps every dt / time_scale wall seconds with the latest command held
+(zero-order hold); without a fresh command for ``watchdog_timeout`` simulated seconds it
+applies zero thrust and sets ``watchdog_active``. A non-finite command replaces the held one,
+so the core rejects it (zero thrust, ``command_rejected``). After done, commands are ignored
+until the next reset.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from typing import Any
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
+
+from asv_msgs.msg import ThrusterCommand, VesselState
+from asv_msgs.srv import ResetEpisode
+from asv_sim.config_io import ConfigError
+from asv_sim.ros_params import ConfigParameters
+from asv_sim.scenario import load_scenario_config
+from asv_sim.sim_config import SimulatorConfig
+from asv_sim.simulator import SimState, Simulator, StepResult
+from asv_sim.vessel import load_vessel
+
+
+def state_qos(depth: int) -> QoSProfile:
+    """Reliable, keep-last, volatile: the QoS of state and command."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+class SimulatorNode(Node):
+    """The freight-mission simulator as a ROS node; ``stats`` counts steps and rejections."""
+
+    def __init__(
+        self,
+        node_name: str = "asv_simulator",
+        *,
+        context: Any = None,
+        parameter_overrides: list[Parameter] | None = None,
+        **node_kwargs: Any,
+    ) -> None:
+        super().__init__(
+            node_name, context=context, parameter_overrides=parameter_overrides, **node_kwargs
+        )
+        self._params = ConfigParameters(self, SimulatorConfig, on_change=self._on_config)
+        cfg = self.config
+        scenario = load_scenario_config(cfg.scenario_file or None)
+        self.sim = Simulator(load_vessel(cfg.vessel_file or None), scenario, cfg)
+        self.stats: Counter[str] = Counter()
+        self._last_log: dict[str, float] = {}
+        self._dt_ns = int(round(self.sim.dt * 1e9))
+        self._episode_offset_ns = 0
+        self._last_stamp_ns: int | None = None
+        self._held: tuple[np.ndarray, np.ndarray] | None = None
+        self._held_time = 0.0
+        self._last_accepted_step = -1
+        self._watchdog_active = False
+        qos = state_qos(cfg.qos_depth)
+        self._state_pub = self.create_publisher(VesselState, cfg.state_topic, qos)
+        self._clock_pub = None
+        if cfg.mode == "lockstep" and cfg.publish_clock:
+            self._clock_pub = self.create_publisher(Clock, cfg.clock_topic, 10)
+        self.create_subscription(ThrusterCommand, cfg.command_topic, self._on_command, qos)
+        self.create_service(ResetEpisode, cfg.reset_service, self._on_reset)
+        if cfg.mode == "realtime":
+            self.create_timer(self.sim.dt / cfg.time_scale, self._on_timer)
+        if cfg.auto_start:
+            self.start_episode()
+
+    @property
+    def config(self) -> SimulatorConfig:
+        return self._params.config
+
+    def _on_config(self, config: SimulatorConfig) -> None:
+        self.sim.config = config  # only non-read-only fields (seed, watchdog) can change
+
+    # --- episodes -------------------------------------------------------------------------
+    def start_episode(
+        self, seed: int | None = None, eta0: Any = None, nu0: Any = None
+    ) -> VesselState:
+        """Reset the simulator and publish the initial state (raises ValueError on bad input)."""
+        state = self.sim.reset(seed=seed, eta0=eta0, nu0=nu0)
+        if self._last_stamp_ns is not None:
+            self._episode_offset_ns = self._last_stamp_ns + self._dt_ns
+        self._held = (np.zeros(self.sim.vessel.n_thrusters), np.array(self.sim.initial_alpha))
+        self._held_time = time.monotonic()
+        self._last_accepted_step = -1
+        self._watchdog_active = False
+        msg = self._state_msg(state)
+        self._publish(msg)
+        self.get_logger().info(f"episode {state.episode} started (seed {self.sim.seed})")
+        return msg
+
+    def _on_reset(self, request: Any, response: Any) -> Any:
+        seed = None if request.seed < 0 else int(request.seed)
+        eta0 = nu0 = None
+        if not request.use_default_initial_state:
+            eta0, nu0 = list(request.eta0), list(request.nu0)
+        try:
+            response.initial_state = self.start_episode(seed=seed, eta0=eta0, nu0=nu0)
+        except ValueError as exc:
+            response.success, response.message = False, str(exc)
+            response.episode = self.sim.episode
+            return response
+        response.success = True
+        response.episode = self.sim.episode
+        response.message = f"episode {self.sim.episode} (seed {self.sim.seed})"
+        return response
+
+    # --- commands -------------------------------------------------------------------------
+    def _reject(self, reason: str, detail: str) -> None:
+        """Count a rejected command; log it (at most once a second per reason)."""
+        self.stats[reason] += 1
+        now = time.monotonic()
+        if now - self._last_log.get(reason, -math.inf) >= 1.0:
+            self._last_log[reason] = now
+            self.get_logger().warning(f"command {reason}: {detail} (count {self.stats[reason]})")
+
+    def _check(self, msg: Any) -> bool:
+        """Checks common to both modes: an episode is running and the command belongs to it."""
+        if not self.sim.started or self.sim.done:
+            self.stats["ignored_no_episode" if not self.sim.started else "ignored_after_done"] += 1
+            return False
+        if msg.episode != self.sim.episode:
+            self._reject("wrong_episode", f"episode {msg.episode}, current {self.sim.episode}")
+            return False
+        k = self.sim.state.step
+        if msg.step > k:
+            self._reject("future_step", f"step {msg.step}, current {k}")
+            return False
+        return True
+
+    def _on_command(self, msg: Any) -> None:
+        if not self._check(msg):
+            return
+        force, alpha = np.array(msg.force, dtype=float), np.array(msg.azimuth, dtype=float)
+        finite = bool(np.all(np.isfinite(force)) and np.all(np.isfinite(alpha)))
+        k = self.sim.state.step
+        if self.config.mode == "lockstep":
+            if msg.step != k:
+                self._reject("stale_step", f"step {msg.step}, current {k}")
+            elif not finite:
+                self._reject("non_finite", f"step {k}: force {force}, azimuth {alpha}")
+            else:
+                self._advance(self.sim.step(force, alpha))
+            return
+        if msg.step < self._last_accepted_step:
+            self._reject("stale_step", f"step {msg.step} after step {self._last_accepted_step}")
+            return
+        if not finite:
+            self._reject("non_finite", f"step {msg.step}: held as a rejected command")
+        self._last_accepted_step = msg.step
+        self._held = (force, alpha)
+        self._held_time = time.monotonic()
+
+    def _on_timer(self) -> None:
+        if not self.sim.started or self.sim.done or self._held is None:
+            return
+        age = (time.monotonic() - self._held_time) * self.config.time_scale
+        watchdog = age > self.config.watchdog_timeout
+        if watchdog and not self._watchdog_active:
+            self.get_logger().warning(f"no command for {age:.2f} simulated s: zero thrust")
+        self._watchdog_active = watchdog
+        if watchdog:
+            self.stats["watchdog_steps"] += 1
+            zero = np.zeros(self.sim.vessel.n_thrusters)
+            self._advance(self.sim.step(zero, self.sim.applied_alpha), watchdog=True)
+        else:
+            self._advance(self.sim.step(*self._held))
+
+    def _advance(self, result: StepResult, watchdog: bool = False) -> None:
+        self.stats["steps"] += 1
+        if result.rejected or result.clipped:
+            self.stats["rejected_applied_zero" if result.rejected else "clipped"] += 1
+        self._publish(self._state_msg(result.state, result, watchdog))
+        if result.done:
+            outcome = "docked" if result.terminated else "truncated (failed)"
+            self.get_logger().info(
+                f"episode {result.state.episode} {outcome} at step {result.state.step}, "
+                f"speed {result.info['speed']:.3f} m/s"
+            )
+
+    # --- output ---------------------------------------------------------------------------
+    def _stamp(self, state: SimState) -> Time:
+        if self.config.mode == "realtime":
+            return self.get_clock().now()
+        ns = self._episode_offset_ns + state.step * self._dt_ns
+        self._last_stamp_ns = ns
+        return Time(nanoseconds=ns)
+
+    def _state_msg(
+        self, state: SimState, result: StepResult | None = None, watchdog: bool = False
+    ) -> VesselState:
+        msg = VesselState()
+        msg.header.stamp = self._stamp(state).to_msg()
+        msg.header.frame_id = self.config.frame_id
+        msg.episode, msg.step = state.episode, state.step
+        msg.eta, msg.nu = state.eta.tolist(), state.nu.tolist()
+        msg.mode = int(state.mode)
+        msg.watchdog_active = watchdog
+        if result is None:
+            msg.applied_force = [0.0] * 3
+            msg.applied_azimuth = self.sim.initial_alpha.tolist()
+            return msg
+        msg.stage_cost = float(result.stage_cost)
+        msg.done, msg.terminated, msg.truncated = result.done, result.terminated, result.truncated
+        msg.command_rejected, msg.command_clipped = result.rejected, result.clipped
+        msg.applied_force = result.applied_force.tolist()
+        msg.applied_azimuth = result.applied_alpha.tolist()
+        return msg
+
+    def _publish(self, msg: VesselState) -> None:
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=msg.header.stamp))
+        self._state_pub.publish(msg)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimulatorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError:
+        # SIGINT shuts the context down asynchronously; spin can then fail to build its wait
+        # set ("context is not valid", ros2/ros2cli#854). That is a shutdown, not an error.
+        if rclpy.ok():
+            raise
+    except ConfigError as exc:
+        raise SystemExit(f"asv_simulator: invalid configuration: {exc}") from exc
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+__all__ = ["SimulatorNode", "main", "state_qos"]
+
+if __name__ == "__main__":
+    main()
