@@ -64,7 +64,7 @@ def cartesian_components(vessel: VesselConfig, u: Sym) -> list[tuple[Sym, Sym]]:
 def thrust_cartesian(vessel: VesselConfig, u: Sym) -> Sym:
     """tau for a Cartesian action: the same T(alpha) f, written linearly in (f_x, f_y)."""
     x = y = n = 0
-    for t, (fx, fy) in zip(vessel.thrusters, cartesian_components(vessel, u)):
+    for t, (fx, fy) in zip(vessel.thrusters, cartesian_components(vessel, u), strict=False):
         x = x + fx
         y = y + fy
         n = n + t.lx * fy - t.ly * fx
@@ -134,7 +134,10 @@ def wrap_azimuth(vessel: VesselConfig, alpha: np.ndarray) -> np.ndarray:
 
 
 def cartesian_to_polar(
-    vessel: VesselConfig, u: np.ndarray, previous_alpha: np.ndarray | None = None, idle: float = 1e-6
+    vessel: VesselConfig,
+    u: np.ndarray,
+    previous_alpha: np.ndarray | None = None,
+    idle: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(f, alpha) of a Cartesian action. An azimuth with |f| <= idle keeps ``previous_alpha``."""
     u = np.asarray(u, dtype=float)

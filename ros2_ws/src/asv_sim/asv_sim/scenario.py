@@ -137,9 +137,7 @@ class BezierPath:
     def point_at(self, t: np.ndarray | float) -> np.ndarray:
         t = np.asarray(t, dtype=float)[..., None]
         p0, p1, p2, p3 = self.control_points
-        return (
-            (1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * p1 + 3 * (1 - t) * t**2 * p2 + t**3 * p3
-        )
+        return (1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * p1 + 3 * (1 - t) * t**2 * p2 + t**3 * p3
 
     def point_at_arclength(self, s: np.ndarray | float) -> np.ndarray:
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
@@ -165,8 +163,12 @@ class Scenario:
         dock = np.array(config.dock_pose)
         heading = np.array([math.cos(dock[2]), math.sin(dock[2])])
         control = np.array(
-            [config.path_start, config.path_first_control, dock[:2] - config.path_lead * heading,
-             dock[:2]]
+            [
+                config.path_start,
+                config.path_first_control,
+                dock[:2] - config.path_lead * heading,
+                dock[:2],
+            ]
         )
         self.path = BezierPath(control)
         self.dock_pose = dock

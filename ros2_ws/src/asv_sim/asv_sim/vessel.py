@@ -21,7 +21,7 @@ Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[fl
 
 @dataclass(frozen=True)
 class ThrusterConfig:
-    """One thruster. Its column of T(alpha) is [cos a, sin a, lx sin a - ly cos a] (eq. T(alpha))."""
+    """One thruster; its column of T(alpha) is [cos a, sin a, lx sin a - ly cos a]."""
 
     name: str
     kind: Literal["tunnel", "azimuth"]

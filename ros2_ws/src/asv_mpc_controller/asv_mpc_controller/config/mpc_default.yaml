@@ -1,0 +1,8 @@
+# Default MPC (SPEC section 4). Missing fields take asv_mpc_controller.mpc_config.MpcConfig's
+# defaults (the single source of truth).
+horizon: 60
+action_coordinates: cartesian
+terminal_denominator: measured
+slack_weights: [1.0, 5.0, 5.0]
+terminal_slack_weights: [1.0, 5.0, 5.0]
+delta: 0.001

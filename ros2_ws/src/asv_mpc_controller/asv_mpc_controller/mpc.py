@@ -1,0 +1,261 @@
+"""MPC solve: IPOPT on the expanded NLP, shifted primal-dual warm start, status surfaced."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from asv_mpc_controller.mpc_config import MpcConfig
+from asv_mpc_controller.nlp import N_STATE, MpcNlp
+from asv_sim.dynamics import cartesian_to_polar, discrete_dynamics, polar_to_cartesian
+from asv_sim.scenario import Scenario
+from asv_sim.vessel import VesselConfig
+
+
+@dataclass
+class MpcSolution:
+    """One solve. `action` is u0* = pi_theta(s) in the config's action coordinates (N, rad)."""
+
+    success: bool
+    status: str
+    iterations: int
+    solve_time: float
+    action: np.ndarray
+    force: np.ndarray
+    alpha: np.ndarray
+    w: np.ndarray
+    lam_g: np.ndarray
+    lam_w: np.ndarray
+    p: np.ndarray
+    cost: float
+    finite: bool = True
+    stats: dict = field(default_factory=dict)
+
+
+class MpcSolver:
+    """Solves the MPC for (state, theta, reference); keeps the warm start between calls."""
+
+    def __init__(self, vessel: VesselConfig, scenario: Scenario, config: MpcConfig) -> None:
+        self.nlp = MpcNlp(vessel, scenario, config)
+        self.vessel, self.scenario, self.config = vessel, scenario, config
+        s = config.solver
+        self._opts_cold = self._ipopt_options(warm=False)
+        self._opts_warm = self._ipopt_options(warm=True)
+        problem = {"x": self.nlp.w, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
+        self._solver_cold = ca.nlpsol("mpc_cold", "ipopt", problem, self._opts_cold)
+        self._solver_warm = ca.nlpsol("mpc_warm", "ipopt", problem, self._opts_warm)
+        del s
+        self._model = discrete_dynamics(vessel, scenario.config.dt, 1)
+        self._previous: MpcSolution | None = None
+
+    def _ipopt_options(self, warm: bool) -> dict:
+        s = self.config.solver
+        ipopt = {
+            "tol": s.tol,
+            "acceptable_tol": s.acceptable_tol,
+            "acceptable_iter": s.acceptable_iter,
+            "max_iter": s.max_iter,
+            "print_level": s.print_level,
+            "linear_solver": s.linear_solver,
+            "mu_strategy": s.mu_strategy,
+            "sb": "yes",
+        }
+        if warm:
+            ipopt.update(
+                {
+                    "warm_start_init_point": "yes",
+                    "mu_init": s.mu_init_warm,
+                    "warm_start_bound_push": s.warm_start_push,
+                    "warm_start_bound_frac": s.warm_start_push,
+                    "warm_start_slack_bound_push": s.warm_start_push,
+                    "warm_start_slack_bound_frac": s.warm_start_push,
+                    "warm_start_mult_bound_push": s.warm_start_push,
+                }
+            )
+        return {"expand": True, "print_time": False, "error_on_fail": False, "ipopt": ipopt}
+
+    # --- warm start -----------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the warm start (new episode)."""
+        self._previous = None
+
+    def rollout_guess(self, state: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """Initial guess: roll the model out with the configured forces and alpha = 0."""
+        lay, cfg = self.nlp.layout, self.config
+        force = np.array(cfg.initial_guess_force, dtype=float)
+        alpha = np.zeros(self.vessel.n_thrusters)
+        for i, t in enumerate(self.vessel.thrusters):
+            if t.kind == "tunnel":
+                alpha[i] = t.alpha
+        u = self.action_to_variables(self.polar_to_action(force, alpha))
+        tau = np.array(self._tau(u)).ravel() + theta[8:11]
+        w = np.zeros(lay.n_w)
+        s = np.asarray(state, dtype=float)
+        for i in range(lay.horizon + 1):
+            w[lay.state(i)] = s
+            if i < lay.horizon:
+                w[lay.control(i)] = u
+                s = np.array(self._model(s, tau)).ravel()
+        return w
+
+    def _tau(self, u: np.ndarray) -> ca.DM:
+        from asv_sim.dynamics import thrust_cartesian, thrust_polar
+
+        scale = self.config.force_scale
+        if self.config.action_coordinates == "cartesian":
+            return thrust_cartesian(self.vessel, ca.DM(u) * scale)
+        force, alpha = self.variables_to_polar(u)
+        return thrust_polar(self.vessel, ca.DM(force), ca.DM(alpha))
+
+    def shifted(self, sol: MpcSolution) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Primal-dual guess shifted by one stage; the last stage repeats."""
+        lay = self.nlp.layout
+        n, sw, gw = lay.horizon, lay.stage_w, lay.n_stage_g
+        w = sol.w.copy()
+        w[: (n - 1) * sw] = sol.w[sw : n * sw]
+        # stage n-1: keep its control, state/sigma from the old last stages
+        w[lay.state(n - 1)] = sol.w[lay.state(n)]
+        w[lay.control(n - 1)] = sol.w[lay.control(n - 1)]
+        w[lay.sigma(n - 1)] = sol.w[lay.sigma(n)]
+        tau = np.array(self._tau(w[lay.control(n - 1)])).ravel() + sol.p[8:11]
+        w[lay.state(n)] = np.array(self._model(w[lay.state(n - 1)], tau)).ravel()
+        w[lay.sigma(n)] = sol.w[lay.sigma(n)]
+        lam_w = sol.lam_w.copy()
+        lam_w[: (n - 1) * sw] = sol.lam_w[sw : n * sw]
+        lam_g = sol.lam_g.copy()
+        lam_g[N_STATE : N_STATE + (n - 1) * gw] = sol.lam_g[N_STATE + gw : N_STATE + n * gw]
+        return w, lam_g, lam_w
+
+    # --- solve ----------------------------------------------------------------------------
+    def solve(
+        self,
+        state: np.ndarray,
+        theta: np.ndarray,
+        reference: np.ndarray,
+        guess: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> MpcSolution:
+        lay = self.nlp.layout
+        p = self.nlp.parameters(theta, state, reference)
+        args = {
+            "p": p,
+            "lbx": self.nlp.lbw,
+            "ubx": self.nlp.ubw,
+            "lbg": self.nlp.lbg,
+            "ubg": self.nlp.ubg,
+        }
+        if guess is None and self._previous is not None and self._previous.success:
+            guess = self.shifted(self._previous)
+        if guess is not None:
+            w0, lam_g0, lam_w0 = guess
+            w0 = w0.copy()
+            w0[lay.state(0)] = state
+            solver = self._solver_warm
+            args.update({"x0": w0, "lam_g0": lam_g0, "lam_x0": lam_w0})
+        else:
+            solver = self._solver_cold
+            args["x0"] = self.rollout_guess(state, theta)
+        t0 = time.perf_counter()
+        try:
+            out = solver(**args)
+            stats = solver.stats()
+        except RuntimeError as exc:  # evaluation errors are surfaced, never hidden
+            stats = {"success": False, "return_status": f"exception: {exc}", "iter_count": 0}
+            out = None
+        solve_time = time.perf_counter() - t0
+        if out is None:
+            nan = np.full(lay.n_u, np.nan)
+            sol = MpcSolution(
+                False,
+                stats["return_status"],
+                0,
+                solve_time,
+                nan,
+                np.full(self.vessel.n_thrusters, np.nan),
+                np.full(self.vessel.n_thrusters, np.nan),
+                np.full(lay.n_w, np.nan),
+                np.full(lay.n_g, np.nan),
+                np.full(lay.n_w, np.nan),
+                p,
+                np.nan,
+                finite=False,
+                stats=stats,
+            )
+            self._previous = None
+            return sol
+        w = np.array(out["x"]).ravel()
+        u0 = w[lay.control(0)]
+        action = self.variables_to_action(u0)
+        finite = bool(np.all(np.isfinite(w)))
+        success = bool(stats["success"]) and finite
+        prev_alpha = self._previous.alpha if self._previous is not None else None
+        force, alpha = self.action_to_polar(action, prev_alpha)
+        sol = MpcSolution(
+            success=success,
+            status=str(stats["return_status"]),
+            iterations=int(stats.get("iter_count", 0)),
+            solve_time=solve_time,
+            action=action,
+            force=force,
+            alpha=alpha,
+            w=w,
+            lam_g=np.array(out["lam_g"]).ravel(),
+            lam_w=np.array(out["lam_x"]).ravel(),
+            p=p,
+            cost=float(out["f"]),
+            finite=finite,
+            stats={k: stats[k] for k in ("return_status", "iter_count", "success") if k in stats},
+        )
+        self._previous = sol if success else None
+        return sol
+
+    # --- action coordinates ------------------------------------------------------------------
+    def variables_to_action(self, u: np.ndarray) -> np.ndarray:
+        """Scaled NLP inputs -> action coordinates (forces in N, angles in rad)."""
+        a = np.array(u, dtype=float)
+        a[self.force_mask] *= self.config.force_scale
+        return a
+
+    def action_to_variables(self, a: np.ndarray) -> np.ndarray:
+        u = np.array(a, dtype=float)
+        u[self.force_mask] /= self.config.force_scale
+        return u
+
+    @property
+    def force_mask(self) -> np.ndarray:
+        n_u = self.nlp.layout.n_u
+        if self.config.action_coordinates == "cartesian":
+            return np.ones(n_u, dtype=bool)
+        mask = np.zeros(n_u, dtype=bool)
+        mask[: self.vessel.n_thrusters] = True
+        return mask
+
+    def variables_to_polar(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.action_to_polar(self.variables_to_action(u))
+
+    def action_to_polar(
+        self, a: np.ndarray, previous_alpha: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(f, alpha) of the thruster command for an action."""
+        if self.config.action_coordinates == "cartesian":
+            return cartesian_to_polar(self.vessel, a, previous_alpha, idle=1e-3)
+        v = self.vessel
+        force = np.array(a[: v.n_thrusters], dtype=float)
+        alpha = np.array([t.alpha for t in v.thrusters], dtype=float)
+        k = v.n_thrusters
+        for i in v.azimuth_indices:
+            alpha[i] = a[k]
+            k += 1
+        return force, alpha
+
+    def polar_to_action(self, force: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+        if self.config.action_coordinates == "cartesian":
+            return polar_to_cartesian(self.vessel, force, alpha)
+        v = self.vessel
+        return np.concatenate([force, [alpha[i] for i in v.azimuth_indices]])
+
+    def predicted_states(self, sol: MpcSolution) -> np.ndarray:
+        lay = self.nlp.layout
+        return np.array([sol.w[lay.state(i)] for i in range(lay.horizon + 1)])
