@@ -10,13 +10,15 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-# Before rclpy is imported: LOCALHOST discovery (default discovery multicasts off the machine)
-# and a log dir that exists even without HOME.
+# Before rclpy starts: LOCALHOST discovery (default discovery multicasts off the machine), and a
+# log dir when rclpy would find none (it fails to init without ROS_LOG_DIR, ROS_HOME or HOME).
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-os.environ.setdefault("ROS_LOG_DIR", str(Path.cwd() / ".cache" / "ros_log"))
+if not any(os.environ.get(name) for name in ("ROS_LOG_DIR", "ROS_HOME", "HOME")):
+    os.environ["ROS_LOG_DIR"] = str(Path(tempfile.gettempdir()) / "ros_log")
 
 MESSAGE_TYPES = ("VesselState", "ThrusterCommand", "PolicySensitivity", "LearningUpdate")
 SERVICE_TYPES = ("ResetEpisode",)
