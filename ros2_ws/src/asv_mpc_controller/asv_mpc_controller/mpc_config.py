@@ -54,8 +54,10 @@ class MpcConfig:
     direction_epsilon: float = 5.0
     # Cartesian only: smoothing of ||f|| in the forbidden-sector constraint (N)
     sector_epsilon: float = 1.0
-    # weight of sum_i ||f_i / f_max||^2 in the MPC cost (0 = paper)
-    input_regularization: float = 0.0
+    # weight of sum_i ||f_i / f_max||^2 in the MPC cost (0 = paper). The thrust allocation has a
+    # 2-D null space that the paper's cost fixes only through xi; this tiny term makes it
+    # well-posed (measured: IPOPT iterations median 35 -> 17 on the same closed loop).
+    input_regularization: float = 0.01
     # initial guess of the first solve of an episode: rollout with these forces (N), alpha = 0
     initial_guess_force: tuple[float, float, float] = (0.0, 50.0, 50.0)
     solver: SolverConfig = field(default_factory=SolverConfig)

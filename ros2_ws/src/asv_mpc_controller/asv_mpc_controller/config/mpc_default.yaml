@@ -6,3 +6,4 @@ terminal_denominator: measured
 slack_weights: [1.0, 5.0, 5.0]
 terminal_slack_weights: [1.0, 5.0, 5.0]
 delta: 0.001
+input_regularization: 0.01  # sum ||f/f_max||^2 weight; 0 = paper (see README: MPC policy)

@@ -1,0 +1,46 @@
+"""Controller node configuration (the MPC itself is configured by MpcConfig / its YAML)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from asv_mpc_controller.exploration import ExplorationConfig
+from asv_sim.config_io import require
+
+
+def _meta(description: str, read_only: bool = True, **extra: object) -> dict[str, object]:
+    return {"description": description, "read_only": read_only, **extra}
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    mode: Literal["lockstep", "realtime"] = field(
+        default="lockstep",
+        metadata=_meta("lockstep: answer every state; realtime: answer only the newest state"),
+    )
+    vessel_file: str = field(default="", metadata=_meta("vessel YAML ('' = shipped default)"))
+    scenario_file: str = field(default="", metadata=_meta("scenario YAML ('' = shipped default)"))
+    mpc_file: str = field(default="", metadata=_meta("MPC YAML ('' = shipped default)"))
+    state_topic: str = field(default="vessel_state", metadata=_meta("VesselState input"))
+    command_topic: str = field(default="thruster_command", metadata=_meta("ThrusterCommand out"))
+    sensitivity_topic: str = field(
+        default="policy_sensitivity", metadata=_meta("PolicySensitivity output")
+    )
+    qos_depth: int = field(
+        default=100, metadata=_meta("reliable keep-last depth", range=(1, 100000))
+    )
+    compute_sensitivity: bool = field(
+        default=True, metadata=_meta("compute grad_theta pi (needed for learning)")
+    )
+    inject_failures: int = field(
+        default=0,
+        metadata=_meta(
+            "fault drill: treat the next N solves as failed", read_only=False, range=(0, 1000000)
+        ),
+    )
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+
+    def __post_init__(self) -> None:
+        require(self.qos_depth >= 1, "qos_depth", "must be >= 1")
+        require(self.inject_failures >= 0, "inject_failures", "must be >= 0")

@@ -1,0 +1,231 @@
+"""MPC controller node (SPEC section 6): state in; thruster command and policy sensitivity out.
+
+theta lives in the ROS parameters theta_l, theta_eta, theta_nu, theta_a, theta_kappa, theta_d,
+theta_g (double arrays), validated in the on-set callback (length, finiteness, bounds; rclpy
+itself rejects a wrong type): a bad update is rejected with a reason and the old theta stays;
+an accepted update (set_parameters_atomically sets several at once) is applied at the next
+solve and its version appears in the PolicySensitivity message. A state with NaN/inf, from an
+old episode or with a step not after the last answered one is refused, counted and logged.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # single-threaded BLAS: measured 2x faster solves
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from collections import Counter  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult  # noqa: E402
+from rclpy.executors import ExternalShutdownException  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from asv_mpc_controller.controller_config import ControllerConfig  # noqa: E402
+from asv_mpc_controller.mpc_config import load_mpc_config  # noqa: E402
+from asv_mpc_controller.policy import MpcPolicy, PolicyOutput  # noqa: E402
+from asv_mpc_controller.theta import (  # noqa: E402
+    THETA,
+    THETA_0,
+    THETA_LOWER,
+    THETA_UPPER,
+    validate_theta,
+)
+from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState  # noqa: E402
+from asv_sim.config_io import ConfigError  # noqa: E402
+from asv_sim.ros_params import ConfigParameters  # noqa: E402
+from asv_sim.scenario import Scenario, load_scenario_config  # noqa: E402
+from asv_sim.vessel import load_vessel  # noqa: E402
+
+
+def reliable_qos(depth: int) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE
+    )
+
+
+class MpcControllerNode(Node):
+    def __init__(
+        self,
+        node_name: str = "asv_mpc_controller",
+        *,
+        context: Any = None,
+        parameter_overrides: list[Parameter] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(
+            node_name, context=context, parameter_overrides=parameter_overrides, **kwargs
+        )
+        self._params = ConfigParameters(self, ControllerConfig, on_change=self._on_config)
+        cfg = self.config
+        vessel = load_vessel(cfg.vessel_file or None)
+        scenario = Scenario(load_scenario_config(cfg.scenario_file or None), vessel.radius)
+        self._declare_theta()
+        self.policy = MpcPolicy(
+            vessel,
+            scenario,
+            load_mpc_config(cfg.mpc_file or None),
+            exploration=cfg.exploration,
+            theta=self._theta_from_parameters({}),
+            compute_sensitivity=cfg.compute_sensitivity,
+        )
+        self.policy.inject_failures(cfg.inject_failures)
+        self.stats: Counter[str] = Counter()
+        self._episode: int | None = None
+        self._last_step = -1
+        self._episodes_seen = 0
+        depth = 1 if cfg.mode == "realtime" else cfg.qos_depth
+        qos = reliable_qos(cfg.qos_depth)
+        self._cmd_pub = self.create_publisher(ThrusterCommand, cfg.command_topic, qos)
+        self._sens_pub = self.create_publisher(PolicySensitivity, cfg.sensitivity_topic, qos)
+        self.create_subscription(VesselState, cfg.state_topic, self._on_state, reliable_qos(depth))
+        self.get_logger().info(
+            f"MPC ready: {self.policy.config.action_coordinates} inputs, "
+            f"N={self.policy.config.horizon}"
+        )
+
+    @property
+    def config(self) -> ControllerConfig:
+        return self._params.config
+
+    def _on_config(self, config: ControllerConfig) -> None:
+        if hasattr(self, "policy"):
+            self.policy.inject_failures(config.inject_failures)
+            self.policy.exploration.config = config.exploration
+
+    # --- theta parameters --------------------------------------------------------------------
+    def _declare_theta(self) -> None:
+        slices = THETA.slices()
+        for name, sl in slices.items():
+            desc = ParameterDescriptor(
+                name=name,
+                type=Parameter.Type.DOUBLE_ARRAY.value,
+                description=f"MPC parameter {name} ({sl.stop - sl.start} values)",
+                additional_constraints=(
+                    f"{sl.stop - sl.start} finite values in [{THETA_LOWER[sl][0]}, "
+                    f"{THETA_UPPER[sl][0]}]"
+                ),
+            )
+            self.declare_parameter(name, [float(v) for v in THETA_0[sl]], desc)
+        self.add_on_set_parameters_callback(self._validate_theta)
+        self.add_post_set_parameters_callback(self._apply_theta)
+
+    def _theta_from_parameters(self, proposed: dict[str, Any]) -> np.ndarray:
+        parts = []
+        for name, sl in THETA.slices().items():
+            value = proposed.get(name, self.get_parameter(name).value)
+            value = np.asarray(list(value), dtype=float)
+            if value.size != sl.stop - sl.start:
+                raise ValueError(f"{name} needs {sl.stop - sl.start} values, got {value.size}")
+            parts.append(value)
+        return validate_theta(np.concatenate(parts))
+
+    def _validate_theta(self, parameters: list[Parameter]) -> SetParametersResult:
+        proposed = {p.name: p.value for p in parameters if p.name in THETA.slices()}
+        if not proposed:
+            return SetParametersResult(successful=True)
+        try:
+            self._theta_from_parameters(proposed)
+        except (ValueError, TypeError) as exc:
+            self.stats["theta_rejected"] += 1
+            self.get_logger().warning(f"theta update rejected: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_theta(self, parameters: list[Parameter]) -> None:
+        if any(p.name in THETA.slices() for p in parameters):
+            self.policy.set_theta(self._theta_from_parameters({}))
+            self.stats["theta_accepted"] += 1
+
+    # --- states ----------------------------------------------------------------------------
+    def _refuse(self, reason: str, msg: VesselState) -> None:
+        self.stats[f"refused_{reason}"] += 1
+        self.get_logger().warning(
+            f"state refused ({reason}): episode {msg.episode} step {msg.step}",
+            throttle_duration_sec=1.0,
+        )
+
+    def _on_state(self, msg: VesselState) -> None:
+        state = np.concatenate([np.asarray(msg.eta, dtype=float), np.asarray(msg.nu, dtype=float)])
+        if not np.all(np.isfinite(state)):
+            self._refuse("non_finite", msg)
+            return
+        if self._episode is not None and msg.episode < self._episode:
+            self._refuse("old_episode", msg)
+            return
+        if msg.episode == self._episode and msg.step <= self._last_step:
+            self._refuse("stale_step", msg)
+            return
+        if msg.episode != self._episode:
+            self.policy.reset_episode(self._episodes_seen)
+            self._episodes_seen += 1
+            self._episode = msg.episode
+        self._last_step = msg.step
+        if msg.done:
+            return
+        out = self.policy.act(state)
+        self.stats["answered"] += 1
+        if out.status != 0:
+            self.stats["solver_failures"] += 1
+            self.get_logger().warning(
+                f"solver failure at episode {msg.episode} step {msg.step}: {out.solver_message}"
+                f" -> command source {out.source}",
+                throttle_duration_sec=1.0,
+            )
+        self._publish(msg, out)
+
+    def _publish(self, state: VesselState, out: PolicyOutput) -> None:
+        stamp = state.header.stamp
+        cmd = ThrusterCommand()
+        cmd.header.stamp = stamp
+        cmd.header.frame_id = "body"
+        cmd.episode, cmd.step = state.episode, state.step
+        cmd.force = [float(v) for v in out.force]
+        cmd.azimuth = [float(v) for v in out.alpha]
+        cmd.source = int(out.source)
+        sens = PolicySensitivity()
+        sens.header.stamp = stamp
+        sens.episode, sens.step = state.episode, state.step
+        sens.action_coordinates = self.policy.config.action_coordinates
+        sens.policy_action = [float(v) for v in out.policy_action]
+        sens.applied_action = [float(v) for v in out.applied_action]
+        rows, cols = out.sensitivity.shape
+        sens.rows, sens.cols = rows, cols
+        sens.policy_sensitivity = [float(v) for v in out.sensitivity.ravel()]
+        sens.sensitivity_valid = bool(out.sensitivity_valid)
+        sens.theta = [float(v) for v in out.theta]
+        sens.theta_version = int(out.theta_version)
+        sens.solver_status = int(out.status)
+        sens.solver_message = out.solver_message
+        sens.iterations = int(out.iterations)
+        sens.solve_time = float(out.solve_time)
+        sens.sensitivity_time = float(out.sensitivity_time)
+        sens.command_source = int(out.source)
+        # sensitivity first: a learner joining (state, sensitivity) has it before the next state
+        self._sens_pub.publish(sens)
+        self._cmd_pub.publish(cmd)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MpcControllerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as exc:
+        print(f"asv_mpc_controller: configuration error: {exc}")
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

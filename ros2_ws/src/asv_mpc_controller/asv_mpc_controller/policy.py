@@ -1,0 +1,170 @@
+"""The MPC policy pi_theta(s) with its sensitivity, exploration and failure ladder (ROS-free).
+
+Failure ladder (never a silent bad command): solver not converged / NaN -> the previous
+successful plan, shifted one stage per failed step, while it lasts -> zero thrust. Every step
+reports its status, iterations and times.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from asv_mpc_controller.exploration import Exploration, ExplorationConfig
+from asv_mpc_controller.mpc import MpcSolution, MpcSolver
+from asv_mpc_controller.mpc_config import MpcConfig
+from asv_mpc_controller.sensitivity import PolicySensitivity
+from asv_mpc_controller.theta import THETA_0, validate_theta
+from asv_sim.scenario import Scenario
+from asv_sim.vessel import VesselConfig
+
+SOURCE_MPC, SOURCE_SHIFTED_PLAN, SOURCE_ZERO_THRUST = 0, 1, 2
+STATUS_SUCCESS, STATUS_NOT_CONVERGED, STATUS_NAN, STATUS_EXCEPTION = 0, 1, 2, 3
+
+
+@dataclass
+class PolicyOutput:
+    force: np.ndarray  # command f (N)
+    alpha: np.ndarray  # command alpha (rad)
+    source: int  # SOURCE_*
+    policy_action: np.ndarray  # pi_theta(s) in action coordinates (the fallback's on failure)
+    applied_action: np.ndarray  # a = pi + e, projected (== policy_action without exploration)
+    sensitivity: np.ndarray  # (n_theta, n_a) grad_theta pi; NaN when invalid
+    sensitivity_valid: bool
+    status: int  # STATUS_*
+    solver_message: str
+    iterations: int
+    solve_time: float
+    sensitivity_time: float
+    theta: np.ndarray
+    theta_version: int
+    solution: MpcSolution | None
+
+
+class MpcPolicy:
+    def __init__(
+        self,
+        vessel: VesselConfig,
+        scenario: Scenario,
+        config: MpcConfig,
+        exploration: ExplorationConfig | None = None,
+        theta: np.ndarray | None = None,
+        compute_sensitivity: bool = True,
+    ) -> None:
+        self.vessel, self.scenario, self.config = vessel, scenario, config
+        self.solver = MpcSolver(vessel, scenario, config)
+        self.sensitivity = PolicySensitivity(self.solver) if compute_sensitivity else None
+        self.exploration = Exploration(
+            vessel, config.action_coordinates, exploration or ExplorationConfig()
+        )
+        self._theta = validate_theta(THETA_0 if theta is None else theta)
+        self._pending: np.ndarray | None = None
+        self.theta_version = 0
+        self._forced_failures = 0
+        self.reset_episode()
+
+    # --- theta ----------------------------------------------------------------------------
+    @property
+    def theta(self) -> np.ndarray:
+        return self._theta.copy()
+
+    def set_theta(self, theta: np.ndarray) -> None:
+        """Validate (raises ValueError with the reason) and apply at the next solve."""
+        self._pending = validate_theta(theta)
+
+    def _apply_pending_theta(self) -> None:
+        if self._pending is not None:
+            self._theta, self._pending = self._pending, None
+            self.theta_version += 1
+
+    # --- episodes -------------------------------------------------------------------------
+    def reset_episode(self, episode_index: int = 0, seed: int | None = None) -> None:
+        self.solver.reset()
+        self._projection = 0.0
+        self._plan: MpcSolution | None = None
+        self._plan_offset = 0
+        self._previous_alpha: np.ndarray | None = None
+        self.exploration.start_episode(episode_index, seed)
+
+    def inject_failures(self, count: int) -> None:
+        """Treat the next ``count`` solves as failed (fault-injection for tests and drills)."""
+        self._forced_failures = max(0, int(count))
+
+    # --- acting ---------------------------------------------------------------------------
+    def act(self, state: np.ndarray) -> PolicyOutput:
+        state = np.asarray(state, dtype=float)
+        if state.shape != (6,) or not np.all(np.isfinite(state)):
+            raise ValueError(f"state must be 6 finite numbers, got {state!r}")
+        self._apply_pending_theta()
+        theta = self._theta
+        self._projection = self.scenario.path.project(
+            state, self._projection, self.scenario.config.projection_window
+        )
+        reference = self.scenario.reference_horizon(self._projection, self.config.horizon)
+        sol = self.solver.solve(state, theta, reference)
+        forced = self._forced_failures > 0
+        if forced:
+            self._forced_failures -= 1
+            sol.success = False
+            sol.status = "injected failure"
+            self.solver.reset()
+        if sol.success:
+            status = STATUS_SUCCESS
+        elif forced or sol.finite:
+            status = (
+                STATUS_EXCEPTION if sol.status.startswith("exception") else STATUS_NOT_CONVERGED
+            )
+        else:
+            status = STATUS_NAN
+        sens_time = 0.0
+        sens = np.full((theta.size, self.solver.nlp.layout.n_u), np.nan)
+        sens_valid = False
+        if sol.success:
+            self._plan, self._plan_offset = sol, 0
+            policy_action = sol.action
+            source = SOURCE_MPC
+            if self.sensitivity is not None:
+                res = self.sensitivity.compute(sol)
+                sens, sens_valid, sens_time = res.matrix, res.valid, res.compute_time
+            applied = self.exploration.apply(policy_action)
+        else:
+            policy_action, source = self._fallback_action()
+            applied = policy_action
+        force, alpha = self.solver.action_to_polar(applied, self._previous_alpha)
+        if not (np.all(np.isfinite(force)) and np.all(np.isfinite(alpha))):  # never NaN out
+            force, alpha, source = np.zeros_like(force), self._hold_alpha(), SOURCE_ZERO_THRUST
+        self._previous_alpha = alpha
+        return PolicyOutput(
+            force,
+            alpha,
+            source,
+            policy_action,
+            applied,
+            sens,
+            sens_valid,
+            status,
+            sol.status,
+            sol.iterations,
+            sol.solve_time,
+            sens_time,
+            theta.copy(),
+            self.theta_version,
+            sol,
+        )
+
+    def _fallback_action(self) -> tuple[np.ndarray, int]:
+        lay = self.solver.nlp.layout
+        if self._plan is not None and self._plan_offset + 1 < lay.horizon:
+            self._plan_offset += 1
+            u = self._plan.w[lay.control(self._plan_offset)]
+            return self.solver.variables_to_action(u), SOURCE_SHIFTED_PLAN
+        self._plan = None
+        return np.zeros(lay.n_u) if self.config.action_coordinates == "cartesian" else (
+            self.solver.polar_to_action(np.zeros(self.vessel.n_thrusters), self._hold_alpha())
+        ), SOURCE_ZERO_THRUST
+
+    def _hold_alpha(self) -> np.ndarray:
+        if self._previous_alpha is not None:
+            return self._previous_alpha.copy()
+        return np.array([t.alpha if t.kind == "tunnel" else 0.0 for t in self.vessel.thrusters])
