@@ -166,24 +166,8 @@ class MpcSolver:
             out = None
         solve_time = time.perf_counter() - t0
         if out is None:
-            nan = np.full(lay.n_u, np.nan)
-            sol = MpcSolution(
-                False,
-                stats["return_status"],
-                0,
-                solve_time,
-                nan,
-                np.full(self.vessel.n_thrusters, np.nan),
-                np.full(self.vessel.n_thrusters, np.nan),
-                np.full(lay.n_w, np.nan),
-                np.full(lay.n_g, np.nan),
-                np.full(lay.n_w, np.nan),
-                p,
-                np.nan,
-                finite=False,
-                stats=stats,
-            )
-            self._previous = None
+            sol = self.failed_solution(stats["return_status"], state, theta, reference)
+            sol.solve_time, sol.stats = solve_time, stats
             return sol
         w = np.array(out["x"]).ravel()
         u0 = w[lay.control(0)]
@@ -210,6 +194,28 @@ class MpcSolver:
         )
         self._previous = sol if success else None
         return sol
+
+    def failed_solution(
+        self, status: str, state: np.ndarray, theta: np.ndarray, reference: np.ndarray
+    ) -> MpcSolution:
+        """A failed solve's result (all NaN); the warm start is dropped."""
+        lay, n_thr = self.nlp.layout, self.vessel.n_thrusters
+        self._previous = None
+        return MpcSolution(
+            success=False,
+            status=status,
+            iterations=0,
+            solve_time=0.0,
+            action=np.full(lay.n_u, np.nan),
+            force=np.full(n_thr, np.nan),
+            alpha=np.full(n_thr, np.nan),
+            w=np.full(lay.n_w, np.nan),
+            lam_g=np.full(lay.n_g, np.nan),
+            lam_w=np.full(lay.n_w, np.nan),
+            p=self.nlp.parameters(theta, state, reference),
+            cost=np.nan,
+            finite=False,
+        )
 
     # --- action coordinates ------------------------------------------------------------------
     def variables_to_action(self, u: np.ndarray) -> np.ndarray:

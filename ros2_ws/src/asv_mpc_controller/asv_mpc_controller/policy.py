@@ -102,21 +102,20 @@ class MpcPolicy:
             state, self._projection, self.scenario.config.projection_window
         )
         reference = self.scenario.reference_horizon(self._projection, self.config.horizon)
-        sol = self.solver.solve(state, theta, reference)
         forced = self._forced_failures > 0
-        if forced:
+        if forced:  # fault drill: the solver is not called, its result is a failure
             self._forced_failures -= 1
-            sol.success = False
-            sol.status = "injected failure"
-            self.solver.reset()
+            sol = self.solver.failed_solution("injected failure", state, theta, reference)
+        else:
+            sol = self.solver.solve(state, theta, reference)
         if sol.success:
             status = STATUS_SUCCESS
-        elif forced or sol.finite:
-            status = (
-                STATUS_EXCEPTION if sol.status.startswith("exception") else STATUS_NOT_CONVERGED
-            )
-        else:
+        elif sol.status.startswith("exception"):
+            status = STATUS_EXCEPTION
+        elif not forced and not sol.finite:
             status = STATUS_NAN
+        else:
+            status = STATUS_NOT_CONVERGED
         sens_time = 0.0
         sens = np.full((theta.size, self.solver.nlp.layout.n_u), np.nan)
         sens_valid = False

@@ -1,0 +1,116 @@
+"""Failure ladder, exploration, theta validation and action coordinates of the MPC policy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from asv_mpc_controller.exploration import ExplorationConfig, project_action
+from asv_mpc_controller.policy import (
+    SOURCE_MPC,
+    SOURCE_SHIFTED_PLAN,
+    SOURCE_ZERO_THRUST,
+    STATUS_NOT_CONVERGED,
+    STATUS_SUCCESS,
+    MpcPolicy,
+)
+from asv_mpc_controller.theta import THETA, THETA_0, validate_theta
+from asv_sim.dynamics import cartesian_to_polar, polar_to_cartesian
+
+
+def test_failure_ladder__shifted_plan_then_zero_thrust(start, vessel, scenario, mpc_config):  # noqa: ANN001
+    pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
+    s = start.copy()
+    ok = pol.act(s)
+    assert ok.status == STATUS_SUCCESS and ok.source == SOURCE_MPC
+    plan_u1 = pol.solver.variables_to_action(ok.solution.w[pol.solver.nlp.layout.control(1)])
+    horizon = mpc_config.horizon
+    pol.inject_failures(horizon + 2)
+    first = pol.act(s)
+    assert first.status == STATUS_NOT_CONVERGED and first.solver_message == "injected failure"
+    assert first.source == SOURCE_SHIFTED_PLAN
+    assert np.allclose(first.policy_action, plan_u1)
+    assert not first.sensitivity_valid
+    sources = [pol.act(s).source for _ in range(horizon)]
+    assert sources[: horizon - 2] == [SOURCE_SHIFTED_PLAN] * (horizon - 2)
+    assert sources[-1] == SOURCE_ZERO_THRUST
+    last = pol.act(s)
+    assert last.source == SOURCE_ZERO_THRUST and np.all(last.force == 0.0)
+    assert np.all(np.isfinite(last.alpha))
+    # recovery after the injected failures
+    back = pol.act(s)
+    assert back.status == STATUS_SUCCESS and back.source == SOURCE_MPC
+
+
+def test_policy__refuses_non_finite_state(start, policy, scenario):  # noqa: ANN001
+    s = start.copy()
+    s[3] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        policy.act(s)
+
+
+def test_theta__validation_reasons() -> None:
+    assert np.array_equal(validate_theta(THETA_0), THETA_0)
+    with pytest.raises(ValueError, match="14 entries"):
+        validate_theta(THETA_0[:5])
+    bad = THETA_0.copy()
+    bad[3] = np.inf
+    with pytest.raises(ValueError, match="finite"):
+        validate_theta(bad)
+    bad = THETA_0.copy()
+    bad[THETA.slices()["theta_d"]] = -1.0
+    with pytest.raises(ValueError, match="theta_d"):
+        validate_theta(bad)
+
+
+def test_theta__update_applies_at_next_solve_with_new_version(start, vessel, scenario, mpc_config):  # noqa: ANN001
+    pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
+    s = start.copy()
+    v0 = pol.act(s).theta_version
+    new = THETA_0.copy()
+    new[0] = 1.0
+    pol.set_theta(new)
+    assert pol.theta[0] == THETA_0[0]  # not yet
+    out = pol.act(s)
+    assert out.theta_version == v0 + 1 and out.theta[0] == 1.0
+    with pytest.raises(ValueError):
+        pol.set_theta(np.full(14, np.nan))
+    assert pol.act(s).theta[0] == 1.0
+
+
+def test_exploration__off_by_default_and_seeded_when_on(start, vessel, scenario, mpc_config):  # noqa: ANN001
+    pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
+    out = pol.act(start.copy())
+    assert np.array_equal(out.applied_action, out.policy_action)
+    runs = []
+    for _ in range(2):
+        p = MpcPolicy(
+            vessel,
+            scenario,
+            mpc_config,
+            compute_sensitivity=False,
+            exploration=ExplorationConfig(enabled=True, seed=7),
+        )
+        runs.append(p.act(start.copy()).applied_action)
+    assert np.array_equal(runs[0], runs[1])
+    assert not np.allclose(runs[0], out.policy_action)
+
+
+def test_projection__never_leaves_the_admissible_set(vessel) -> None:  # noqa: ANN001
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        a = rng.normal(0.0, 300.0, 5)
+        p = project_action(vessel, "cartesian", a)
+        f, alpha = cartesian_to_polar(vessel, p)
+        assert vessel.f_min[0] <= p[0] <= vessel.f_max[0]
+        assert np.all(f <= vessel.f_max + 1e-9)
+        assert np.all(alpha >= vessel.alpha_min - 1e-9) and np.all(alpha <= vessel.alpha_max + 1e-9)
+        assert np.allclose(polar_to_cartesian(vessel, f, alpha), p, atol=1e-9)
+    # a vector inside thruster 2's forbidden sector (around alpha = pi/2) is rotated to its edge
+    inside = project_action(vessel, "cartesian", np.array([0.0, 0.0, 100.0, 0.0, 0.0]))
+    f, alpha = cartesian_to_polar(vessel, inside)
+    assert math.isclose(f[1], 100.0) and math.isclose(
+        abs(alpha[1] + math.pi / 2), 17 * math.pi / 18
+    )
