@@ -1,0 +1,310 @@
+"""Learner configuration: one frozen dataclass whose defaults are the project's defaults.
+
+Defaults follow the paper where it gives a value (m = 10 episodes per update, 13 updates,
+gamma = 1) and SPEC section 5 otherwise. Presets (e.g. ``quick``) are stored as overrides of
+these defaults, never as a second copy of them. ``from_dict``/``from_yaml`` reject unknown
+keys and bad values with a :class:`ConfigError` whose message starts with the field name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from asv_learner.lstd import Averaging
+
+INF = math.inf
+
+#: Order of theta (SPEC section 4, PolicySensitivity.msg).
+THETA_NAMES: tuple[str, ...] = (
+    "theta_l_1",
+    "theta_l_2",
+    "theta_eta_1",
+    "theta_eta_2",
+    "theta_eta_3",
+    "theta_nu_1",
+    "theta_nu_2",
+    "theta_nu_3",
+    "theta_a_1",
+    "theta_a_2",
+    "theta_a_3",
+    "theta_kappa",
+    "theta_d",
+    "theta_g",
+)
+
+#: State order of the vessel (VesselState.msg): [x, y, psi, u, v, r].
+STATE_NAMES: tuple[str, ...] = ("x", "y", "psi", "u", "v", "r")
+
+_DOCK_HEADING = math.remainder(8.4, 2.0 * math.pi)  # 8.4 rad wrapped: 2.1168 (SPEC section 2)
+
+
+class ConfigError(ValueError):
+    """A learner configuration value is invalid; the message starts with the field name."""
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Configuration of the MPC-LSTD-based DPG learner (paper Algorithm 1, SPEC section 5)."""
+
+    # alpha of eq. new_theta; the paper gives no value: a conservative default
+    learning_rate: float = 1e-3
+    # m, episodes per update (paper: 10)
+    episodes_per_update: int = 10
+    # number of updates (paper: 13)
+    updates: int = 13
+    # discount of J and of the LSTD critic (paper Table 1: 1)
+    gamma: float = 1.0
+    # ridge added to the mean-form LSTD systems (eq. lstdq_1, lstdq_2)
+    ridge: float = 1e-6
+    # E_m over episodes: pooled sums (default) or the paper's per-episode average
+    averaging: Averaging = Averaging.POOLED
+    # cap on ||delta theta||_2 per update; None: no cap (paper)
+    trust_region: float | None = None
+    # cap on |delta theta_i| / max(|theta_i|, relative_change_floor); None: no cap (paper)
+    max_relative_change: float | None = None
+    relative_change_floor: float = 1.0
+    # box bounds of theta (order THETA_NAMES): weights >= 0, theta_d > 0, theta_g >= 0
+    theta_lower: tuple[float, ...] = (0.0,) * 8 + (-INF,) * 3 + (0.0, 1e-3, 0.0)
+    theta_upper: tuple[float, ...] = (INF,) * 14
+    # exploration e ~ N(0, (fraction * input range)^2) per input, times decay**update_index
+    exploration_std_fraction: float = 0.05
+    exploration_decay: float = 1.0
+    # last transition of a truncated episode: terminal (False) or bootstrapped (True)
+    bootstrap_truncated: bool = False
+    # checkpoint of theta and the learning history (JSON)
+    checkpoint_path: str = "runs/learner/checkpoint.json"
+    # state normalisation z = (s - offset) / scale before Phi (order STATE_NAMES);
+    # offset = dock pose, heading wrapped relative to it
+    state_offset: tuple[float, ...] = (21.3, 23.3, _DOCK_HEADING, 0.0, 0.0, 0.0)
+    state_scale: tuple[float, ...] = (25.0, 25.0, math.pi, 0.5, 0.5, 0.2)
+    angle_states: tuple[int, ...] = (2,)
+    # refuse an update whose episodes were collected with different theta versions
+    allow_mixed_theta_versions: bool = False
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    # -- construction ------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> LearnerConfig:
+        """Build from a mapping (e.g. parsed YAML); unknown keys are an error."""
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"LearnerConfig: expected a mapping, got {type(data).__name__}")
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(str(k) for k in data if k not in fields)
+        if unknown:
+            raise ConfigError(f"{unknown[0]}: unknown field (known: {', '.join(sorted(fields))})")
+        kwargs = {name: _coerce(name, value, fields[name]) for name, value in data.items()}
+        return cls(**kwargs)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path, *, preset: str | None = None) -> LearnerConfig:
+        """Load a YAML mapping of fields; ``preset`` (or a ``preset`` key) applies first."""
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot read ({exc})") from None
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{path}: invalid YAML ({exc})") from None
+        data = {} if data is None else data
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{path}: expected a mapping at the top level")
+        data = dict(data)
+        name = data.pop("preset", preset)
+        try:
+            base = {} if name is None else dict(_preset_overrides(name))
+            base.update(data)
+            return cls.from_dict(base)
+        except ConfigError as exc:
+            raise ConfigError(f"{exc} (in {path})") from None
+
+    @classmethod
+    def preset(cls, name: str, **overrides: Any) -> LearnerConfig:
+        """A named preset (``paper`` = the defaults, ``quick`` = tests and the demo)."""
+        data = dict(_preset_overrides(name))
+        data.update(overrides)
+        return cls.from_dict(data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain (YAML/JSON-friendly) mapping that ``from_dict`` reads back."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, Averaging):
+                value = value.value
+            elif isinstance(value, tuple):
+                value = list(value)
+            out[f.name] = value
+        return out
+
+    def exploration_std(self, input_range: Any, update_index: int) -> list[float]:
+        """Std of the exploration noise per input at ``update_index`` (0 = first batch)."""
+        ranges = [float(r) for r in input_range]
+        if any(not (math.isfinite(r) and r >= 0.0) for r in ranges):
+            raise ValueError("input_range: every entry must be finite and >= 0")
+        factor = self.exploration_std_fraction * self.exploration_decay ** int(update_index)
+        return [factor * r for r in ranges]
+
+
+#: Presets as overrides of the defaults (the defaults are the ``paper`` preset).
+PRESETS: dict[str, Mapping[str, Any]] = {
+    "paper": {},
+    "quick": {"episodes_per_update": 2, "updates": 2, "trust_region": 1.0},
+}
+
+
+def _preset_overrides(name: object) -> Mapping[str, Any]:
+    if name not in PRESETS:
+        raise ConfigError(f"preset: unknown preset {name!r} (known: {', '.join(PRESETS)})")
+    return PRESETS[name]  # type: ignore[index]
+
+
+def _coerce(name: str, value: Any, f: dataclasses.Field[Any]) -> Any:
+    """Convert a parsed value to the field's type; a clear error otherwise."""
+    default = f.default
+    if name == "averaging":
+        try:
+            return Averaging(value)
+        except ValueError:
+            choices = ", ".join(a.value for a in Averaging)
+            raise ConfigError(f"averaging: must be one of {choices}, got {value!r}") from None
+    if isinstance(default, tuple):
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{name}: expected a list, got {type(value).__name__}")
+        kind = int if name == "angle_states" else float
+        return tuple(_number(f"{name}[{i}]", v, kind) for i, v in enumerate(value))
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name}: expected true/false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        return _number(name, value, int)
+    if isinstance(default, float) or default is None:
+        return None if value is None else _number(name, value, float)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{name}: expected a string, got {value!r}")
+        return value
+    return value  # pragma: no cover - every field is handled above
+
+
+def _number(name: str, value: Any, kind: type) -> Any:
+    if isinstance(value, bool):
+        raise ConfigError(f"{name}: expected a number, got {value!r}")
+    if kind is int:
+        if isinstance(value, int):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        raise ConfigError(f"{name}: expected an integer, got {value!r}")
+    if isinstance(value, str) and value.strip().lower() in ("inf", "+inf", "-inf", ".inf", "-.inf"):
+        return -INF if value.strip().startswith("-") else INF
+    if isinstance(value, int | float):
+        return float(value)
+    raise ConfigError(f"{name}: expected a number, got {value!r}")
+
+
+def _fail(name: str, message: str, value: Any) -> None:
+    raise ConfigError(f"{name}: {message}, got {value!r}")
+
+
+def _validate(c: LearnerConfig) -> None:
+    if not (isinstance(c.learning_rate, int | float) and math.isfinite(c.learning_rate)) or (
+        c.learning_rate <= 0
+    ):
+        _fail("learning_rate", "must be a finite number > 0", c.learning_rate)
+    for name in ("episodes_per_update", "updates"):
+        value = getattr(c, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            _fail(name, "must be an integer >= 1", value)
+    if not (isinstance(c.gamma, int | float) and 0.0 < c.gamma <= 1.0):
+        _fail("gamma", "must be in (0, 1]", c.gamma)
+    if not (isinstance(c.ridge, int | float) and math.isfinite(c.ridge) and c.ridge >= 0.0):
+        _fail("ridge", "must be a finite number >= 0", c.ridge)
+    if not isinstance(c.averaging, Averaging):
+        _fail("averaging", f"must be one of {[a.value for a in Averaging]}", c.averaging)
+    for name in ("trust_region", "max_relative_change"):
+        value = getattr(c, name)
+        if value is not None and not (
+            isinstance(value, int | float) and math.isfinite(value) and value >= 0.0
+        ):
+            _fail(name, "must be None or a finite number >= 0", value)
+    if not (
+        isinstance(c.relative_change_floor, int | float)
+        and math.isfinite(c.relative_change_floor)
+        and c.relative_change_floor > 0.0
+    ):
+        _fail("relative_change_floor", "must be a finite number > 0", c.relative_change_floor)
+    _validate_bounds(c)
+    if not (
+        isinstance(c.exploration_std_fraction, int | float)
+        and math.isfinite(c.exploration_std_fraction)
+        and c.exploration_std_fraction > 0.0
+    ):
+        _fail("exploration_std_fraction", "must be a finite number > 0", c.exploration_std_fraction)
+    if not (isinstance(c.exploration_decay, int | float) and 0.0 < c.exploration_decay <= 1.0):
+        _fail("exploration_decay", "must be in (0, 1]", c.exploration_decay)
+    if not isinstance(c.checkpoint_path, str) or not c.checkpoint_path.strip():
+        _fail("checkpoint_path", "must be a non-empty path", c.checkpoint_path)
+    if len(c.state_offset) != len(c.state_scale) or not c.state_offset:
+        _fail(
+            "state_scale",
+            f"must have the length of state_offset ({len(c.state_offset)})",
+            c.state_scale,
+        )
+    if not all(math.isfinite(v) for v in c.state_offset):
+        _fail("state_offset", "must be finite", c.state_offset)
+    if not all(math.isfinite(v) and v > 0.0 for v in c.state_scale):
+        _fail("state_scale", "every entry must be finite and > 0", c.state_scale)
+    if not all(
+        isinstance(k, int) and not isinstance(k, bool) and 0 <= k < len(c.state_offset)
+        for k in c.angle_states
+    ):
+        _fail(
+            "angle_states", f"must be state indices in [0, {len(c.state_offset)})", c.angle_states
+        )
+    for name in ("bootstrap_truncated", "allow_mixed_theta_versions"):
+        if not isinstance(getattr(c, name), bool):
+            _fail(name, "must be true or false", getattr(c, name))
+
+
+def _validate_bounds(c: LearnerConfig) -> None:
+    lower, upper = c.theta_lower, c.theta_upper
+    if len(lower) != len(THETA_NAMES):
+        _fail("theta_lower", f"must have {len(THETA_NAMES)} entries (order {THETA_NAMES})", lower)
+    if len(upper) != len(THETA_NAMES):
+        _fail("theta_upper", f"must have {len(THETA_NAMES)} entries (order {THETA_NAMES})", upper)
+    for i, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
+        if math.isnan(lo) or lo == INF:
+            _fail(f"theta_lower[{i}]", "must be a number < inf", lo)
+        if math.isnan(hi) or hi == -INF:
+            _fail(f"theta_upper[{i}]", "must be a number > -inf", hi)
+        if lo > hi:
+            _fail(f"theta_upper[{i}]", f"must be >= theta_lower[{i}] = {lo}", hi)
+    d = THETA_NAMES.index("theta_d")
+    if not lower[d] > 0.0:
+        _fail(f"theta_lower[{d}]", "theta_d must stay > 0: its lower bound must be > 0", lower[d])
+
+
+def default_config() -> LearnerConfig:
+    """The defaults (the paper preset)."""
+    return LearnerConfig()
+
+
+__all__ = [
+    "PRESETS",
+    "STATE_NAMES",
+    "THETA_NAMES",
+    "ConfigError",
+    "LearnerConfig",
+    "default_config",
+]

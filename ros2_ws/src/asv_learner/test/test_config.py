@@ -1,0 +1,141 @@
+"""LearnerConfig: defaults, validation naming the field, dict/YAML loading, presets."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from asv_learner.config import PRESETS, THETA_NAMES, ConfigError, LearnerConfig
+from asv_learner.lstd import Averaging
+
+
+def test_defaults__paper_values_and_spec_bounds() -> None:
+    c = LearnerConfig()
+    assert (c.episodes_per_update, c.updates, c.gamma) == (10, 13, 1.0)
+    assert c.ridge == 1e-6 and c.exploration_std_fraction == 0.05
+    assert c.averaging is Averaging.POOLED
+    assert len(c.theta_lower) == len(c.theta_upper) == len(THETA_NAMES) == 14
+    d = THETA_NAMES.index("theta_d")
+    assert c.theta_lower[d] > 0.0
+    for i, name in enumerate(THETA_NAMES):
+        if name.startswith("theta_a"):
+            assert c.theta_lower[i] == -math.inf
+        else:
+            assert c.theta_lower[i] >= 0.0
+    assert c.state_offset[2] == pytest.approx(8.4 - 2 * math.pi)
+    assert len(c.state_offset) == len(c.state_scale) == 6
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("learning_rate", 0.0),
+        ("learning_rate", -1e-3),
+        ("episodes_per_update", 0),
+        ("updates", 0),
+        ("gamma", 0.0),
+        ("gamma", 1.01),
+        ("ridge", -1e-9),
+        ("trust_region", -1.0),
+        ("max_relative_change", -0.1),
+        ("exploration_std_fraction", 0.0),
+        ("exploration_decay", 1.5),
+        ("exploration_decay", 0.0),
+        ("checkpoint_path", ""),
+        ("state_scale", (1.0, 1.0, 1.0, 1.0, 1.0, 0.0)),
+        ("state_scale", (1.0,) * 5),
+        ("relative_change_floor", 0.0),
+        ("angle_states", (6,)),
+    ],
+)
+def test_validation__bad_value__error_names_the_field(field: str, value: object) -> None:
+    with pytest.raises(ConfigError, match=rf"^{field}"):
+        LearnerConfig(**{field: value})  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match=rf"^{field}"):
+        LearnerConfig.from_dict({field: list(value) if isinstance(value, tuple) else value})
+
+
+def test_validation__bounds() -> None:
+    d = THETA_NAMES.index("theta_d")
+    lower = list(LearnerConfig().theta_lower)
+    lower[d] = 0.0
+    with pytest.raises(ConfigError, match=rf"^theta_lower\[{d}\].*theta_d"):
+        LearnerConfig(theta_lower=tuple(lower))
+    with pytest.raises(ConfigError, match=r"^theta_lower: must have 14"):
+        LearnerConfig(theta_lower=(0.0,) * 13)
+    upper = list(LearnerConfig().theta_upper)
+    upper[0] = -1.0
+    with pytest.raises(ConfigError, match=r"^theta_upper\[0\]"):
+        LearnerConfig(theta_upper=tuple(upper))
+
+
+def test_from_dict__types_unknown_keys_and_infinities() -> None:
+    with pytest.raises(ConfigError, match="^learnin_rate: unknown field"):
+        LearnerConfig.from_dict({"learnin_rate": 0.1})
+    with pytest.raises(ConfigError, match="^updates: expected an integer"):
+        LearnerConfig.from_dict({"updates": 2.5})
+    with pytest.raises(ConfigError, match="^updates: expected a number"):
+        LearnerConfig.from_dict({"updates": True})
+    with pytest.raises(ConfigError, match="^gamma: expected a number"):
+        LearnerConfig.from_dict({"gamma": "high"})
+    with pytest.raises(ConfigError, match="^averaging: must be one of"):
+        LearnerConfig.from_dict({"averaging": "mean"})
+    with pytest.raises(ConfigError, match="^bootstrap_truncated"):
+        LearnerConfig.from_dict({"bootstrap_truncated": "yes"})
+    c = LearnerConfig.from_dict(
+        {
+            "updates": 3,
+            "averaging": "per_episode",
+            "theta_upper": ["inf"] * 13 + [2],
+            "trust_region": None,
+        }
+    )
+    assert c.updates == 3 and c.averaging is Averaging.PER_EPISODE
+    assert c.theta_upper[-1] == 2.0 and c.theta_upper[0] == math.inf
+
+
+def test_round_trip__to_dict_from_dict() -> None:
+    c = LearnerConfig(learning_rate=0.05, trust_region=0.3, averaging=Averaging.PER_EPISODE)
+    assert LearnerConfig.from_dict(c.to_dict()) == c
+
+
+def test_from_yaml__file_preset_and_errors(tmp_path: Path) -> None:
+    good = tmp_path / "learner.yaml"
+    good.write_text(
+        "preset: quick\nlearning_rate: 0.02\ntheta_upper: [.inf, .inf, .inf, .inf, "
+        ".inf, .inf, .inf, .inf, .inf, .inf, .inf, .inf, .inf, 3.0]\n"
+    )
+    c = LearnerConfig.from_yaml(good)
+    assert c.learning_rate == 0.02
+    assert c.episodes_per_update == PRESETS["quick"]["episodes_per_update"]
+    assert c.theta_upper[-1] == 3.0
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("gamma: 2.0\n")
+    with pytest.raises(ConfigError, match=r"^gamma: must be in \(0, 1\].*bad.yaml"):
+        LearnerConfig.from_yaml(bad)
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("gamma: [1.0\n")
+    with pytest.raises(ConfigError, match="invalid YAML"):
+        LearnerConfig.from_yaml(broken)
+    with pytest.raises(ConfigError, match="cannot read"):
+        LearnerConfig.from_yaml(tmp_path / "missing.yaml")
+    assert LearnerConfig.from_yaml(tmp_path / "learner.yaml", preset="paper").updates == 2
+
+
+def test_presets__are_overrides_of_the_defaults() -> None:
+    assert LearnerConfig.preset("paper") == LearnerConfig()
+    quick = LearnerConfig.preset("quick", learning_rate=0.5)
+    assert quick.learning_rate == 0.5
+    assert quick.episodes_per_update < LearnerConfig().episodes_per_update
+    with pytest.raises(ConfigError, match="^preset: unknown"):
+        LearnerConfig.preset("fast")
+
+
+def test_exploration_std__fraction_of_range_decaying() -> None:
+    c = LearnerConfig(exploration_decay=0.5)
+    assert c.exploration_std([200.0, 100.0], 0) == [10.0, 5.0]
+    assert c.exploration_std([200.0, 100.0], 2) == [2.5, 1.25]
+    with pytest.raises(ValueError):
+        c.exploration_std([math.inf], 0)
