@@ -18,26 +18,17 @@ from typing import Any
 import yaml
 
 from asv_learner.lstd import Averaging
+from asv_mpc_controller.theta import THETA, THETA_LOWER, THETA_UPPER
 
 INF = math.inf
 
-#: Order of theta (SPEC section 4, PolicySensitivity.msg).
-THETA_NAMES: tuple[str, ...] = (
-    "theta_l_1",
-    "theta_l_2",
-    "theta_eta_1",
-    "theta_eta_2",
-    "theta_eta_3",
-    "theta_nu_1",
-    "theta_nu_2",
-    "theta_nu_3",
-    "theta_a_1",
-    "theta_a_2",
-    "theta_a_3",
-    "theta_kappa",
-    "theta_d",
-    "theta_g",
-)
+#: Order of theta (SPEC section 4, PolicySensitivity.msg), as the controller labels it.
+THETA_NAMES: tuple[str, ...] = tuple(THETA.labels())
+
+#: The controller's admissible theta box (its set-parameters callback rejects anything
+#: outside): the learner's default projection bounds, and the limit of any configured ones.
+CONTROLLER_THETA_LOWER: tuple[float, ...] = tuple(float(v) for v in THETA_LOWER)
+CONTROLLER_THETA_UPPER: tuple[float, ...] = tuple(float(v) for v in THETA_UPPER)
 
 #: State order of the vessel (VesselState.msg): [x, y, psi, u, v, r].
 STATE_NAMES: tuple[str, ...] = ("x", "y", "psi", "u", "v", "r")
@@ -70,9 +61,10 @@ class LearnerConfig:
     # cap on |delta theta_i| / max(|theta_i|, relative_change_floor); None: no cap (paper)
     max_relative_change: float | None = None
     relative_change_floor: float = 1.0
-    # box bounds of theta (order THETA_NAMES): weights >= 0, theta_d > 0, theta_g >= 0
-    theta_lower: tuple[float, ...] = (0.0,) * 8 + (-INF,) * 3 + (0.0, 1e-3, 0.0)
-    theta_upper: tuple[float, ...] = (INF,) * 14
+    # box bounds of theta (order THETA_NAMES): weights >= 0, theta_d > 0, theta_g >= 0;
+    # default: the controller's own box, which configured bounds may only narrow
+    theta_lower: tuple[float, ...] = CONTROLLER_THETA_LOWER
+    theta_upper: tuple[float, ...] = CONTROLLER_THETA_UPPER
     # exploration e ~ N(0, (fraction * input range)^2) per input, times decay**update_index
     exploration_std_fraction: float = 0.05
     exploration_decay: float = 1.0
@@ -89,6 +81,16 @@ class LearnerConfig:
     allow_mixed_theta_versions: bool = False
 
     def __post_init__(self) -> None:
+        # accept lists for tuple fields and the averaging mode by name, as a YAML would give
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(f.default, tuple) and isinstance(value, list):
+                object.__setattr__(self, f.name, tuple(value))
+        if isinstance(self.averaging, str) and not isinstance(self.averaging, Averaging):
+            try:
+                object.__setattr__(self, "averaging", Averaging(self.averaging))
+            except ValueError:
+                pass  # reported by _validate with the field name
         _validate(self)
 
     # -- construction ------------------------------------------------------------------------
@@ -106,7 +108,8 @@ class LearnerConfig:
 
     @classmethod
     def from_yaml(cls, path: str | Path, *, preset: str | None = None) -> LearnerConfig:
-        """Load a YAML mapping of fields; ``preset`` (or a ``preset`` key) applies first."""
+        """Load a YAML mapping of fields over a preset: the file's ``preset`` key if it has
+        one, else the ``preset`` argument, else the defaults."""
         try:
             text = Path(path).read_text(encoding="utf-8")
         except OSError as exc:
@@ -290,6 +293,19 @@ def _validate_bounds(c: LearnerConfig) -> None:
             _fail(f"theta_upper[{i}]", "must be a number > -inf", hi)
         if lo > hi:
             _fail(f"theta_upper[{i}]", f"must be >= theta_lower[{i}] = {lo}", hi)
+    for i, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
+        if lo < CONTROLLER_THETA_LOWER[i]:
+            _fail(
+                f"theta_lower[{i}]",
+                f"{THETA_NAMES[i]} below the controller's bound {CONTROLLER_THETA_LOWER[i]}",
+                lo,
+            )
+        if hi > CONTROLLER_THETA_UPPER[i]:
+            _fail(
+                f"theta_upper[{i}]",
+                f"{THETA_NAMES[i]} above the controller's bound {CONTROLLER_THETA_UPPER[i]}",
+                hi,
+            )
     d = THETA_NAMES.index("theta_d")
     if not lower[d] > 0.0:
         _fail(f"theta_lower[{d}]", "theta_d must stay > 0: its lower bound must be > 0", lower[d])
@@ -301,6 +317,8 @@ def default_config() -> LearnerConfig:
 
 
 __all__ = [
+    "CONTROLLER_THETA_LOWER",
+    "CONTROLLER_THETA_UPPER",
     "PRESETS",
     "STATE_NAMES",
     "THETA_NAMES",

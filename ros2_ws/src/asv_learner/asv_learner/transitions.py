@@ -272,7 +272,7 @@ class Episode:
         return bool(np.all(np.isfinite(self.stage_costs)))
 
     @property
-    def J(self) -> float:  # noqa: N802 - the paper's name (eq. J with gamma = 1)
+    def J(self) -> float:  # the paper's name (eq. J, gamma = 1)
         """Sum of the stage costs (NaN if a stage cost is missing, see ``complete``)."""
         return float(np.sum(self.stage_costs))
 
@@ -518,7 +518,7 @@ class TransitionAssembler:
         self.counters = AssemblerCounters()
         self.log: deque[Exclusion] = deque(maxlen=log_size)
         self._pending: dict[int, _Pending] = {}
-        self._finalised: set[int] = set()
+        self._finalised: dict[int, int | None] = {}  # episode -> its done step
         self._finished: list[Episode] = []
 
     # -- bookkeeping -------------------------------------------------------------------------
@@ -623,10 +623,12 @@ class TransitionAssembler:
         except TransitionError as exc:
             return self._reject(None, -1, -1, ExclusionReason.INVALID, f"policy: {exc}")
         if episode in self._finalised:
+            if step == self._finalised[episode]:
+                return []  # a policy output at the final state has no transition: not an error
             return self._reject(None, episode, step, ExclusionReason.LATE, "policy")
         pending = self._open(episode)
         if pending.done_step is not None and step == pending.done_step:
-            return []  # a policy output at the final state has no transition: not an error
+            return []  # as above
         try:
             ok = _flag(solver_ok, "solver_ok")
             pi = _array(policy_action, "policy_action", 1, finite=ok)
@@ -725,7 +727,7 @@ class TransitionAssembler:
         pending = self._pending.pop(episode, None)
         if pending is None:
             raise KeyError(f"episode {episode} is not pending")
-        self._finalised.add(episode)
+        self._finalised[episode] = pending.done_step
         builder = pending.builder
         if pending.done_step is not None:
             k_len = pending.done_step

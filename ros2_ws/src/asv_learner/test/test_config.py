@@ -6,9 +6,11 @@ import math
 from pathlib import Path
 
 import pytest
+import yaml
 
 from asv_learner.config import PRESETS, THETA_NAMES, ConfigError, LearnerConfig
 from asv_learner.lstd import Averaging
+from asv_mpc_controller.theta import THETA, THETA_LOWER, THETA_UPPER
 
 
 def test_defaults__paper_values_and_spec_bounds() -> None:
@@ -21,9 +23,12 @@ def test_defaults__paper_values_and_spec_bounds() -> None:
     assert c.theta_lower[d] > 0.0
     for i, name in enumerate(THETA_NAMES):
         if name.startswith("theta_a"):
-            assert c.theta_lower[i] == -math.inf
+            assert c.theta_lower[i] < 0.0 < c.theta_upper[i]  # a model force: either sign
         else:
-            assert c.theta_lower[i] >= 0.0
+            assert c.theta_lower[i] >= 0.0  # weights, theta_g
+    # the defaults are the controller's admissible box: every projected theta is accepted
+    assert c.theta_lower == tuple(THETA_LOWER) and c.theta_upper == tuple(THETA_UPPER)
+    assert THETA_NAMES == tuple(THETA.labels())
     assert c.state_offset[2] == pytest.approx(8.4 - 2 * math.pi)
     assert len(c.state_offset) == len(c.state_scale) == 6
 
@@ -69,6 +74,14 @@ def test_validation__bounds() -> None:
     upper[0] = -1.0
     with pytest.raises(ConfigError, match=r"^theta_upper\[0\]"):
         LearnerConfig(theta_upper=tuple(upper))
+    g = THETA_NAMES.index("theta_g")
+    upper = list(LearnerConfig().theta_upper)
+    upper[g] = math.inf  # wider than the controller accepts
+    with pytest.raises(ConfigError, match=rf"^theta_upper\[{g}\].*controller"):
+        LearnerConfig(theta_upper=tuple(upper))
+    narrow = list(LearnerConfig().theta_upper)
+    narrow[g] = 0.8
+    assert LearnerConfig(theta_upper=tuple(narrow)).theta_upper[g] == 0.8
 
 
 def test_from_dict__types_unknown_keys_and_infinities() -> None:
@@ -84,16 +97,19 @@ def test_from_dict__types_unknown_keys_and_infinities() -> None:
         LearnerConfig.from_dict({"averaging": "mean"})
     with pytest.raises(ConfigError, match="^bootstrap_truncated"):
         LearnerConfig.from_dict({"bootstrap_truncated": "yes"})
-    c = LearnerConfig.from_dict(
-        {
-            "updates": 3,
-            "averaging": "per_episode",
-            "theta_upper": ["inf"] * 13 + [2],
-            "trust_region": None,
-        }
-    )
+    c = LearnerConfig.from_dict({"updates": 3, "averaging": "per_episode", "trust_region": None})
     assert c.updates == 3 and c.averaging is Averaging.PER_EPISODE
-    assert c.theta_upper[-1] == 2.0 and c.theta_upper[0] == math.inf
+    assert c.trust_region is None
+    # "-inf" is read as a number (and then refused: the controller's box is finite)
+    with pytest.raises(ConfigError, match=r"^theta_lower\[0\].*got -inf"):
+        LearnerConfig.from_dict({"theta_lower": ["-inf"] * 14})
+
+
+def test_direct_construction__accepts_lists_and_mode_names() -> None:
+    c = LearnerConfig(state_scale=[1.0] * 6, averaging="per_episode")  # type: ignore[arg-type]
+    assert c.state_scale == (1.0,) * 6 and c.averaging is Averaging.PER_EPISODE
+    with pytest.raises(ConfigError, match="^averaging"):
+        LearnerConfig(averaging="median")  # type: ignore[arg-type]
 
 
 def test_round_trip__to_dict_from_dict() -> None:
@@ -103,14 +119,14 @@ def test_round_trip__to_dict_from_dict() -> None:
 
 def test_from_yaml__file_preset_and_errors(tmp_path: Path) -> None:
     good = tmp_path / "learner.yaml"
+    upper = [float(v) for v in THETA_UPPER[:-1]] + [0.9]
     good.write_text(
-        "preset: quick\nlearning_rate: 0.02\ntheta_upper: [.inf, .inf, .inf, .inf, "
-        ".inf, .inf, .inf, .inf, .inf, .inf, .inf, .inf, .inf, 3.0]\n"
+        yaml.safe_dump({"preset": "quick", "learning_rate": 0.02, "theta_upper": upper})
     )
     c = LearnerConfig.from_yaml(good)
     assert c.learning_rate == 0.02
     assert c.episodes_per_update == PRESETS["quick"]["episodes_per_update"]
-    assert c.theta_upper[-1] == 3.0
+    assert c.theta_upper[-1] == 0.9
     bad = tmp_path / "bad.yaml"
     bad.write_text("gamma: 2.0\n")
     with pytest.raises(ConfigError, match=r"^gamma: must be in \(0, 1\].*bad.yaml"):

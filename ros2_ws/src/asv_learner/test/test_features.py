@@ -68,6 +68,9 @@ def test_state_normalizer__affine_and_wraps_heading() -> None:
     d = norm(states)[:, 2] * np.pi
     assert np.all(d > -np.pi) and np.all(d <= np.pi + 1e-12)
     np.testing.assert_allclose(np.cos(d), np.cos(psi - 2.0), atol=1e-12)
+    # the seam itself: +-pi both map to +pi
+    seam = StateNormalizer(offset=[0.0], scale=[1.0], angle_indices=[0])
+    np.testing.assert_array_equal(seam(np.array([[np.pi], [-np.pi]]))[:, 0], [np.pi, np.pi])
 
 
 @pytest.mark.parametrize(

@@ -294,11 +294,12 @@ def test_assembler__late_invalid_and_terminal_policy_messages() -> None:
     asm = TransitionAssembler()
     feed(asm, messages(0, length))
     assert asm.pop_episodes()
-    # a policy output for the final state is expected traffic, not an anomaly
+    # a policy output for the final state is expected traffic, not an anomaly, even late
     assert asm.add_policy(*policy_msg(0, length)[1:]) == []
-    assert asm.counters.late == 1  # it arrived after the episode closed
+    no_anomalies(asm)
     assert asm.add_state(*state_msg(0, 1, length)[1:]) == []
-    assert asm.counters.late == 2
+    assert asm.add_policy(*policy_msg(0, 1)[1:]) == []
+    assert asm.counters.late == 2  # they arrived after the episode closed
 
     asm2 = TransitionAssembler()
     msgs = messages(1, length)
