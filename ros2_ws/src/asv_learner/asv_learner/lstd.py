@@ -82,6 +82,17 @@ def _data(episodes: Sequence[Episode]) -> list[EpisodeArrays]:
     data = [e.arrays for e in episodes if e.transitions]
     if not data:
         raise LstdError("no transitions in the given episodes")
+    first = data[0]
+    for d in data[1:]:
+        if (
+            d.states.shape[1:] != first.states.shape[1:]
+            or d.policy_sensitivities.shape[1:] != first.policy_sensitivities.shape[1:]
+        ):
+            raise LstdError(
+                f"episodes differ in shape: states {d.states.shape[1:]} vs "
+                f"{first.states.shape[1:]}, policy_sensitivity {d.policy_sensitivities.shape[1:]}"
+                f" vs {first.policy_sensitivities.shape[1:]}"
+            )
     return data
 
 

@@ -91,6 +91,24 @@ def test_lstd_critic__ridge_and_errors() -> None:
         lstd_critic(
             [Episode(episode=0, transitions=(), stage_costs=[])], one_hot, gamma=1.0, ridge=1e-6
         )
+    other = Transition(
+        episode=1,
+        step=0,
+        state=[0.0, 0.0],
+        policy_action=[0.0],
+        action=[0.0],
+        stage_cost=1.0,
+        next_state=[0.0, 0.0],
+        policy_sensitivity=[[0.0]],
+        terminal=True,
+    )
+    with pytest.raises(LstdError, match="differ in shape"):
+        lstd_critic(
+            [ep, Episode(episode=1, transitions=(other,), stage_costs=[1.0])],
+            lambda s: np.ones((len(s), 1)),
+            gamma=1.0,
+            ridge=1e-6,
+        )
     with pytest.raises(ValueError, match="gamma"):
         lstd_critic([ep], one_hot, gamma=0.0, ridge=1e-6)
     with pytest.raises(ValueError, match="ridge"):
