@@ -24,7 +24,7 @@ def finite_difference_sensitivity(
     theta: np.ndarray,
     reference: np.ndarray,
     solution: MpcSolution,
-    rel_step: float = 1e-4,
+    rel_step: float = 1e-5,
 ) -> tuple[np.ndarray, bool]:
     """d pi / d theta by central differences, each re-solve warm-started from ``solution``.
 
