@@ -1,0 +1,382 @@
+"""MCAP files in rosbag2's layout, one per episode, and the routing of messages to them.
+
+``McapEpisodeWriter`` writes one file: profile ``ros2``, one schema per type (``pkg/msg/Type``,
+encoding ``ros2msg``, the full definition text), one channel per topic (encoding ``cdr``,
+``offered_qos_profiles`` metadata empty: readers then use their defaults), log/publish
+times in ns. Chunk boundaries are ours: a chunk is closed, written and flushed to the OS
+once its messages reach ``chunk_size`` bytes (and on ``flush()``), so a killed process loses
+at most the open chunk. CRCs of chunks, data section and summary are written.
+
+``EpisodeRecorder`` routes raw CDR messages by episode id to ``episode_NNNN.mcap`` files in a
+run folder (messages without an episode go to ``learning.mcap``), closes an episode's file
+once it has ended (its ``done`` state was recorded, or a later episode started) and
+``grace_period`` seconds passed without a message of it, flushes open chunks at least every
+``flush_period`` seconds (so a crash loses at most that much of a slow episode), counts
+everything and writes ``recording.json``. ROS-free: the caller extracts episode, step and done.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from collections import Counter
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO
+
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+
+from asv_bringup.msg_definitions import full_definition
+
+COMPRESSIONS = {
+    "none": CompressionType.NONE,
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+}
+MESSAGE_OVERHEAD = 31  # bytes of a Message record besides its data
+LIBRARY = f"asv_bringup recorder; {LIBRARY_IDENTIFIER}"
+
+
+class McapEpisodeWriter:
+    """One MCAP file in rosbag2's layout; ``counts`` per topic; ``close()`` writes the footer."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        topics: Mapping[str, str],
+        *,
+        chunk_size: int = 128 * 1024,
+        compression: str = "none",
+        definitions: Callable[[str], str] = full_definition,
+    ) -> None:
+        if chunk_size < 1:
+            raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
+        self.path = Path(path)
+        self.chunk_size = chunk_size
+        self.counts: dict[str, int] = {topic: 0 for topic in topics}
+        self.chunks_flushed = 0
+        self._file: BinaryIO = open(self.path, "xb")  # never overwrite; closed in close()
+        try:
+            self._start(topics, compression, definitions)
+        except BaseException:
+            self._file.close()
+            raise
+        self._pending = 0
+        self.closed = False
+
+    def _start(
+        self, topics: Mapping[str, str], compression: str, definitions: Callable[[str], str]
+    ) -> None:
+        self._writer = Writer(
+            self._file,
+            chunk_size=sys.maxsize,  # chunks are closed by this class, see _after_write
+            compression=COMPRESSIONS[compression],
+            enable_data_crcs=True,
+        )
+        self._writer.start(profile="ros2", library=LIBRARY)
+        self._file.flush()  # magic and header on disk: the file is a readable prefix from now
+        self._channels: dict[str, int] = {}
+        schemas: dict[str, int] = {}
+        for topic, type_name in topics.items():
+            if type_name not in schemas:
+                text = definitions(type_name).encode()
+                schemas[type_name] = self._writer.register_schema(type_name, "ros2msg", text)
+            self._channels[topic] = self._writer.register_channel(
+                topic, "cdr", schemas[type_name], {"offered_qos_profiles": ""}
+            )
+
+    def write(
+        self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None
+    ) -> None:
+        """Append one serialized message (raw CDR bytes) of ``topic``."""
+        if self.closed:
+            raise ValueError(f"{self.path.name}: written after close")
+        channel = self._channels.get(topic)
+        if channel is None:
+            raise KeyError(f"{self.path.name}: topic {topic!r} not registered")
+        self.counts[topic] += 1
+        publish = log_time_ns if publish_time_ns is None else publish_time_ns
+        self._writer.add_message(channel, log_time_ns, bytes(data), publish, self.counts[topic])
+        self._pending += len(data) + MESSAGE_OVERHEAD
+        if self._pending >= self.chunk_size:
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk (if any message is in it) and hand everything to the OS."""
+        if self._pending and not self.closed:
+            self._writer.flush()
+            self._pending = 0
+            self.chunks_flushed += 1
+
+    def close(self, metadata: Mapping[str, str] | None = None) -> dict[str, int]:
+        """Write the last chunk, ``metadata`` (a record named ``asv_recording``), summary and
+        footer; returns the counts. Idempotent."""
+        if not self.closed:
+            try:
+                if metadata:
+                    self._writer.add_metadata("asv_recording", dict(metadata))
+                self._writer.finish()
+            finally:
+                self.closed = True
+                self._file.close()
+        return dict(self.counts)
+
+
+@dataclass
+class EpisodeFile:
+    """An episode's file and its bookkeeping (times are of the recorder's monotonic clock)."""
+
+    episode: int
+    writer: McapEpisodeWriter
+    last_message: float
+    ended_at: float | None = None
+    done: bool = False
+    close_reason: str = ""
+    last_step: dict[str, int] = field(default_factory=dict)
+    step_gaps: Counter[str] = field(default_factory=Counter)
+    step_repeats: Counter[str] = field(default_factory=Counter)
+    late: Counter[str] = field(default_factory=Counter)
+    first_log_ns: int | None = None
+    last_log_ns: int | None = None
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "file": self.writer.path.name,
+            "counts": dict(self.writer.counts),
+            "messages": sum(self.writer.counts.values()),
+            "done_recorded": self.done,
+            "closed": self.writer.closed,
+            "close_reason": self.close_reason,
+            "step_gaps": dict(self.step_gaps),
+            "step_repeats": dict(self.step_repeats),
+            "late_not_written": dict(self.late),
+            "first_log_time_ns": self.first_log_ns,
+            "last_log_time_ns": self.last_log_ns,
+        }
+
+
+class EpisodeRecorder:
+    """Routes messages to one file per episode; see the module docstring for the policy."""
+
+    def __init__(
+        self,
+        run_dir: str | Path,
+        episode_topics: Mapping[str, str],
+        other_topics: Mapping[str, str] | None = None,
+        *,
+        chunk_size: int = 128 * 1024,
+        compression: str = "none",
+        grace_period: float = 2.0,
+        flush_period: float = 5.0,
+        other_file: str = "learning.mcap",
+        clock: Callable[[], float] = time.monotonic,
+        definitions: Callable[[str], str] = full_definition,
+    ) -> None:
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.episode_topics = dict(episode_topics)
+        self.other_topics = dict(other_topics or {})
+        self.chunk_size, self.compression = chunk_size, compression
+        self.grace_period, self.flush_period = grace_period, flush_period
+        self.other_file = other_file
+        self.clock = clock
+        self._definitions = definitions
+        self.episodes: dict[int, EpisodeFile] = {}
+        self.other: McapEpisodeWriter | None = None
+        self.received: Counter[str] = Counter()
+        self.late: Counter[str] = Counter()
+        self.lost: Counter[str] = Counter()
+        self.errors: Counter[str] = Counter()
+        self.closed = False
+        self._last_flush = clock()
+
+    # --- recording -----------------------------------------------------------------------
+    def record(
+        self,
+        topic: str,
+        data: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+        *,
+        episode: int | None = None,
+        step: int | None = None,
+        done: bool = False,
+    ) -> str:
+        """Record one message; returns "written", "late" (its episode's file is closed) or
+        "error" (the write failed; counted in ``errors``)."""
+        self.received[topic] += 1
+        now = self.clock()
+        try:
+            if episode is None:
+                self._other_writer().write(topic, data, log_time_ns, publish_time_ns)
+                self._other_writer().flush()  # rare messages (one per batch): each one on disk
+                return "written"
+            ep = self.episodes.get(episode) or self._open(episode, now)
+            if ep.writer.closed:
+                ep.late[topic] += 1
+                self.late[topic] += 1
+                return "late"
+            ep.writer.write(topic, data, log_time_ns, publish_time_ns)
+        except (OSError, ValueError, LookupError) as exc:
+            self.errors[f"{topic}: {type(exc).__name__}: {exc}"] += 1
+            return "error"
+        ep.last_message = now
+        ep.first_log_ns = log_time_ns if ep.first_log_ns is None else ep.first_log_ns
+        ep.last_log_ns = log_time_ns
+        if step is not None:
+            self._track_step(ep, topic, step)
+        if done and not ep.done:
+            ep.done = True
+            ep.ended_at = now
+        return "written"
+
+    def count_lost(self, topic: str, count: int) -> None:
+        """Messages the middleware reports lost before they reached the recorder."""
+        self.lost[topic] += count
+
+    @staticmethod
+    def _track_step(ep: EpisodeFile, topic: str, step: int) -> None:
+        last = ep.last_step.get(topic)
+        if last is not None:
+            if step > last + 1:
+                ep.step_gaps[topic] += step - last - 1
+            elif step <= last:
+                ep.step_repeats[topic] += 1
+        ep.last_step[topic] = max(step, last if last is not None else step)
+
+    def _open(self, episode: int, now: float) -> EpisodeFile:
+        for other in self.episodes.values():  # a later episode started: earlier ones ended
+            if other.episode < episode and other.ended_at is None:
+                other.ended_at = now
+        path = self._free_path(f"episode_{episode:04d}")
+        writer = McapEpisodeWriter(
+            path,
+            self.episode_topics,
+            chunk_size=self.chunk_size,
+            compression=self.compression,
+            definitions=self._definitions,
+        )
+        ep = EpisodeFile(episode=episode, writer=writer, last_message=now)
+        self.episodes[episode] = ep
+        return ep
+
+    def _other_writer(self) -> McapEpisodeWriter:
+        if self.other is None:
+            stem = self.other_file.removesuffix(".mcap")
+            self.other = McapEpisodeWriter(
+                self._free_path(stem),
+                self.other_topics,
+                chunk_size=self.chunk_size,
+                compression=self.compression,
+                definitions=self._definitions,
+            )
+        return self.other
+
+    def _free_path(self, stem: str) -> Path:
+        """``<stem>.mcap`` in the run folder, or ``<stem>-N.mcap``: never overwrite a file."""
+        path, n = self.run_dir / f"{stem}.mcap", 0
+        while path.exists():
+            n += 1
+            path = self.run_dir / f"{stem}-{n}.mcap"
+        return path
+
+    # --- closing -------------------------------------------------------------------------
+    def poll(self) -> list[int]:
+        """Close every ended episode whose grace period passed (returns their ids); flush
+        the open chunks when ``flush_period`` passed since the last time (0: never)."""
+        now = self.clock()
+        if self.flush_period > 0 and now - self._last_flush >= self.flush_period:
+            self._last_flush = now
+            for ep in self.episodes.values():
+                if not ep.writer.closed:
+                    self._flush(ep)
+        closed = []
+        for ep in self.episodes.values():
+            if ep.writer.closed or ep.ended_at is None:
+                continue
+            if now - max(ep.ended_at, ep.last_message) >= self.grace_period:
+                self._close(ep, "done" if ep.done else "later episode started")
+                closed.append(ep.episode)
+        if closed:
+            self.write_summary()
+        return closed
+
+    def _flush(self, ep: EpisodeFile) -> None:
+        try:
+            ep.writer.flush()
+        except OSError as exc:
+            self.errors[f"{ep.writer.path.name}: flush: {exc}"] += 1
+
+    def _close(self, ep: EpisodeFile, reason: str) -> None:
+        ep.close_reason = reason
+        meta = {"episode": str(ep.episode), "done_recorded": str(ep.done).lower()}
+        meta["close_reason"] = reason
+        meta["counts"] = json.dumps(ep.writer.counts, sort_keys=True)
+        try:
+            ep.writer.close(meta)
+        except OSError as exc:
+            self.errors[f"{ep.writer.path.name}: close: {exc}"] += 1
+
+    def close(self) -> None:
+        """Close every open file (reason "shutdown") and write ``recording.json``."""
+        if self.closed:
+            return
+        for ep in self.episodes.values():
+            if not ep.writer.closed:
+                self._close(ep, "shutdown")
+        if self.other is not None:
+            self.other.close()
+        self.closed = True
+        self.write_summary()
+
+    # --- statistics ----------------------------------------------------------------------
+    @property
+    def stats(self) -> dict[str, Any]:
+        """Counts per topic per episode, late/lost messages and errors (JSON-serialisable)."""
+        return {
+            "run_dir": str(self.run_dir),
+            "topics": {**self.episode_topics, **self.other_topics},
+            "episodes": {str(k): ep.summary() for k, ep in sorted(self.episodes.items())},
+            "learning": None
+            if self.other is None
+            else {
+                "file": self.other.path.name,
+                "counts": dict(self.other.counts),
+                "closed": self.other.closed,
+            },
+            "received": dict(self.received),
+            "late_not_written": dict(self.late),
+            "lost_in_middleware": dict(self.lost),
+            "errors": dict(self.errors),
+            "closed": self.closed,
+        }
+
+    def summary(self) -> str:
+        """One line per episode plus the totals, for logs."""
+        lines = []
+        for k, ep in sorted(self.episodes.items()):
+            counts = ", ".join(f"{t} {n}" for t, n in ep.writer.counts.items())
+            state = f"closed ({ep.close_reason})" if ep.writer.closed else "open"
+            lines.append(f"episode {k}: {ep.writer.path.name} {state}: {counts}")
+        if self.other is not None:
+            counts = ", ".join(f"{t} {n}" for t, n in self.other.counts.items())
+            lines.append(f"{self.other.path.name}: {counts}")
+        lines.append(
+            f"received {sum(self.received.values())}, late {sum(self.late.values())}, "
+            f"lost {sum(self.lost.values())}, errors {sum(self.errors.values())}"
+        )
+        return "\n".join(lines)
+
+    def write_summary(self) -> Path:
+        """Write ``recording.json`` atomically (temp file + rename)."""
+        path = self.run_dir / "recording.json"
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(self.stats, indent=2, sort_keys=True) + "\n")
+        os.replace(tmp, path)
+        return path
+
+
+__all__ = ["COMPRESSIONS", "EpisodeFile", "EpisodeRecorder", "McapEpisodeWriter"]

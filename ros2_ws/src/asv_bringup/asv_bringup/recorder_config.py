@@ -1,0 +1,107 @@
+"""Recorder settings: the single source of the recorder node's parameters and defaults.
+
+Field ``metadata`` becomes the ROS parameter descriptor (``asv_sim.ros_params``); the
+``__post_init__`` checks are what the node's set-parameters callback runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from asv_bringup.msg_definitions import MessageDefinitionError, split_type
+from asv_sim.config_io import require
+
+DEFAULT_TOPICS = ("vessel_state", "thruster_command", "policy_sensitivity", "learning_update")
+DEFAULT_TYPES = (
+    "asv_msgs/msg/VesselState",
+    "asv_msgs/msg/ThrusterCommand",
+    "asv_msgs/msg/PolicySensitivity",
+    "asv_msgs/msg/LearningUpdate",
+)
+
+
+def _meta(description: str, read_only: bool = True, **extra: Any) -> dict[str, Any]:
+    return {"description": description, "read_only": read_only, **extra}
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """What the recorder subscribes to and how it writes the episode files."""
+
+    run_dir: str = field(
+        default="runs/recordings/%Y%m%d-%H%M%S",
+        metadata=_meta("run folder of the episode files; strftime codes expand at start"),
+    )
+    topics: tuple[str, ...] = field(
+        default=DEFAULT_TOPICS, metadata=_meta("topics to record (relative names resolve)")
+    )
+    types: tuple[str, ...] = field(
+        default=DEFAULT_TYPES, metadata=_meta("message type (pkg/msg/Type) of each topic")
+    )
+    chunk_size: int = field(
+        default=128 * 1024,
+        metadata=_meta(
+            "bytes of messages per MCAP chunk; a crash loses at most the open chunk",
+            range=(1024, 64 * 1024 * 1024),
+        ),
+    )
+    compression: Literal["none", "zstd", "lz4"] = field(
+        default="none", metadata=_meta("chunk compression")
+    )
+    grace_period: float = field(
+        default=2.0,
+        metadata=_meta(
+            "seconds an ended episode's file stays open after its last message",
+            read_only=False,
+            range=(0.0, 3600.0),
+        ),
+    )
+    flush_period: float = field(
+        default=5.0,
+        metadata=_meta(
+            "seconds between flushes of the open chunks (0: only when a chunk is full)",
+            read_only=False,
+            range=(0.0, 3600.0),
+        ),
+    )
+    qos_depth: int = field(
+        default=1000,
+        metadata=_meta("keep-last depth of the reliable subscriptions", range=(1000, 1000000)),
+    )
+    learning_file: str = field(
+        default="learning.mcap",
+        metadata=_meta("file (in run_dir) of the topics whose type has no episode field"),
+    )
+
+    def __post_init__(self) -> None:
+        require(bool(self.run_dir.strip()), "run_dir", "must not be empty")
+        require(len(self.topics) > 0, "topics", "must name at least one topic")
+        require(all(t.strip() for t in self.topics), "topics", "names must not be empty")
+        require(len(set(self.topics)) == len(self.topics), "topics", "must be unique")
+        require(
+            len(self.types) == len(self.topics),
+            "types",
+            f"needs one type per topic ({len(self.topics)}), got {len(self.types)}",
+        )
+        for name in self.types:
+            try:
+                split_type(name)
+            except MessageDefinitionError as exc:
+                require(False, "types", str(exc))
+        require(1024 <= self.chunk_size <= 64 * 1024 * 1024, "chunk_size", "must be 1 KiB-64 MiB")
+        require(0.0 <= self.grace_period <= 3600.0, "grace_period", "must be in [0, 3600] s")
+        require(0.0 <= self.flush_period <= 3600.0, "flush_period", "must be in [0, 3600] s")
+        require(self.qos_depth >= 1000, "qos_depth", "must be >= 1000 (lockstep must not drop)")
+        require(
+            self.learning_file.endswith(".mcap") and "/" not in self.learning_file,
+            "learning_file",
+            "must be a file name ending in .mcap",
+        )
+
+    @property
+    def topic_types(self) -> dict[str, str]:
+        return dict(zip(self.topics, self.types, strict=True))
+
+
+__all__ = ["DEFAULT_TOPICS", "DEFAULT_TYPES", "RecorderConfig"]

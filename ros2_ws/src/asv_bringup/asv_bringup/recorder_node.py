@@ -1,0 +1,269 @@
+"""Recorder node: raw (wire-format CDR) subscriptions feeding an ``EpisodeRecorder``.
+
+Topics whose type has a ``uint32 episode`` field go to ``episode_NNNN.mcap`` of their
+episode; the others (LearningUpdate) to ``learning.mcap``. The episode id (and step) is read
+straight from the CDR bytes when the type starts with ``Header header, uint32 episode,
+uint32 step``; types with a ``done`` field (VesselState) are deserialized to read it. An
+episode's file closes ``grace_period`` s after the episode ended (its ``done`` state, or a
+later episode's first message) and its last message; messages arriving later are counted
+as late, not written. ``recording.json`` in the run folder is rewritten at every close and
+at shutdown. SIGINT/SIGTERM: ``main`` stops spinning, drains the messages already delivered
+to the subscriptions (until quiet for 0.2 s, at most 3 s), then closes every open file.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import struct
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
+
+from asv_bringup.mcap_episode_writer import EpisodeRecorder
+from asv_bringup.msg_definitions import MessageDefinitionError, full_definition, import_type
+from asv_bringup.recorder_config import RecorderConfig
+from asv_sim.config_io import ConfigError
+from asv_sim.ros_params import ConfigParameters
+
+Extractor = Callable[[bytes], tuple[int | None, int | None, bool]]
+_HEADER_EPISODE_STEP = [("header", "std_msgs/Header"), ("episode", "uint32"), ("step", "uint32")]
+
+
+def ensure_ros_env() -> None:
+    """Defaults a process needs before rclpy starts: LOCALHOST discovery and a log dir."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if not any(os.environ.get(name) for name in ("ROS_LOG_DIR", "ROS_HOME", "HOME")):
+        os.environ["ROS_LOG_DIR"] = str(Path(tempfile.gettempdir()) / "ros_log")
+
+
+def header_episode_step(data: bytes) -> tuple[int, int]:
+    """(episode, step) of a CDR message starting with ``Header, uint32 episode, uint32 step``."""
+    if len(data) < 16 or data[0] != 0 or data[1] not in (0, 1):
+        raise ValueError("not a plain CDR (XCDR1) message")
+    order = "<" if data[1] == 1 else ">"
+    (frame_len,) = struct.unpack_from(order + "I", data, 12)  # after encapsulation + stamp
+    offset = 4 + ((12 + frame_len + 3) & ~3)  # uint32 alignment, relative to the payload
+    episode, step = struct.unpack_from(order + "II", data, offset)
+    return episode, step
+
+
+def make_extractor(msg_type: type) -> Extractor:
+    """(episode, step, done) of raw messages of ``msg_type``; (None, None, False) without an
+    ``episode`` field."""
+    fields = msg_type.get_fields_and_field_types()
+    if fields.get("episode") != "uint32":
+        return lambda data: (None, None, False)
+    if fields.get("done") != "boolean" and list(fields.items())[:3] == _HEADER_EPISODE_STEP:
+        return lambda data: (*header_episode_step(data), False)
+
+    def deserialize(data: bytes) -> tuple[int | None, int | None, bool]:
+        msg = deserialize_message(data, msg_type)
+        return msg.episode, getattr(msg, "step", None), bool(getattr(msg, "done", False))
+
+    return deserialize
+
+
+def recorder_qos(depth: int) -> QoSProfile:
+    """Reliable, keep-last ``depth``, volatile (the QoS of the stack's topics)."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+class RecorderNode(Node):
+    """Records the configured topics; ``stats``/``summary()`` report counts; ``close()``."""
+
+    def __init__(
+        self,
+        node_name: str = "asv_recorder",
+        *,
+        context: Any = None,
+        parameter_overrides: list[Parameter] | None = None,
+        **node_kwargs: Any,
+    ) -> None:
+        super().__init__(
+            node_name, context=context, parameter_overrides=parameter_overrides, **node_kwargs
+        )
+        self._params = ConfigParameters(self, RecorderConfig, on_change=self._on_config)
+        cfg = self.config
+        self._lock = threading.Lock()
+        self._last_log: dict[str, float] = {}
+        self._extractors: dict[str, Extractor] = {}
+        self._names: dict[str, str] = {}  # configured topic -> resolved name (the MCAP's)
+        episode_topics: dict[str, str] = {}
+        other_topics: dict[str, str] = {}
+        qos = recorder_qos(cfg.qos_depth)
+        for topic, type_name in cfg.topic_types.items():
+            msg_type = import_type(type_name)
+            full_definition(type_name)  # fail now, not at the first message
+            sub = self._subscribe(msg_type, topic, qos)
+            name = self._names[topic] = sub.topic_name
+            self._extractors[topic] = make_extractor(msg_type)
+            has_episode = msg_type.get_fields_and_field_types().get("episode") == "uint32"
+            (episode_topics if has_episode else other_topics)[name] = type_name
+        self.run_dir = Path(time.strftime(cfg.run_dir))
+        self.recorder = EpisodeRecorder(
+            self.run_dir,
+            episode_topics,
+            other_topics,
+            chunk_size=cfg.chunk_size,
+            compression=cfg.compression,
+            grace_period=cfg.grace_period,
+            flush_period=cfg.flush_period,
+            other_file=cfg.learning_file,
+        )
+        self.create_timer(0.1, self._poll)
+        self.get_logger().info(f"recording {sorted(self._names.values())} to {self.run_dir}")
+
+    def _subscribe(self, msg_type: type, topic: str, qos: QoSProfile) -> Any:
+        """Raw subscription; counts middleware-reported losses where the RMW supports it."""
+        events = SubscriptionEventCallbacks(message_lost=self._lost_cb(topic))
+        try:
+            return self.create_subscription(
+                msg_type, topic, self._callback(topic), qos, raw=True, event_callbacks=events
+            )
+        except UnsupportedEventTypeError:
+            self.get_logger().warning(f"{topic}: this RMW reports no lost messages")
+            return self.create_subscription(msg_type, topic, self._callback(topic), qos, raw=True)
+
+    @property
+    def config(self) -> RecorderConfig:
+        return self._params.config
+
+    def _on_config(self, config: RecorderConfig) -> None:
+        with self._lock:
+            self.recorder.grace_period = config.grace_period
+            self.recorder.flush_period = config.flush_period
+
+    def _callback(self, topic: str) -> Callable[[bytes, dict[str, Any]], None]:
+        return lambda data, info: self._on_message(topic, data, info)
+
+    def _lost_cb(self, topic: str) -> Callable[[Any], None]:
+        return lambda event: self._on_lost(topic, event)
+
+    def _warn(self, key: str, text: str) -> None:
+        """Log at most once a second per key."""
+        now = time.monotonic()
+        if now - self._last_log.get(key, -1e9) >= 1.0:
+            self._last_log[key] = now
+            self.get_logger().warning(text)
+
+    def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
+        log_ns = info.get("received_timestamp") or time.time_ns()
+        publish_ns = info.get("source_timestamp") or log_ns
+        name = self._names[topic]
+        try:
+            episode, step, done = self._extractors[topic](data)
+        except Exception as exc:  # a malformed message must not stop the recording
+            with self._lock:
+                self.recorder.errors[f"{name}: undecodable: {exc}"] += 1
+            self._warn("undecodable", f"{name}: cannot read the episode id: {exc}")
+            return
+        with self._lock:
+            outcome = self.recorder.record(
+                name, data, log_ns, publish_ns, episode=episode, step=step, done=done
+            )
+        if outcome == "late":
+            self._warn("late", f"{name}: message of closed episode {episode} not written")
+        elif outcome == "error":
+            self._warn("error", f"{name}: write failed: {self.summary()}")
+
+    def _on_lost(self, topic: str, event: Any) -> None:
+        with self._lock:
+            self.recorder.count_lost(self._names[topic], int(event.total_count_change))
+        self._warn("lost", f"{self._names[topic]}: {event.total_count_change} message(s) lost")
+
+    def _poll(self) -> None:
+        with self._lock:
+            if self.recorder.closed:
+                return
+            closed = self.recorder.poll()
+            lines = [self.recorder.episodes[k].summary() for k in closed]
+        for k, s in zip(closed, lines, strict=True):
+            self.get_logger().info(f"episode {k} closed ({s['close_reason']}): {s['counts']}")
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        """See ``EpisodeRecorder.stats`` (a snapshot)."""
+        with self._lock:
+            return self.recorder.stats
+
+    def summary(self) -> str:
+        with self._lock:
+            return self.recorder.summary()
+
+    def drain(self, executor: Executor, quiet: float = 0.2, limit: float = 3.0) -> None:
+        """Spin until no message arrived for ``quiet`` s (at most ``limit`` s)."""
+        start = last_change = time.monotonic()
+        count = sum(self.recorder.received.values())
+        while time.monotonic() - start < limit and time.monotonic() - last_change < quiet:
+            executor.spin_once(timeout_sec=0.02)
+            now_count = sum(self.recorder.received.values())
+            if now_count != count:
+                count, last_change = now_count, time.monotonic()
+
+    def close(self) -> None:
+        """Close every open file and write ``recording.json`` (idempotent)."""
+        with self._lock:
+            if self.recorder.closed:
+                return
+            self.recorder.close()
+        self.get_logger().info(f"recording closed:\n{self.summary()}")
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Spin until SIGINT/SIGTERM, drain, close the files (see the module docstring)."""
+    ensure_ros_env()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    signals = (signal.SIGINT, signal.SIGTERM)
+
+    def on_signal(signum: int, frame: Any) -> None:
+        stop.set()
+        for sig, handler in previous.items():  # a second signal is not graceful any more
+            signal.signal(sig, handler)
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in signals}
+    executor = SingleThreadedExecutor()
+    node = None
+    try:
+        node = RecorderNode()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        node.drain(executor)
+    except KeyboardInterrupt:
+        pass
+    except (ConfigError, MessageDefinitionError) as exc:
+        raise SystemExit(f"asv_recorder: invalid configuration: {exc}") from exc
+    finally:
+        if node is not None:
+            node.destroy_node()  # closes the files
+        executor.shutdown()
+        rclpy.try_shutdown()
+
+
+__all__ = ["RecorderNode", "ensure_ros_env", "header_episode_step", "main", "make_extractor"]
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,216 @@
+"""Definition texts, the MCAP episode writer and the episode routing (no DDS involved)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from rclpy.serialization import serialize_message
+from rosbags.highlevel import AnyReader
+
+from asv_bringup.bag_reader import read_episode, read_raw
+from asv_bringup.mcap_episode_writer import EpisodeRecorder, McapEpisodeWriter
+from asv_bringup.msg_definitions import (
+    SEPARATOR,
+    MessageDefinitionError,
+    field_types,
+    full_definition,
+    msg_text,
+)
+from asv_msgs.msg import ThrusterCommand, VesselState
+
+TOPICS = {"/vessel_state": "asv_msgs/msg/VesselState", "/cmd": "asv_msgs/msg/ThrusterCommand"}
+
+
+def state(episode: int, step: int, done: bool = False) -> VesselState:
+    msg = VesselState(episode=episode, step=step, done=done, stage_cost=0.5 * step)
+    msg.header.frame_id = "ned"
+    msg.header.stamp.sec, msg.header.stamp.nanosec = step, 1000 * episode
+    msg.eta = [float(step), -2.0 * step, 0.1]
+    return msg
+
+
+def command(episode: int, step: int) -> ThrusterCommand:
+    msg = ThrusterCommand(episode=episode, step=step, source=ThrusterCommand.SOURCE_MPC)
+    msg.force = [1.0, 2.0 + step, 3.0]
+    return msg
+
+
+def write_episode(path: Path, steps: int, chunk_size: int = 1024, **kwargs) -> McapEpisodeWriter:
+    writer = McapEpisodeWriter(path, TOPICS, chunk_size=chunk_size, **kwargs)
+    for k in range(steps):
+        writer.write("/vessel_state", serialize_message(state(1, k)), 1_000 + 10 * k)
+        writer.write("/cmd", serialize_message(command(1, k)), 1_005 + 10 * k, 1_004 + 10 * k)
+    return writer
+
+
+def test_definition__policy_sensitivity__has_header_then_time_once():
+    text = full_definition("asv_msgs/msg/PolicySensitivity")
+    assert text.startswith(msg_text("asv_msgs/PolicySensitivity").rstrip("\n"))
+    lines = text.splitlines()
+    assert [ln for ln in lines if ln.startswith("MSG: ")] == [
+        "MSG: std_msgs/Header",
+        "MSG: builtin_interfaces/Time",
+    ]
+    header_at = lines.index("MSG: std_msgs/Header")
+    assert lines[header_at - 1] == SEPARATOR == "=" * 80
+    assert "builtin_interfaces/Time stamp" in lines[header_at:]
+    assert "uint32 nanosec" in lines[lines.index("MSG: builtin_interfaces/Time") :]
+    assert full_definition("asv_msgs/PolicySensitivity") == text
+
+
+def test_definition__field_types__arrays_bounds_constants_same_package():
+    text = "uint8 A=1\nHeader h # own package\nstd_msgs/String[] s\nstring<=5 n\npkg/T[<=3] t\n"
+    assert field_types(text, "mine") == ["mine/Header", "std_msgs/String", "pkg/T"]
+
+
+def test_definition__unknown_type__clear_error():
+    with pytest.raises(MessageDefinitionError, match="NoSuchType"):
+        full_definition("asv_msgs/msg/NoSuchType")
+    with pytest.raises(MessageDefinitionError, match="not a message type"):
+        full_definition("vessel state")
+
+
+def test_writer__layout__rosbag2_profile_schemas_channels_counts(tmp_path):
+    path = tmp_path / "episode_0001.mcap"
+    writer = write_episode(path, 30)
+    assert writer.close({"episode": "1"}) == {"/vessel_state": 30, "/cmd": 30}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        schemas = {s.name: s for s in summary.schemas.values()}
+        assert set(schemas) == set(TOPICS.values())
+        assert {s.encoding for s in schemas.values()} == {"ros2msg"}
+        assert schemas["asv_msgs/msg/VesselState"].data.decode() == full_definition(
+            "asv_msgs/msg/VesselState"
+        )
+        assert {c.topic: c.message_encoding for c in summary.channels.values()} == {
+            "/vessel_state": "cdr",
+            "/cmd": "cdr",
+        }
+        assert all("offered_qos_profiles" in c.metadata for c in summary.channels.values())
+        assert summary.statistics.message_count == 60
+        assert len(summary.chunk_indexes) > 2  # small chunks
+        times = [(m.log_time, m.publish_time) for _, c, m in reader.iter_messages(["/cmd"])]
+        assert times[:2] == [(1_005, 1_004), (1_015, 1_014)]
+    episode = read_raw(path)
+    assert episode.complete and episode.metadata["asv_recording"] == {"episode": "1"}
+    decoded = read_episode(path)
+    assert [m.step for _, m in decoded["/vessel_state"]] == list(range(30))
+    assert decoded["/cmd"][7][1] == command(1, 7)
+    assert decoded["/vessel_state"][7] == (1_070, state(1, 7))
+
+
+def test_writer__chunks_reach_disk_before_close(tmp_path):
+    path = tmp_path / "open.mcap"
+    writer = write_episode(path, 40, chunk_size=1024)
+    writer.write("/vessel_state", serialize_message(state(1, 40)), 2_000)  # < 1 chunk: pending
+    assert writer.chunks_flushed >= 3
+    partial = read_raw(path, allow_truncated=True)  # what a killed recorder leaves
+    assert "without a footer" in partial.problem
+    assert 0 < len(partial.messages) < 81
+    writer.flush()
+    assert len(read_raw(path, allow_truncated=True).messages) == 81
+    writer.close()
+    assert read_raw(path).complete
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd"])
+def test_writer__rosbags_reads_it(tmp_path, compression):
+    path = tmp_path / "e.mcap"
+    write_episode(path, 12, compression=compression).close()
+    with AnyReader([path]) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == TOPICS
+        states = [
+            reader.deserialize(raw, c.msgtype)
+            for c, _, raw in reader.messages()
+            if c.topic == "/vessel_state"
+        ]
+    assert [s.step for s in states] == list(range(12))
+    assert states[5].eta.tolist() == [5.0, -10.0, 0.1] and states[5].header.frame_id == "ned"
+
+
+def test_writer__never_overwrites(tmp_path):
+    (tmp_path / "e.mcap").write_bytes(b"precious")
+    with pytest.raises(FileExistsError):
+        McapEpisodeWriter(tmp_path / "e.mcap", TOPICS)
+    assert (tmp_path / "e.mcap").read_bytes() == b"precious"
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_episode_recorder__routing_grace_late_and_summary(tmp_path):
+    clock = FakeClock()
+    rec = EpisodeRecorder(
+        tmp_path,
+        TOPICS,
+        {"/learning_update": "asv_msgs/msg/LearningUpdate"},
+        grace_period=1.0,
+        flush_period=0.0,
+        clock=clock,
+    )
+    raw = serialize_message
+    for k in range(3):
+        rec.record("/vessel_state", raw(state(1, k)), k, episode=1, step=k, done=k == 2)
+        if k < 2:
+            rec.record("/cmd", raw(command(1, k)), k, episode=1, step=k)
+    clock.t += 0.5
+    rec.record("/cmd", raw(command(1, 5)), 9, episode=1, step=5)  # in grace, a gap of 3 steps
+    clock.t += 0.9
+    assert rec.poll() == []  # grace counts from the last message
+    rec.record("/vessel_state", raw(state(2, 0)), 10, episode=2, step=0)
+    rec.record("/learning_update", b"\x00\x01\x00\x00" + bytes(100), 11)
+    clock.t += 0.2
+    assert rec.poll() == [1]
+    assert rec.record("/cmd", raw(command(1, 6)), 12, episode=1, step=6) == "late"
+    rec.record("/vessel_state", raw(state(3, 0)), 13, episode=3, step=0)  # 2 ends: superseded
+    clock.t += 1.0
+    assert rec.poll() == [2]
+    rec.close()
+    stats = json.loads((tmp_path / "recording.json").read_text())
+    assert stats == rec.stats
+    ep1, ep2, ep3 = (stats["episodes"][k] for k in ("1", "2", "3"))
+    assert ep1["counts"] == {"/vessel_state": 3, "/cmd": 3} and ep1["close_reason"] == "done"
+    assert ep1["step_gaps"] == {"/cmd": 3} and ep1["late_not_written"] == {"/cmd": 1}
+    assert ep2["close_reason"] == "later episode started" and not ep2["done_recorded"]
+    assert ep3["close_reason"] == "shutdown" and ep3["file"] == "episode_0003.mcap"
+    assert stats["learning"] == {
+        "file": "learning.mcap",
+        "counts": {"/learning_update": 1},
+        "closed": True,
+    }
+    assert stats["late_not_written"] == {"/cmd": 1} and stats["errors"] == {}
+    assert read_raw(tmp_path / "episode_0001.mcap").counts() == {"/vessel_state": 3, "/cmd": 3}
+    assert "episode 2: episode_0002.mcap closed (later episode started)" in rec.summary()
+
+
+def test_episode_recorder__flush_period_bounds_what_a_crash_loses(tmp_path):
+    clock = FakeClock()
+    rec = EpisodeRecorder(tmp_path, TOPICS, chunk_size=1 << 20, flush_period=5.0, clock=clock)
+    rec.record("/vessel_state", serialize_message(state(1, 0)), 1, episode=1, step=0)
+    path = tmp_path / "episode_0001.mcap"
+    clock.t += 4.9
+    rec.poll()
+    assert read_raw(path, allow_truncated=True).messages == []
+    clock.t += 0.1
+    rec.poll()
+    assert len(read_raw(path, allow_truncated=True).messages) == 1
+    rec.close()
+
+
+def test_episode_recorder__existing_file__new_name(tmp_path):
+    (tmp_path / "episode_0001.mcap").write_bytes(b"old run")
+    rec = EpisodeRecorder(tmp_path, TOPICS)
+    rec.record("/vessel_state", serialize_message(state(1, 0)), 1, episode=1, step=0)
+    rec.close()
+    assert (tmp_path / "episode_0001.mcap").read_bytes() == b"old run"
+    assert read_raw(tmp_path / "episode_0001-1.mcap").counts()["/vessel_state"] == 1

@@ -1,0 +1,211 @@
+"""Recorder node in-process over DDS: two synthetic episodes of all four types, decoded by the
+independent rosbags reader; parameters; CDR episode parsing."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.highlevel import AnyReader
+
+from asv_bringup.bag_reader import read_raw
+from asv_bringup.recorder_node import RecorderNode, header_episode_step, recorder_qos
+from asv_msgs.msg import LearningUpdate, PolicySensitivity, ThrusterCommand, VesselState
+
+TYPES = {
+    "vessel_state": VesselState,
+    "thruster_command": ThrusterCommand,
+    "policy_sensitivity": PolicySensitivity,
+    "learning_update": LearningUpdate,
+}
+
+
+def episode_messages(episode: int, steps: int) -> list[tuple[str, object]]:
+    """A synthetic lockstep episode: states 0..steps (the last done), commands and sensitivities
+    0..steps-1, with distinct values, empty and non-empty sequences and strings."""
+    out: list[tuple[str, object]] = []
+    for k in range(steps + 1):
+        s = VesselState(episode=episode, step=k, stage_cost=0.25 * k + episode, mode=k % 2)
+        s.header.stamp.sec, s.header.stamp.nanosec = 100 * episode + k, 500 * k
+        s.header.frame_id = "ned"
+        s.eta, s.nu = [k + 0.5, -1.5 * k, 0.01 * k], [0.1 * episode, 0.0, -0.2]
+        s.done = s.terminated = k == steps
+        s.applied_force, s.applied_azimuth = [1.0, 2.0, 3.0 * k], [1.57, 0.1, -0.1]
+        out.append(("vessel_state", s))
+        if k == steps:
+            break
+        c = ThrusterCommand(episode=episode, step=k, source=k % 3)
+        c.header.frame_id = "b" * (k % 5)  # every CDR alignment case of the header
+        c.force, c.azimuth = [10.0 + k, 20.0, -30.0], [1.5, 0.25 * k, -0.25]
+        out.append(("thruster_command", c))
+        p = PolicySensitivity(episode=episode, step=k, rows=2, cols=3, theta_version=episode)
+        p.header.frame_id = "mpc"
+        p.action_coordinates = "cartesian"
+        p.policy_action = [float(k), 1.0, 2.0]
+        p.applied_action = [] if k % 2 else [float(-k), 0.5, 0.25]
+        p.policy_sensitivity = [0.1 * i * k for i in range(6)]
+        p.sensitivity_valid = k % 4 != 3
+        p.theta = [1.0, 2.0, float(episode)]
+        p.solver_message = "Solve_Succeeded"
+        p.iterations, p.solve_time = 7 + k, 0.002 * k
+        out.append(("policy_sensitivity", p))
+    return out
+
+
+def learning_update(index: int) -> LearningUpdate:
+    u = LearningUpdate(update_index=index, episodes=2, j_estimate=12.5, learning_rate=1e-3)
+    u.episode_costs, u.gradient = [10.0, 15.0], [0.5, -0.25, 0.0]
+    u.theta_before, u.theta_after = [1.0, 2.0, 3.0], [1.1, 1.9, 3.0]
+    return u
+
+
+def assert_same(ros_msg, bag_msg, where: str = "") -> None:
+    """Every field of the rclpy message equals the rosbags-decoded one."""
+    for name in ros_msg.get_fields_and_field_types():
+        a, b = getattr(ros_msg, name), getattr(bag_msg, name)
+        if hasattr(a, "get_fields_and_field_types"):
+            assert_same(a, b, f"{where}{name}.")
+        elif isinstance(a, str | bool | int | float):
+            assert a == b, f"{where}{name}: {a!r} != {b!r}"
+        else:
+            assert np.asarray(a).tolist() == np.asarray(b).tolist(), f"{where}{name}"
+
+
+def rosbags_messages(path: Path) -> dict[str, list]:
+    out: dict[str, list] = {}
+    with AnyReader([path]) as reader:
+        for c in reader.connections:
+            out.setdefault(c.topic, [])
+        for c, _, raw in reader.messages():
+            out[c.topic].append(reader.deserialize(raw, c.msgtype))
+    return out
+
+
+def test_recorder__two_episodes__rosbags_decodes_every_message(
+    ros_context, spin, wait_until, tmp_path
+):
+    run_dir = tmp_path / "run"
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("run_dir", value=str(run_dir)),
+            Parameter("grace_period", value=0.3),
+            Parameter("chunk_size", value=2048),
+        ],
+    )
+    peer = Node("peer", context=ros_context)
+    pubs = {t: peer.create_publisher(cls, t, recorder_qos(1000)) for t, cls in TYPES.items()}
+    spin(recorder, peer)
+    assert wait_until(lambda: all(p.get_subscription_count() == 1 for p in pubs.values()))
+    sent = episode_messages(1, 6) + [("learning_update", learning_update(1))]
+    sent += episode_messages(2, 9)
+    for topic, msg in sent:
+        pubs[topic].publish(msg)
+
+    def closed() -> bool:
+        eps = recorder.stats["episodes"]
+        return len(eps) == 2 and all(e["closed"] for e in eps.values())
+
+    assert wait_until(closed, timeout=10.0)
+    stats = recorder.stats
+    assert stats["episodes"]["1"]["close_reason"] == "done"
+    pubs["thruster_command"].publish(ThrusterCommand(episode=1, step=99))  # after its close
+    assert wait_until(lambda: recorder.stats["late_not_written"] == {"/thruster_command": 1})
+    recorder.close()
+
+    files = sorted(p.name for p in run_dir.iterdir())
+    assert files == ["episode_0001.mcap", "episode_0002.mcap", "learning.mcap", "recording.json"]
+    summary = json.loads((run_dir / "recording.json").read_text())
+    for episode, name in ((1, "episode_0001.mcap"), (2, "episode_0002.mcap")):
+        expected = [(f"/{t}", m) for t, m in sent if getattr(m, "episode", None) == episode]
+        got = rosbags_messages(run_dir / name)
+        assert set(got) == {"/vessel_state", "/thruster_command", "/policy_sensitivity"}
+        counts = {t: len(v) for t, v in got.items()}
+        assert counts == {t: sum(1 for tt, _ in expected if tt == t) for t in got}
+        assert summary["episodes"][str(episode)]["counts"] == counts
+        for topic in got:
+            mine = [m for t, m in expected if t == topic]
+            for ros_msg, bag_msg in zip(mine, got[topic], strict=True):
+                assert_same(ros_msg, bag_msg, f"{name} {topic} ")
+    learning = rosbags_messages(run_dir / "learning.mcap")
+    assert list(learning) == ["/learning_update"] and len(learning["/learning_update"]) == 1
+    assert_same(learning_update(1), learning["/learning_update"][0])
+    assert summary["learning"]["counts"] == {"/learning_update": 1}
+    assert summary["late_not_written"] == {"/thruster_command": 1}
+    assert summary["lost_in_middleware"] == {} and summary["errors"] == {}
+    assert summary["episodes"]["2"]["step_gaps"] == {}
+    raw = read_raw(run_dir / "episode_0002.mcap")
+    assert raw.complete and raw.metadata["asv_recording"]["close_reason"] == "done"
+
+
+def test_recorder__drain__takes_what_was_delivered_before_shutdown(
+    ros_context, wait_until, tmp_path
+):
+    recorder = RecorderNode(
+        context=ros_context, parameter_overrides=[Parameter("run_dir", value=str(tmp_path))]
+    )
+    peer = Node("peer", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    try:
+        pub = peer.create_publisher(VesselState, "vessel_state", recorder_qos(1000))
+        assert wait_until(lambda: pub.get_subscription_count() == 1)
+        for k in range(50):
+            pub.publish(VesselState(episode=1, step=k))
+        assert pub.wait_for_all_acked(Duration(seconds=5.0))
+        assert recorder.stats["received"] == {}  # delivered, not taken: nothing spun yet
+        recorder.drain(executor)
+        assert recorder.stats["received"] == {"/vessel_state": 50}
+    finally:
+        executor.shutdown()
+        recorder.destroy_node()
+        peer.destroy_node()
+    assert read_raw(tmp_path / "episode_0001.mcap").counts()["/vessel_state"] == 50
+
+
+def test_recorder__parameters__declared_and_validated(ros_context, tmp_path):
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[Parameter("run_dir", value=str(tmp_path / "r-%Y"))],
+    )
+    try:
+        assert recorder.run_dir.name.startswith("r-2") and recorder.run_dir.is_dir()
+        assert recorder.get_parameter("topics").value == list(TYPES)
+        bad = recorder.set_parameters([Parameter("grace_period", value=-1.0)])[0]
+        assert not bad.successful
+        assert recorder.set_parameters([Parameter("grace_period", value=0.5)])[0].successful
+        assert recorder.recorder.grace_period == 0.5
+        read_only = recorder.set_parameters([Parameter("chunk_size", value=4096)])[0]
+        assert not read_only.successful
+    finally:
+        recorder.destroy_node()
+
+
+def test_recorder__mismatched_types__rejected(ros_context, tmp_path):
+    from asv_sim.config_io import ConfigError
+
+    with pytest.raises(ConfigError, match="types"):
+        RecorderNode(
+            context=ros_context,
+            parameter_overrides=[
+                Parameter("run_dir", value=str(tmp_path)),
+                Parameter("topics", value=["a", "b"]),
+                Parameter("types", value=["asv_msgs/msg/VesselState"]),
+            ],
+        )
+
+
+@pytest.mark.parametrize("frame_id", ["", "a", "ab", "abc", "abcd", "abcde"])
+def test_header_episode_step__matches_deserialization(frame_id):
+    msg = ThrusterCommand(episode=123456, step=4242)
+    msg.header.frame_id = frame_id
+    data = serialize_message(msg)
+    assert header_episode_step(data) == (123456, 4242)
+    assert deserialize_message(data, ThrusterCommand).episode == 123456
