@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -42,14 +43,41 @@ class MpcSolver:
         self.nlp = MpcNlp(vessel, scenario, config)
         self.vessel, self.scenario, self.config = vessel, scenario, config
         s = config.solver
+        problem = {"x": self.nlp.w, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
+        self._model = discrete_dynamics(vessel, scenario.config.dt, 1)
+        self.library: str | None = None
+        self.codegen_error: str | None = None
+        if s.codegen:
+            from asv_mpc_controller.codegen import CodegenError
+
+            try:
+                self.library = str(self._compile(problem))
+                problem = self.library  # IPOPT loads the compiled oracle functions
+            except CodegenError as exc:  # reported, and the SX virtual machine is used instead
+                self.codegen_error = str(exc)
+                warnings.warn(f"MPC code generation unavailable: {exc}", stacklevel=2)
+        self._codegen = self.library is not None
         self._opts_cold = self._ipopt_options(warm=False)
         self._opts_warm = self._ipopt_options(warm=True)
-        problem = {"x": self.nlp.w, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
         self._solver_cold = ca.nlpsol("mpc_cold", "ipopt", problem, self._opts_cold)
         self._solver_warm = ca.nlpsol("mpc_warm", "ipopt", problem, self._opts_warm)
-        del s
-        self._model = discrete_dynamics(vessel, scenario.config.dt, 1)
         self._previous: MpcSolution | None = None
+
+    def _compile(self, problem: dict) -> object:
+        from asv_mpc_controller.codegen import compiled_nlp
+        from asv_mpc_controller.theta import THETA_0
+
+        state = np.r_[self.scenario.config.start_pose, self.scenario.config.start_velocity]
+        reference = self.scenario.reference_horizon(0.0, self.config.horizon)
+        probe = {
+            "x0": self.rollout_guess(state, THETA_0),
+            "p": self.nlp.parameters(THETA_0, state, reference),
+            "lbx": self.nlp.lbw,
+            "ubx": self.nlp.ubw,
+            "lbg": self.nlp.lbg,
+            "ubg": self.nlp.ubg,
+        }
+        return compiled_nlp(problem, probe, self.config.solver.codegen_flags)
 
     def _ipopt_options(self, warm: bool) -> dict:
         s = self.config.solver
@@ -75,7 +103,12 @@ class MpcSolver:
                     "warm_start_mult_bound_push": s.warm_start_push,
                 }
             )
-        return {"expand": True, "print_time": False, "error_on_fail": False, "ipopt": ipopt}
+        opts = {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
+        if self._codegen:  # the compiled library has no symbolic graph to expand; no lam_p
+            opts["calc_lam_p"] = False
+        else:
+            opts["expand"] = True
+        return opts
 
     # --- warm start -----------------------------------------------------------------------
     def reset(self) -> None:

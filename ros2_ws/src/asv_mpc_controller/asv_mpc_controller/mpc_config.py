@@ -25,6 +25,10 @@ class SolverConfig:
     mu_strategy: Literal["monotone", "adaptive"] = "monotone"
     # "expand": one SX graph for the whole NLP (fast evaluation, no compilation)
     print_level: int = 0
+    # compile the NLP functions to C, cached in .cache/mpc_codegen (~40-60 s the first time per
+    # formulation; measured 0.78x CPU per solve); without a C compiler it warns and falls back
+    codegen: bool = True
+    codegen_flags: str = "-O1"
 
     def __post_init__(self) -> None:
         require(self.tol > 0.0, "solver.tol", "must be > 0")

@@ -75,3 +75,22 @@ def test_theta__change_does_not_rebuild_the_nlp(start, vessel, scenario, mpc_con
     theta[THETA.slices()["theta_d"]] = 20.0
     _solve(solver, scenario, theta, start.copy())
     assert solver._solver_warm is before
+
+
+def test_codegen__same_optimum_as_the_symbolic_nlp(start, vessel, scenario, tight_config):  # noqa: ANN001
+    import dataclasses
+
+    from asv_mpc_controller.mpc_config import SolverConfig
+
+    solvers = {}
+    for codegen in (False, True):
+        cfg = dataclasses.replace(
+            tight_config,
+            solver=SolverConfig(tol=1e-10, acceptable_tol=1e-10, max_iter=300, codegen=codegen),
+        )
+        solvers[codegen] = MpcSolver(vessel, scenario, cfg)
+    assert solvers[False].library is None
+    assert solvers[True].library is not None, solvers[True].codegen_error
+    a = _solve(solvers[False], scenario, THETA_0, start.copy())
+    b = _solve(solvers[True], scenario, THETA_0, start.copy())
+    assert np.allclose(a.w, b.w, atol=1e-7) and abs(a.cost - b.cost) < 1e-8 * abs(a.cost)
