@@ -1,0 +1,520 @@
+"""Learner node ``asv_learner`` (SPEC section 6): MPC-LSTD-based DPG (Algorithm 1) online.
+
+Subscriptions (reliable, depth >= 1000) to ``vessel_state`` and ``policy_sensitivity`` feed an
+:class:`~asv_learner.learning_loop.EpisodeCollector` keyed by (episode, step); it counts
+gaps, duplicates and out-of-order messages. A worker thread (the executor spins elsewhere,
+so service futures complete) drives the run:
+
+1. wait for the controller's parameter services and the simulator's ``reset_episode``;
+2. theta: from the checkpoint if there is one (then pushed to the controller first, so a
+   restarted learner resumes with the same theta and update index), else the controller's;
+3. per update: the controller's exploration settings, m episodes (reset with a derived seed,
+   retried on a lost response; wait for the done state), the update (learning_loop), the push
+   of theta_after with ``set_parameters_atomically`` (a rejection stops the run with its
+   reason; theta and the checkpoint stay), the checkpoint (atomic), a ``learning_update``;
+4. optionally one evaluation episode without exploration; a final status; exit 0.
+
+Progress goes to ``learner_status`` (std_msgs/String, JSON). SIGINT/SIGTERM stop the worker
+between two steps of this sequence; the checkpoint is only ever replaced atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.srv import GetParameters, SetParametersAtomically
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from asv_learner.checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
+from asv_learner.learner_node_config import NODE_NAME, LearnerNodeConfig
+from asv_learner.learning_loop import (
+    EpisodeCollector,
+    LearningError,
+    UpdateOutcome,
+    compute_update,
+    episode_record,
+    episode_seed,
+    exploration_parameters,
+)
+from asv_learner.transitions import Episode
+from asv_mpc_controller.theta import THETA
+from asv_msgs.msg import LearningUpdate, PolicySensitivity, VesselState
+from asv_msgs.srv import ResetEpisode
+from asv_sim.config_io import ConfigError, to_mapping
+from asv_sim.ros_params import ConfigParameters
+
+
+class LearnerError(RuntimeError):
+    """The run cannot go on (a service missing or refusing, theta rejected)."""
+
+
+class _Stopped(Exception):
+    """The node is shutting down."""
+
+
+def _qos(depth: int, latched: bool = False) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+def _json_safe(value: Any) -> Any:
+    """JSON value with non-finite floats as null (strict JSON for any reader)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+class LearnerNode(Node):
+    """See the module docstring. ``exit_code`` is set when the run ends (``finished``)."""
+
+    def __init__(
+        self,
+        node_name: str = NODE_NAME,
+        *,
+        context: Any = None,
+        parameter_overrides: list[Parameter] | None = None,
+        autostart: bool = True,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(
+            node_name, context=context, parameter_overrides=parameter_overrides, **kwargs
+        )
+        self._params = ConfigParameters(self, LearnerNodeConfig)
+        cfg = self.config
+        self.learner_config = cfg.learner_config()
+        self.collector = EpisodeCollector(bootstrap_truncated=cfg.bootstrap_truncated)
+        group = ReentrantCallbackGroup()
+        inputs = _qos(cfg.qos_depth)
+        self.create_subscription(
+            VesselState, cfg.state_topic, self.collector.on_state, inputs, callback_group=group
+        )
+        self.create_subscription(
+            PolicySensitivity,
+            cfg.sensitivity_topic,
+            self.collector.on_sensitivity,
+            inputs,
+            callback_group=group,
+        )
+        self._update_pub = self.create_publisher(LearningUpdate, cfg.update_topic, _qos(100, True))
+        self._status_pub = self.create_publisher(String, cfg.status_topic, _qos(10, True))
+        prefix = cfg.controller_service_prefix
+        self._set_theta = self.create_client(
+            SetParametersAtomically, f"{prefix}/set_parameters_atomically", callback_group=group
+        )
+        self._get_params = self.create_client(
+            GetParameters, f"{prefix}/get_parameters", callback_group=group
+        )
+        self._reset = self.create_client(ResetEpisode, cfg.reset_service, callback_group=group)
+        self.theta: np.ndarray | None = None
+        self.update_index = 0
+        self.history: list[dict[str, Any]] = []
+        self.evaluation: dict[str, Any] | None = None
+        self.exit_code: int | None = None
+        self.error: str | None = None
+        self.finished = threading.Event()
+        self._stop = threading.Event()
+        self._status: dict[str, Any] = {"phase": "starting"}
+        self._seeds: dict[str, int] = {}
+        self._worker = threading.Thread(target=self._run, name="asv_learner", daemon=True)
+        if autostart:
+            self.start()
+
+    @property
+    def config(self) -> LearnerNodeConfig:
+        return self._params.config
+
+    def start(self) -> None:
+        if not self._worker.is_alive() and not self.finished.is_set():
+            self._worker.start()
+
+    def stop(self, timeout: float = 10.0) -> None:
+        """Stop the worker (between two steps) and wait for it."""
+        self._stop.set()
+        if self._worker.is_alive() and threading.current_thread() is not self._worker:
+            self._worker.join(timeout)
+
+    def destroy_node(self) -> None:
+        self.stop()
+        super().destroy_node()
+
+    # --- worker -----------------------------------------------------------------------------
+    def _run(self) -> None:
+        try:
+            self._learn()
+            self.exit_code = 0
+        except _Stopped:
+            self.exit_code = 0
+            self._publish_status(phase="stopped")
+        except Exception as exc:  # every failure ends the run with a reason, never silently
+            stopping = self._stop.is_set() or not self.context.ok()
+            self.exit_code = 0 if stopping else 1
+            if not stopping:
+                self.error = f"{type(exc).__name__}: {exc}"
+                if not isinstance(exc, LearnerError | LearningError | CheckpointError):
+                    self.get_logger().error(traceback.format_exc())
+                self.get_logger().error(f"learning stopped: {self.error}")
+                self._publish_status(phase="error", error=self.error)
+        finally:
+            self.finished.set()
+
+    def _check_stop(self) -> None:
+        if self._stop.is_set() or not self.context.ok():
+            raise _Stopped
+
+    def _learn(self) -> None:
+        cfg = self.config
+        self._publish_status(phase="waiting", updates=cfg.updates)
+        self._wait_for_peers()
+        theta = self._initial_theta()
+        for u in range(self.update_index + 1, cfg.updates + 1):
+            self._ensure_controller_theta(theta)
+            self._set_controller(exploration_parameters(self.learner_config, u, cfg.seed))
+            episodes = self._collect_batch(u, theta)
+            self._publish_status(phase="updating", update=u)
+            outcome = compute_update(
+                episodes,
+                theta,
+                self.learner_config,
+                u,
+                seen_thetas={e.episode: self.collector.first_theta(e.episode) for e in episodes},
+                extra={"messages": self.collector.counters, "seeds": self._seeds},
+            )
+            if outcome.skipped:
+                self.get_logger().error(
+                    f"update {u} skipped, theta kept: {outcome.record['skip_reason']}"
+                )
+            else:
+                self._push_theta(outcome.theta_after)
+                theta = outcome.theta_after
+            self._commit(u, theta, outcome)
+        if cfg.final_evaluation:
+            self._evaluate(theta)
+        self._publish_status(
+            phase="done",
+            update=self.update_index,
+            J=[r.get("J_mean") for r in self.history],
+            final_J=None if self.evaluation is None else self.evaluation["J"],
+        )
+
+    # --- start-up -----------------------------------------------------------------------------
+    def _wait_for_peers(self) -> None:
+        cfg = self.config
+        deadline = time.monotonic() + cfg.startup_timeout
+        for client, who in (
+            (self._set_theta, f"controller node {cfg.controller_service_prefix!r}"),
+            (self._get_params, f"controller node {cfg.controller_service_prefix!r}"),
+            (self._reset, "simulator"),
+        ):
+            while not client.service_is_ready():
+                self._check_stop()
+                if time.monotonic() > deadline:
+                    raise LearnerError(
+                        f"service {client.srv_name} not available after {cfg.startup_timeout} s:"
+                        f" is the {who} running (same ROS_DOMAIN_ID, parameter controller_node)?"
+                    )
+                time.sleep(0.05)
+        for topic in (cfg.state_topic, cfg.sensitivity_topic):
+            while self.count_publishers(topic) < 1:
+                self._check_stop()
+                if time.monotonic() > deadline:
+                    raise LearnerError(f"no publisher on {topic} after {cfg.startup_timeout} s")
+                time.sleep(0.05)
+        self._sleep(cfg.discovery_settle)
+
+    def _initial_theta(self) -> np.ndarray:
+        path = Path(self.config.checkpoint_path)
+        if not path.exists():
+            theta = self._read_controller_theta()
+            self.get_logger().info(f"no checkpoint at {path}: theta from the controller {theta}")
+            self.theta = theta
+            return theta
+        ckpt = load_checkpoint(path, expected_theta_size=THETA.size)
+        theta = np.array(ckpt.theta, dtype=float)
+        self.update_index, self.history = ckpt.update_index, list(ckpt.history)
+        self.get_logger().info(f"resuming from {path}: {ckpt.update_index} update(s) done")
+        self._push_theta(theta)
+        self.theta = theta
+        return theta
+
+    # --- services -----------------------------------------------------------------------------
+    def _sleep(self, seconds: float) -> None:
+        if self._stop.wait(seconds):
+            raise _Stopped
+
+    def _call(self, client: Any, request: Any, what: str) -> Any:
+        """Call with a timeout; a lost response is retried (every call here is idempotent
+        but reset, whose repetition only abandons an episode, which is reported)."""
+        cfg = self.config
+        for attempt in range(1, cfg.service_retries + 1):
+            self._check_stop()
+            future = client.call_async(request)
+            deadline = time.monotonic() + cfg.service_timeout
+            while not future.done() and time.monotonic() < deadline:
+                self._sleep(0.005)
+            if future.done():
+                result = future.result()
+                if result is None:
+                    raise LearnerError(f"{what}: call failed ({future.exception()})")
+                return result
+            client.remove_pending_request(future)
+            self.get_logger().warning(
+                f"{what}: no response within {cfg.service_timeout} s "
+                f"(attempt {attempt}/{cfg.service_retries})"
+            )
+        raise LearnerError(f"{what}: no response after {cfg.service_retries} attempts")
+
+    def _read_controller_theta(self) -> np.ndarray:
+        names = list(THETA.slices())
+        res = self._call(
+            self._get_params, GetParameters.Request(names=names), "get_parameters (theta)"
+        )
+        if len(res.values) != len(names):
+            raise LearnerError(f"controller returned {len(res.values)} of {len(names)} theta parts")
+        parts = [np.asarray(parameter_value_to_python(v), dtype=float) for v in res.values]
+        return np.concatenate(parts)
+
+    def _set_controller(self, values: dict[str, Any]) -> None:
+        params = [Parameter(name, value=value).to_parameter_msg() for name, value in values.items()]
+        res = self._call(
+            self._set_theta,
+            SetParametersAtomically.Request(parameters=params),
+            f"set_parameters_atomically {sorted(values)}",
+        )
+        if not res.result.successful:
+            raise LearnerError(f"controller rejected {sorted(values)}: {res.result.reason}")
+
+    def _push_theta(self, theta: np.ndarray) -> None:
+        """theta to the controller, atomically; read back to confirm. A rejection raises (the
+        caller keeps its theta and the checkpoint is not advanced)."""
+        values = {
+            name: Parameter(name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in theta[sl]])
+            for name, sl in THETA.slices().items()
+        }
+        res = self._call(
+            self._set_theta,
+            SetParametersAtomically.Request(
+                parameters=[p.to_parameter_msg() for p in values.values()]
+            ),
+            "set_parameters_atomically (theta)",
+        )
+        if not res.result.successful:
+            raise LearnerError(f"controller rejected theta {theta.tolist()}: {res.result.reason}")
+        back = self._read_controller_theta()
+        if not np.array_equal(back, theta):
+            raise LearnerError(f"controller holds theta {back.tolist()} after the update")
+
+    def _ensure_controller_theta(self, theta: np.ndarray) -> None:
+        """Before a batch: the controller must hold theta (e.g. it may have been restarted
+        with theta_0); if not, push it again (a batch with another theta would be refused)."""
+        held = self._read_controller_theta()
+        if not np.array_equal(held, theta):
+            self.get_logger().warning(
+                f"controller holds theta {held.tolist()}, expected {theta.tolist()}: pushing it"
+            )
+            self._push_theta(theta)
+
+    # --- episodes -----------------------------------------------------------------------------
+    def _run_episode(self, seed: int) -> tuple[Episode, list[Episode]]:
+        """Reset with ``seed`` and wait for the episode; returns it and the episodes abandoned
+        on the way (a lost reset response, a start that never got an answer)."""
+        cfg = self.config
+        abandoned: list[Episode] = []
+        for attempt in range(1, cfg.service_retries + 1):
+            res = self._call(
+                self._reset,
+                ResetEpisode.Request(use_default_initial_state=True, seed=seed),
+                "reset_episode",
+            )
+            if not res.success:
+                raise LearnerError(f"reset_episode refused: {res.message}")
+            episode_id = int(res.episode)
+            abandoned += self.collector.abandon_others(episode_id)
+            episode = self.collector.wait_episode(
+                episode_id,
+                cfg.episode_timeout,
+                start_timeout=cfg.episode_start_timeout,
+                should_stop=lambda: self._stop.is_set() or not self.context.ok(),
+            )
+            self._check_stop()
+            if episode is not None:
+                return episode, abandoned
+            self.get_logger().warning(
+                f"episode {episode_id}: no policy output within {cfg.episode_start_timeout} s "
+                f"(attempt {attempt}/{cfg.service_retries}); resetting again"
+            )
+        raise LearnerError(f"no episode started after {cfg.service_retries} resets")
+
+    def _collect_batch(self, update: int, theta: np.ndarray) -> list[Episode]:
+        cfg = self.config
+        m = cfg.episodes_per_update
+        episodes: list[Episode] = []
+        self._seeds: dict[str, int] = {}
+        costs: list[float] = []
+        for i in range(m):
+            counts = self.collector.counters
+            self._publish_status(
+                phase="collecting",
+                update=update,
+                updates=cfg.updates,
+                episode=i + 1,
+                of=m,
+                J=costs,
+                messages={k: counts[k] for k in ("gaps", "duplicates", "out_of_order", "late")},
+            )
+            seed = episode_seed(cfg.seed, update, i)
+            started = time.monotonic()
+            episode, abandoned = self._run_episode(seed)
+            for e in abandoned:
+                self.get_logger().warning(f"episode {e.episode} abandoned: not used")
+            episodes += abandoned
+            episodes.append(episode)
+            self._seeds[str(episode.episode)] = seed
+            rec = episode_record(episode, self.learner_config.gamma)
+            costs.append(rec["J"])
+            if rec["slots_excluded"] or rec["duplicates"]:
+                self.get_logger().warning(
+                    f"episode {episode.episode}: transition slots excluded "
+                    f"{rec['slots_excluded']}, duplicate messages {rec['duplicates']}"
+                )
+            self.get_logger().info(
+                f"update {update} episode {i + 1}/{m} (id {episode.episode}): K={episode.length}"
+                f" J={rec['J']:.4g} terminated={episode.terminated} "
+                f"({time.monotonic() - started:.1f} s)"
+            )
+        return episodes
+
+    def _evaluate(self, theta: np.ndarray) -> None:
+        """The final policy's episode: exploration off, its own seed stream."""
+        cfg = self.config
+        self._publish_status(phase="evaluating", update=self.update_index)
+        self._set_controller({"exploration.enabled": False})
+        seed = episode_seed(cfg.seed, self.update_index, 0, "evaluation")
+        episode, _ = self._run_episode(seed)
+        rec = episode_record(episode, self.learner_config.gamma)
+        rec.update(seed=seed, theta=theta.tolist(), after_update=self.update_index)
+        self.evaluation = rec
+        self._save(theta)
+        self.get_logger().info(
+            f"final policy episode {episode.episode}: K={episode.length} J={rec['J']:.4g} "
+            f"terminated={episode.terminated}"
+        )
+
+    # --- outputs ------------------------------------------------------------------------------
+    def _save(self, theta: np.ndarray) -> None:
+        metadata = {
+            "config": to_mapping(self.config),
+            "messages": self.collector.counters,
+            "final_evaluation": self.evaluation,
+        }
+        ckpt = Checkpoint(
+            theta=tuple(theta),
+            update_index=self.update_index,
+            history=tuple(self.history),
+            metadata=metadata,
+        )
+        save_checkpoint(self.config.checkpoint_path, ckpt)
+
+    def _commit(self, update: int, theta: np.ndarray, outcome: UpdateOutcome) -> None:
+        record = outcome.record
+        self.history.append(record)
+        self.update_index = update
+        self.theta = theta
+        self._save(theta)
+        if not outcome.skipped:
+            self._update_pub.publish(self._update_msg(record))
+        self.get_logger().info(
+            f"update {update}: J_mean={record['J_mean']:.6g} "
+            f"|grad|={record['gradient_norm']:.4g} step={record.get('step_norm', 0.0):.4g}"
+        )
+
+    def _update_msg(self, record: dict[str, Any]) -> LearningUpdate:
+        msg = LearningUpdate()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.update_index = int(record["update_index"])
+        msg.episodes = int(record["episodes_used"])
+        msg.episode_costs = [float(j) for j in record["J"]]
+        msg.j_estimate = float(record["J_mean"])
+        msg.gradient = [float(g) for g in record["gradient"]]
+        msg.gradient_norm = float(record["gradient_norm"])
+        msg.theta_before = [float(v) for v in record["theta_before"]]
+        msg.theta_after = [float(v) for v in record["theta_after"]]
+        msg.learning_rate = float(record["learning_rate"])
+        msg.transitions_used = int(record["transitions_used"])
+        msg.transitions_excluded = int(record["transitions_excluded"])
+        msg.critic_v_condition = float(record["critic_condition"])
+        msg.critic_w_condition = float(record["advantage_condition"])
+        return msg
+
+    def _publish_status(self, **fields: Any) -> None:
+        self._status = {**self._status, **fields}
+        try:
+            text = json.dumps(_json_safe(self._status), allow_nan=False)
+            self._status_pub.publish(String(data=text))
+        except Exception:  # the context may be shutting down: status is best effort
+            if not self._stop.is_set() and self.context.ok():
+                raise
+
+    @property
+    def status(self) -> dict[str, Any]:
+        return dict(self._status)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the learner; 0 when the run completed or was stopped by SIGINT/SIGTERM."""
+    rclpy.init(args=args)
+    node: LearnerNode | None = None
+    executor = SingleThreadedExecutor()
+    code = 0
+    try:
+        node = LearnerNode()
+        executor.add_node(node)
+        while not (node.finished.is_set() and node.config.exit_when_done):
+            executor.spin_once(timeout_sec=0.1)
+        for _ in range(5):  # let the final status and update reach late subscribers
+            executor.spin_once(timeout_sec=0.02)
+        code = node.exit_code or 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    except ConfigError as exc:
+        print(f"asv_learner: invalid configuration: {exc}", file=sys.stderr)
+        code = 2
+    except RuntimeError:
+        # SIGINT/SIGTERM shut the context down asynchronously; spin_once can then fail to
+        # build its wait set ("context is not valid"). That is a shutdown, not an error.
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            node.stop()
+            if node.exit_code not in (None, 0):
+                code = node.exit_code
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

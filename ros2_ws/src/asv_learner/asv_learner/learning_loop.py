@@ -1,0 +1,432 @@
+"""One pass of the outer loop of Algorithm 1, ROS-free: screen the m episodes, run the core
+update (LSTD critic v, eq. lstdq_1; advantage w, eq. lstdq_2; compatible DPG step, eq.
+new_theta, projected onto the controller's box THETA_LOWER/UPPER) and return the record the
+learning history keeps.
+
+Also here, so the online node and the offline update share them: the adapters from
+VesselState / PolicySensitivity messages (duck-typed: no ROS import) to the core's
+:class:`TransitionAssembler`, the thread-safe :class:`EpisodeCollector` built on it, the
+episode seeds and the controller's exploration settings per update.
+
+Episode screening (what "an episode whose transitions are incomplete" means here): an episode
+is left out of the update, with its reason in the record, when it has no done state (cut off
+by a timeout or abandoned), a missing stage cost, a transition slot without its messages
+(gap) or with a malformed message, was collected with a theta other than theta_before, or has
+no usable transition. Failed solves (solver_status != 0 or sensitivity_valid false) exclude
+only their own transition; the episode is used and J still counts their stage costs.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from asv_learner.config import LearnerConfig
+from asv_learner.dpg import DpgError, DpgResult, dpg_update
+from asv_learner.lstd import LstdError
+from asv_learner.performance import episode_performance, performance_summary
+from asv_learner.transitions import Episode, ExclusionReason, TransitionAssembler
+from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER, validate_theta
+
+FloatArray = NDArray[np.float64]
+
+_STREAMS = {"training": 0, "evaluation": 1, "exploration": 2}
+
+
+class LearningError(RuntimeError):
+    """An update cannot be computed (no usable episode, singular system, mixed versions)."""
+
+
+# -- seeds and exploration --------------------------------------------------------------------
+def episode_seed(
+    base_seed: int, update_index: int, episode_index: int, stream: str = "training"
+) -> int:
+    """Seed of episode ``episode_index`` (0-based) of update ``update_index`` (1-based), in
+    [0, 2^31); independent streams for the training and evaluation episodes' disturbance and
+    for the controller's exploration noise (``stream``)."""
+    words = [int(base_seed), int(update_index), int(episode_index), _STREAMS[stream]]
+    return int(np.random.SeedSequence(words).generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def exploration_parameters(
+    config: LearnerConfig, update_index: int, base_seed: int
+) -> dict[str, Any]:
+    """Controller parameters for the episodes of update ``update_index`` (1-based).
+
+    The learner owns the schedule: std fraction = exploration_std_fraction *
+    exploration_decay**(update_index - 1) (eq. of LearnerConfig.exploration_std), pushed once
+    per update with the controller's own per-episode decay set to 1, so the noise level does
+    not depend on how many episodes the controller happens to have seen (e.g. after a restart).
+    """
+    fraction = config.exploration_std_fraction * config.exploration_decay ** (update_index - 1)
+    return {
+        "exploration.enabled": True,
+        "exploration.std_fraction": float(fraction),
+        "exploration.decay": 1.0,
+        "exploration.seed": episode_seed(base_seed, update_index, 0, "exploration"),
+    }
+
+
+# -- message adapters ------------------------------------------------------------------------
+def state_vector(msg: Any) -> FloatArray:
+    """s = [eta, nu] of a VesselState."""
+    return np.concatenate([np.asarray(msg.eta, dtype=float), np.asarray(msg.nu, dtype=float)])
+
+
+def sensitivity_matrix(msg: Any) -> FloatArray:
+    """grad_theta pi (rows x cols) of a PolicySensitivity; a malformed one stays 1-D (the
+    assembler then rejects it as invalid)."""
+    flat = np.asarray(msg.policy_sensitivity, dtype=float)
+    rows, cols = int(msg.rows), int(msg.cols)
+    if rows * cols == flat.size and flat.size > 0:
+        return flat.reshape(rows, cols)
+    return flat
+
+
+def policy_ok(msg: Any) -> bool:
+    """The solve and its sensitivity succeeded (else the transition is a FAILED_SOLVE)."""
+    return int(msg.solver_status) == 0 and bool(msg.sensitivity_valid)
+
+
+def feed_state(assembler: TransitionAssembler, msg: Any) -> None:
+    assembler.add_state(
+        int(msg.episode),
+        int(msg.step),
+        state_vector(msg),
+        float(msg.stage_cost),
+        bool(msg.done),
+        bool(msg.terminated),
+    )
+
+
+def feed_sensitivity(assembler: TransitionAssembler, msg: Any) -> None:
+    assembler.add_policy(
+        int(msg.episode),
+        int(msg.step),
+        np.asarray(msg.policy_action, dtype=float),
+        np.asarray(msg.applied_action, dtype=float),
+        sensitivity_matrix(msg),
+        policy_ok(msg),
+        int(msg.theta_version),
+    )
+
+
+class EpisodeCollector:
+    """Thread-safe join of the two message streams into episodes (keyed by episode, step).
+
+    Callbacks call :meth:`on_state` / :meth:`on_sensitivity`; a worker waits for an episode
+    with :meth:`wait_episode`. The theta of each episode's first policy output is kept, so a
+    batch can be checked against the theta it was meant to be collected with.
+    """
+
+    def __init__(self, *, bootstrap_truncated: bool = False, max_pending: int = 8) -> None:
+        self._cond = threading.Condition()
+        self._assembler = TransitionAssembler(
+            bootstrap_truncated=bootstrap_truncated, max_pending=max_pending
+        )
+        self._finished: dict[int, Episode] = {}
+        self._theta: dict[int, tuple[int, FloatArray, int]] = {}  # episode -> (step, theta, v)
+        self._policy_seen: set[int] = set()
+        self.messages: Counter[str] = Counter()
+
+    def on_state(self, msg: Any) -> None:
+        with self._cond:
+            self.messages["states"] += 1
+            feed_state(self._assembler, msg)
+            self._collect()
+
+    def on_sensitivity(self, msg: Any) -> None:
+        with self._cond:
+            self.messages["policy_outputs"] += 1
+            episode, step = int(msg.episode), int(msg.step)
+            self._policy_seen.add(episode)
+            known = self._theta.get(episode)
+            if known is None or step < known[0]:
+                theta = np.asarray(msg.theta, dtype=float).copy()
+                self._theta[episode] = (step, theta, int(msg.theta_version))
+            feed_sensitivity(self._assembler, msg)
+            self._collect()
+
+    def _collect(self) -> None:
+        done = self._assembler.pop_episodes()
+        for episode in done:
+            self._finished[episode.episode] = episode
+        if done:
+            self._cond.notify_all()
+
+    def first_theta(self, episode: int) -> FloatArray | None:
+        """theta of the episode's earliest policy output (None if none arrived)."""
+        with self._cond:
+            entry = self._theta.get(episode)
+            return None if entry is None else entry[1].copy()
+
+    def has_policy_output(self, episode: int) -> bool:
+        with self._cond:
+            return episode in self._policy_seen
+
+    def wait_episode(
+        self,
+        episode: int,
+        timeout: float,
+        *,
+        start_timeout: float | None = None,
+        should_stop: Callable[[], bool] = lambda: False,
+    ) -> Episode | None:
+        """The finished episode; on ``timeout`` it is finalised as it is (cut off, missing
+        messages become gaps). None if no policy output of it arrived within
+        ``start_timeout`` (the start was lost) or ``should_stop()`` became true."""
+        start = time.monotonic()
+        with self._cond:
+            while episode not in self._finished:
+                now = time.monotonic()
+                if should_stop():
+                    return None
+                if (
+                    start_timeout is not None
+                    and episode not in self._policy_seen
+                    and now - start >= start_timeout
+                ):
+                    self._drop(episode)
+                    return None
+                if now - start >= timeout:
+                    return self._finalize(episode)
+                self._cond.wait(timeout=0.05)
+            return self._finished.pop(episode)
+
+    def _finalize(self, episode: int) -> Episode:
+        if episode in self._assembler.pending_episodes:
+            return self._assembler.finalize(episode)
+        return Episode(episode=episode, transitions=(), stage_costs=np.zeros(0))
+
+    def _drop(self, episode: int) -> None:
+        """Give up on an episode that never started: kept for abandon_others to report."""
+        if episode in self._assembler.pending_episodes:
+            self._finished[episode] = self._assembler.finalize(episode)
+
+    def abandon_others(self, keep: int) -> list[Episode]:
+        """Finalise every pending or finished episode but ``keep`` (e.g. after a reset whose
+        first response was lost) and return them, so they are reported, not silently used."""
+        with self._cond:
+            pending = [e for e in self._assembler.pending_episodes if e != keep]
+            out = [self._assembler.finalize(e) for e in pending]
+            out += [self._finished.pop(e) for e in list(self._finished) if e != keep]
+            return out
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """The assembler's counts (gaps, duplicates, out_of_order, ...) and messages seen."""
+        with self._cond:
+            return {**self._assembler.counters.as_dict(), **self.messages}
+
+    def finalize_all(self) -> list[Episode]:
+        """Every finished and pending episode, sorted by episode id (offline use)."""
+        with self._cond:
+            out = list(self._finished.values()) + self._assembler.finalize_all()
+            self._finished.clear()
+            return sorted(out, key=lambda e: e.episode)
+
+
+# -- screening --------------------------------------------------------------------------------
+def _slot_reasons(episode: Episode) -> Counter[str]:
+    """Why each transition slot without a transition has none (one reason per slot)."""
+    excluded = set(episode.excluded_steps)
+    reasons: dict[int, str] = {}
+    for e in episode.exclusions:
+        if e.step in excluded and e.reason in (
+            ExclusionReason.FAILED_SOLVE,
+            ExclusionReason.GAP,
+            ExclusionReason.INVALID,
+        ):
+            if reasons.get(e.step) != ExclusionReason.FAILED_SOLVE.value:
+                reasons[e.step] = e.reason.value
+    for k in excluded:
+        reasons.setdefault(k, ExclusionReason.GAP.value)
+    return Counter(reasons.values())
+
+
+def screen_episode(episode: Episode, seen_theta: ArrayLike | None, theta: ArrayLike) -> str:
+    """'' if the episode can be learned from, else why not (see the module docstring)."""
+    if episode.length == 0:
+        return "no messages"
+    if not episode.finished:
+        return "cut off: no done state (timeout or abandoned)"
+    if not episode.complete:
+        missing = int(np.sum(~np.isfinite(episode.stage_costs)))
+        return f"incomplete: {missing} stage cost(s) missing"
+    slots = _slot_reasons(episode)
+    bad = slots[ExclusionReason.GAP.value] + slots[ExclusionReason.INVALID.value]
+    if bad:
+        return f"incomplete: {bad} transition slot(s) with missing or invalid messages"
+    if seen_theta is not None:
+        seen = np.asarray(seen_theta, dtype=float)
+        if seen.shape != np.shape(theta) or not np.array_equal(seen, np.asarray(theta, float)):
+            return "collected with a theta other than theta_before"
+    if not episode.transitions:
+        return "no usable transition (every solve failed)"
+    return ""
+
+
+def episode_record(episode: Episode, gamma: float, excluded_reason: str = "") -> dict[str, Any]:
+    """Per-episode entry of the update record."""
+    slots = _slot_reasons(episode)
+    return {
+        "episode": episode.episode,
+        "length": episode.length,
+        "terminated": episode.terminated,
+        "truncated": episode.truncated,
+        "J": episode_performance(episode, gamma) if episode.length else float("nan"),
+        "transitions": len(episode.transitions),
+        "slots_excluded": dict(slots),
+        "duplicates": episode.count(ExclusionReason.DUPLICATE),
+        "theta_versions": sorted(episode.theta_versions),
+        "used": not excluded_reason,
+        "excluded_reason": excluded_reason,
+    }
+
+
+# -- the update ------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class UpdateOutcome:
+    """The record of one update, theta after it and the core result (None if skipped)."""
+
+    record: dict[str, Any]
+    theta_after: FloatArray
+    result: DpgResult | None
+
+    @property
+    def skipped(self) -> bool:
+        return self.result is None
+
+
+def compute_update(
+    episodes: Sequence[Episode],
+    theta: ArrayLike,
+    config: LearnerConfig,
+    update_index: int,
+    *,
+    seen_thetas: Mapping[int, ArrayLike | None] | None = None,
+    extra: Mapping[str, Any] | None = None,
+) -> UpdateOutcome:
+    """Screen ``episodes`` and run one projected DPG update from theta (Algorithm 1).
+
+    ``seen_thetas``: episode -> theta of its first policy output (checked against ``theta``).
+    Episodes are processed in episode-id order, so the online and the offline update sum in
+    the same order. If no episode is usable or the core refuses, the update is skipped: theta
+    stays and the record says why (``skipped``, ``skip_reason``).
+    """
+    try:
+        theta_before = validate_theta(theta)  # inside the controller's box, finite, 14 entries
+    except ValueError as exc:
+        raise LearningError(f"theta_before: {exc}") from None
+    if not (
+        np.array_equal(config.theta_lower, THETA_LOWER)
+        and np.array_equal(config.theta_upper, THETA_UPPER)
+    ):
+        raise LearningError("the projection box must be the controller's THETA_LOWER/UPPER")
+    seen = seen_thetas or {}
+    ordered = sorted(episodes, key=lambda e: e.episode)
+    used: list[Episode] = []
+    records = []
+    slots: Counter[str] = Counter()
+    for e in ordered:
+        reason = screen_episode(e, seen.get(e.episode), theta_before)
+        records.append(episode_record(e, config.gamma, reason))
+        if reason:
+            slots["episode_excluded"] += len(e.transitions)
+            slots.update(_slot_reasons(e))
+        else:
+            used.append(e)
+            slots.update(_slot_reasons(e))
+    summary = performance_summary(used, config.gamma)
+    record: dict[str, Any] = {
+        "update_index": int(update_index),
+        "episodes": records,
+        "episodes_used": len(used),
+        "episodes_excluded": [
+            {"episode": r["episode"], "reason": r["excluded_reason"]}
+            for r in records
+            if not r["used"]
+        ],
+        "J": [r["J"] for r in records if r["used"]],
+        "J_mean": summary.mean,
+        "J_std": summary.std,
+        "transitions_used": sum(len(e.transitions) for e in used),
+        "transitions_excluded": int(sum(slots.values())),
+        "transitions_excluded_by_reason": dict(slots),
+        "theta_before": theta_before.tolist(),
+        "learning_rate": float(config.learning_rate),
+        "theta_versions": sorted(set().union(*(e.theta_versions for e in ordered))),
+        "skipped": False,
+        "skip_reason": "",
+        **dict(extra or {}),
+    }
+    try:
+        if not used:
+            raise LearningError("no usable episode in the batch")
+        result = dpg_update(used, theta_before, config)
+    except (LearningError, DpgError, LstdError) as exc:
+        record.update(
+            skipped=True, skip_reason=str(exc), theta_after=theta_before.tolist(), gradient=[]
+        )
+        record["gradient_norm"] = float("nan")
+        return UpdateOutcome(record, theta_before, None)
+    theta_after = validate_theta(result.theta_after)  # eq. update theta, projected
+    record.update(result.to_dict())
+    record["critic_conditions"] = list(result.critic.condition_numbers)
+    record["advantage_conditions"] = list(result.advantage.condition_numbers)
+    return UpdateOutcome(record, theta_after, result)
+
+
+def update_from_messages(
+    states: Iterable[Any],
+    sensitivities: Iterable[Any],
+    config: LearnerConfig,
+    theta: ArrayLike | None = None,
+    update_index: int = 1,
+) -> UpdateOutcome:
+    """The update from the VesselState and PolicySensitivity messages of a batch of episodes
+    (e.g. recorded): the same joins and the same screening as online. ``theta`` None: the
+    theta of the first policy output (lowest episode, then step)."""
+    collector = EpisodeCollector(bootstrap_truncated=config.bootstrap_truncated, max_pending=10**6)
+    for msg in states:
+        collector.on_state(msg)
+    for msg in sensitivities:
+        collector.on_sensitivity(msg)
+    episodes = collector.finalize_all()
+    seen = {e.episode: collector.first_theta(e.episode) for e in episodes}
+    if theta is None:
+        first = next((seen[e.episode] for e in episodes if seen[e.episode] is not None), None)
+        if first is None:
+            raise LearningError("no PolicySensitivity message: theta unknown")
+        theta = first
+    return compute_update(
+        episodes,
+        theta,
+        config,
+        update_index,
+        seen_thetas=seen,
+        extra={"messages": collector.counters},
+    )
+
+
+__all__ = [
+    "EpisodeCollector",
+    "LearningError",
+    "UpdateOutcome",
+    "compute_update",
+    "episode_record",
+    "episode_seed",
+    "exploration_parameters",
+    "feed_sensitivity",
+    "feed_state",
+    "policy_ok",
+    "screen_episode",
+    "update_from_messages",
+]

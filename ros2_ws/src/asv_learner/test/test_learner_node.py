@@ -1,0 +1,201 @@
+"""Learner node in-process with the simulator and controller nodes (real DDS, own domain):
+a short run completes and changes theta through the parameter service; checkpoint/resume."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from asv_learner.checkpoint import load_checkpoint
+from asv_learner.learner_node import LearnerNode
+from asv_mpc_controller.controller_node import MpcControllerNode
+from asv_mpc_controller.theta import THETA, THETA_0
+from asv_msgs.msg import LearningUpdate, PolicySensitivity
+from asv_sim.simulator_node import SimulatorNode
+
+STEP_CAP = 12
+RUN_TIMEOUT = 60.0
+
+
+class Listener(Node):
+    """Records the learner's outputs and the controller's policy messages."""
+
+    def __init__(self, ctx) -> None:
+        super().__init__("learner_test_listener", context=ctx)
+        self.lock = threading.Lock()
+        self.updates: list[LearningUpdate] = []
+        self.policies: list[PolicySensitivity] = []
+        self.status: list[dict] = []
+        reliable = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE
+        )
+        latched = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=100,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self.create_subscription(LearningUpdate, "learning_update", self._keep("updates"), latched)
+        self.create_subscription(
+            PolicySensitivity, "policy_sensitivity", self._keep("policies"), reliable
+        )
+        self.create_subscription(String, "learner_status", self._on_status, latched)
+
+    def _keep(self, name: str):
+        def callback(msg) -> None:
+            with self.lock:
+                getattr(self, name).append(msg)
+
+        return callback
+
+    def _on_status(self, msg: String) -> None:
+        with self.lock:
+            self.status.append(json.loads(msg.data))
+
+
+@pytest.fixture
+def scenario_file(tmp_path):
+    path = tmp_path / "scenario.yaml"
+    path.write_text(yaml.safe_dump({"step_cap": STEP_CAP}))
+    return str(path)
+
+
+def stack(ctx, scenario_file):
+    scenario = [Parameter("scenario_file", value=scenario_file)]
+    return SimulatorNode(context=ctx, parameter_overrides=scenario), MpcControllerNode(
+        context=ctx, parameter_overrides=scenario
+    )
+
+
+def learner(ctx, checkpoint, **params) -> LearnerNode:
+    values = {
+        "episodes_per_update": 2,
+        "updates": 2,
+        "checkpoint_path": str(checkpoint),
+        "seed": 5,
+        "discovery_settle": 0.3,
+        "service_timeout": 10.0,
+        **params,
+    }
+    overrides = [Parameter(k, value=v) for k, v in values.items()]
+    return LearnerNode(context=ctx, parameter_overrides=overrides)
+
+
+def controller_theta(ctrl: MpcControllerNode) -> np.ndarray:
+    return np.concatenate([np.asarray(ctrl.get_parameter(n).value) for n in THETA.slices()])
+
+
+def test_learner__two_updates_change_theta_through_the_parameter_service(
+    ros_context, spin, wait_until, scenario_file, tmp_path
+):
+    sim, ctrl = stack(ros_context, scenario_file)
+    listener = Listener(ros_context)
+    spin(sim, ctrl, listener)
+    started = time.monotonic()
+    node = learner(ros_context, tmp_path / "ckpt.json")
+    spin(node)
+    assert wait_until(node.finished.is_set, timeout=RUN_TIMEOUT), node.status
+    wall = time.monotonic() - started
+    assert node.exit_code == 0 and node.error is None, node.error
+    assert wait_until(lambda: len(listener.updates) == 2, timeout=5.0)
+    ups = sorted(listener.updates, key=lambda m: m.update_index)
+    assert [m.update_index for m in ups] == [1, 2]
+    np.testing.assert_array_equal(ups[0].theta_before, THETA_0)
+    np.testing.assert_array_equal(ups[1].theta_before, ups[0].theta_after)
+    for m in ups:
+        assert m.episodes == 2 and len(m.episode_costs) == 2
+        assert np.isfinite(m.j_estimate) and m.j_estimate == pytest.approx(np.mean(m.episode_costs))
+        assert m.gradient_norm > 0 and m.gradient_norm == pytest.approx(np.linalg.norm(m.gradient))
+        assert not np.array_equal(m.theta_after, m.theta_before)
+        assert m.transitions_used + m.transitions_excluded == 2 * STEP_CAP
+    final = np.asarray(ups[1].theta_after)
+    # the controller holds theta_after, as a parameter and in its policy
+    np.testing.assert_array_equal(controller_theta(ctrl), final)
+    np.testing.assert_array_equal(ctrl.policy.theta, final)
+    # the policy messages show theta and its version change between the batches
+    with listener.lock:
+        policies = list(listener.policies)
+    episodes = sorted({m.episode for m in policies})
+    assert len(episodes) == 5  # 2 x 2 training episodes + the final-policy episode
+    by_episode = {e: [m for m in policies if m.episode == e] for e in episodes}
+    versions = [{m.theta_version for m in by_episode[e]} for e in episodes]
+    assert all(len(v) == 1 for v in versions)
+    v = [next(iter(s)) for s in versions]
+    assert v[0] == v[1] < v[2] == v[3] < v[4]
+    np.testing.assert_array_equal(by_episode[episodes[2]][0].theta, ups[0].theta_after)
+    np.testing.assert_array_equal(by_episode[episodes[4]][0].theta, final)
+    # exploration during learning, none in the final-policy episode
+    assert any(m.policy_action != m.applied_action for m in by_episode[episodes[0]])
+    assert all(np.array_equal(m.policy_action, m.applied_action) for m in by_episode[episodes[4]])
+    # nothing lost or repeated on the way
+    counts = node.collector.counters
+    assert counts["gaps"] == 0 and counts["duplicates"] == 0 and counts["late"] == 0
+    assert counts["invalid"] == 0 and counts["transitions"] == 5 * STEP_CAP
+    # checkpoint and progress reports
+    ckpt = load_checkpoint(tmp_path / "ckpt.json")
+    assert ckpt.update_index == 2 and len(ckpt.history) == 2
+    np.testing.assert_array_equal(ckpt.theta, final)
+    assert ckpt.metadata["final_evaluation"]["length"] == STEP_CAP
+    with listener.lock:
+        phases = [s["phase"] for s in listener.status]
+    assert wait_until(lambda: listener.status and listener.status[-1]["phase"] == "done", 5.0)
+    assert {"waiting", "collecting", "updating", "evaluating", "done"} <= set(phases)
+    print(
+        f"\nlearner run: {wall:.1f} s for 5 episodes of {STEP_CAP} steps; "
+        f"|grad| {[round(m.gradient_norm, 3) for m in ups]}; "
+        f"|theta - theta_0| {np.linalg.norm(final - THETA_0):.4g}"
+    )
+
+
+def test_learner__restart_resumes_from_the_checkpoint_with_the_same_theta(
+    ros_context, spin, wait_until, scenario_file, tmp_path
+):
+    sim, ctrl = stack(ros_context, scenario_file)
+    listener = Listener(ros_context)
+    spin(sim, ctrl, listener)
+    path = tmp_path / "ckpt.json"
+    first = learner(ros_context, path, updates=1, final_evaluation=False)
+    executor = spin(first)
+    assert wait_until(first.finished.is_set, timeout=RUN_TIMEOUT), first.status
+    assert first.exit_code == 0, first.error
+    executor.remove_node(first)
+    first.destroy_node()
+    saved = load_checkpoint(path)
+    assert saved.update_index == 1
+    theta_1 = np.array(saved.theta)
+    # the controller restarts at theta_0 (as if restarted too)
+    ctrl.set_parameters(
+        [
+            Parameter(n, Parameter.Type.DOUBLE_ARRAY, list(THETA_0[s]))
+            for n, s in THETA.slices().items()
+        ]
+    )
+    np.testing.assert_array_equal(controller_theta(ctrl), THETA_0)
+    with listener.lock:
+        listener.policies.clear()
+    second = learner(ros_context, path, updates=2, final_evaluation=False)
+    spin(second)
+    assert wait_until(second.finished.is_set, timeout=RUN_TIMEOUT), second.status
+    assert second.exit_code == 0, second.error
+    assert wait_until(lambda: len(listener.updates) == 2, timeout=5.0)
+    resumed = max(listener.updates, key=lambda m: m.update_index)
+    assert resumed.update_index == 2
+    np.testing.assert_array_equal(resumed.theta_before, theta_1)
+    with listener.lock:
+        policies = list(listener.policies)
+    assert len({m.episode for m in policies}) == 2
+    assert all(np.array_equal(m.theta, theta_1) for m in policies)  # pushed before episode 1
+    done = load_checkpoint(path)
+    assert done.update_index == 2 and len(done.history) == 2
+    assert done.history[0] == saved.history[0]
+    np.testing.assert_array_equal(done.theta, resumed.theta_after)
+    np.testing.assert_array_equal(controller_theta(ctrl), resumed.theta_after)

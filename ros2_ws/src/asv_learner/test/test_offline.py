@@ -1,0 +1,114 @@
+"""Offline update from recorded MCAP episodes == the online learner's update of them."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+from rclpy.parameter import Parameter
+
+from asv_bringup.recorder_node import RecorderNode
+from asv_learner.checkpoint import load_checkpoint
+from asv_learner.learner_node import LearnerNode
+from asv_learner.learner_node_config import LearnerNodeConfig, load_node_config
+from asv_learner.offline import offline_update
+from asv_mpc_controller.controller_node import MpcControllerNode
+from asv_mpc_controller.theta import THETA_0
+from asv_sim.config_io import ConfigError
+from asv_sim.simulator_node import SimulatorNode
+
+STEP_CAP = 12
+# the learner's parameters of the online run, also given to the offline CLI
+PARAMS = {"episodes_per_update": 2, "updates": 1, "seed": 11, "learning_rate": 2e-3}
+
+
+def relative_error(a, b) -> float:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300)))
+
+
+def test_offline__recorded_episodes_give_the_online_update(
+    ros_context, spin, wait_until, subprocess_env, tmp_path
+):
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump({"step_cap": STEP_CAP}))
+    files = [Parameter("scenario_file", value=str(scenario))]
+    sim = SimulatorNode(context=ros_context, parameter_overrides=files)
+    ctrl = MpcControllerNode(context=ros_context, parameter_overrides=files)
+    run_dir = tmp_path / "rec"
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("run_dir", value=str(run_dir)),
+            Parameter("grace_period", value=0.0),
+        ],
+    )
+    spin(sim, ctrl, recorder)
+    assert wait_until(lambda: recorder.count_publishers("vessel_state") >= 1, timeout=10.0)
+    ckpt = tmp_path / "ckpt.json"
+    learner = LearnerNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("checkpoint_path", value=str(ckpt)),
+            Parameter("final_evaluation", value=False),
+            Parameter("discovery_settle", value=0.5),
+            *(Parameter(k, value=v) for k, v in PARAMS.items()),
+        ],
+    )
+    spin(learner)
+    assert wait_until(learner.finished.is_set, timeout=60.0), learner.status
+    assert learner.exit_code == 0, learner.error
+    online = load_checkpoint(ckpt).history[0]
+    time.sleep(0.3)  # the last messages reach the recorder
+    recorder.close()
+    episodes = sorted(run_dir.glob("episode_*.mcap"))
+    assert len(episodes) == 2, list(run_dir.iterdir())
+
+    config = LearnerNodeConfig(**PARAMS)
+    offline = offline_update(episodes, config)
+    rec = offline.record
+    assert not offline.skipped and rec["episodes_used"] == 2
+    np.testing.assert_array_equal(rec["theta_before"], THETA_0)
+    assert relative_error(offline.theta_after, online["theta_after"]) <= 1e-9
+    assert relative_error(rec["gradient"], online["gradient"]) <= 1e-9
+    assert rec["J"] == pytest.approx(online["J"], rel=1e-12)
+    assert rec["transitions_used"] == online["transitions_used"]
+    assert not np.array_equal(offline.theta_after, THETA_0)
+
+    # the CLI on the same files, with the parameters as a ROS params file
+    params = tmp_path / "learner.yaml"
+    params.write_text(yaml.safe_dump({"asv_learner": {"ros__parameters": PARAMS}}))
+    out = subprocess.run(
+        [sys.executable, "-m", "asv_learner.offline", "--config", str(params)]
+        + ["--theta-from-first-message", *map(str, episodes)],
+        env=subprocess_env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stderr
+    lines = dict(line.split(": ", 1) for line in out.stdout.strip().splitlines() if ": " in line)
+    cli_theta = [float(v) for v in lines["theta_after"].split()]
+    assert relative_error(cli_theta, online["theta_after"]) <= 1e-9
+    assert float(lines["gradient_norm"]) == pytest.approx(online["gradient_norm"], rel=1e-9)
+
+
+def test_offline_cli__bad_input_fails_with_a_reason(tmp_path, subprocess_env):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({"learning_rate": -1.0}))
+    with pytest.raises(ConfigError, match="learning_rate"):
+        load_node_config(bad)
+    assert load_node_config(None) == LearnerNodeConfig()
+    missing = tmp_path / "none.mcap"
+    out = subprocess.run(
+        [sys.executable, "-m", "asv_learner.offline", "--theta-from-first-message", str(missing)],
+        env=subprocess_env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 1 and "none.mcap" in out.stderr and not out.stdout
