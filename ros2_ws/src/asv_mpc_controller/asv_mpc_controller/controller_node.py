@@ -162,7 +162,14 @@ class MpcControllerNode(Node):
             self._refuse("stale_step", msg)
             return
         if msg.episode != self._episode:
-            self.policy.reset_episode(self._episodes_seen)
+            # exploration noise seeded per episode from (exploration.seed, episode id):
+            # reproducible across restarts of the controller
+            seed = int(
+                np.random.SeedSequence([self.config.exploration.seed, msg.episode]).generate_state(
+                    1
+                )[0]
+            )
+            self.policy.reset_episode(self._episodes_seen, seed=seed)
             self._episodes_seen += 1
             self._episode = msg.episode
         self._last_step = msg.step

@@ -22,6 +22,7 @@ import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
 from asv_mpc_controller.mpc import MpcSolution, MpcSolver
+from asv_mpc_controller.nlp import N_STATE
 
 
 @dataclass
@@ -66,6 +67,15 @@ class PolicySensitivity:
         self._u0 = np.arange(lay.control(0).start, lay.control(0).stop)
         self._force_scale = np.where(solver.force_mask, solver.config.force_scale, 1.0)
         self._equality = nlp.lbg == nlp.ubg
+        # The stage-0 obstacle constraints involve only the measured state (fixed by s_0 = s_k)
+        # and their slacks sigma_0, which appear nowhere else: this block is decoupled from
+        # pi, and keeping it makes the KKT matrix singular whenever the vessel rides a
+        # tightened obstacle boundary (its row is then a combination of the s_0 rows).
+        # dsigma_0 = 0 and dlambda = 0 there leave d pi / d theta unchanged.
+        self._decoupled_w = np.zeros(lay.n_w, dtype=bool)
+        self._decoupled_w[lay.sigma(0)] = True
+        self._decoupled_g = np.zeros(lay.n_g, dtype=bool)
+        self._decoupled_g[N_STATE + N_STATE : N_STATE + N_STATE + lay.n_sigma] = True
 
     def _prepare_staged_structure(self, lay: object) -> None:
         """Order y stage by stage (w_i, then the multipliers of constraint block i): the KKT
@@ -122,7 +132,9 @@ class PolicySensitivity:
             np.abs(g_val - nlp.lbg) <= self.bound_tol
         )
         degenerate = int(np.sum(on_bound_w & ~at_bound) + np.sum(ineq & on_bound_g & ~active_g))
-        keep = np.concatenate([~at_bound, active_g])  # rows that stay KKT rows
+        keep = np.concatenate(
+            [~at_bound & ~self._decoupled_w, active_g & ~self._decoupled_g]
+        )  # rows that stay KKT rows
         kkt_values = np.concatenate([[0.0], values[: self._n_kkt_nz]])
         keep_p = keep[self._perm]
         data = kkt_values[self._src] * keep_p[self._p_rows]

@@ -67,6 +67,15 @@ class SimulatorConfig:
     command_topic: str = field(default="thruster_command", metadata=_meta("ThrusterCommand topic"))
     reset_service: str = field(default="reset_episode", metadata=_meta("ResetEpisode service"))
     clock_topic: str = field(default="/clock", metadata=_meta("Clock topic (lockstep)"))
+    resend_period: float = field(
+        default=2.0,
+        metadata=_meta(
+            "lockstep: republish the current state after this many wall seconds without a valid "
+            "command (a restarted controller then picks the episode up); 0 = never",
+            read_only=False,
+            range=(0.0, 3600.0),
+        ),
+    )
     qos_depth: int = field(
         default=100,
         metadata=_meta("keep-last depth of state and command (reliable)", range=(100, 100000)),
@@ -77,6 +86,7 @@ class SimulatorConfig:
         require(0 <= self.seed < 2**31, "seed", "must be in [0, 2^31)")
         require(self.watchdog_timeout > 0.0, "watchdog_timeout", "must be > 0")
         require(self.time_scale > 0.0, "time_scale", "must be > 0")
+        require(self.resend_period >= 0.0, "resend_period", "must be >= 0")
         require(self.qos_depth >= 100, "qos_depth", "must be >= 100 (lockstep must never drop)")
         for name in ("state_topic", "command_topic", "reset_service", "clock_topic"):
             require(bool(getattr(self, name)), name, "must not be empty")

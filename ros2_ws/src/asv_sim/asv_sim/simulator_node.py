@@ -83,6 +83,10 @@ class SimulatorNode(Node):
         self.create_service(ResetEpisode, cfg.reset_service, self._on_reset)
         if cfg.mode == "realtime":
             self.create_timer(self.sim.dt / cfg.time_scale, self._on_timer)
+        self._last_state_msg: VesselState | None = None
+        self._last_progress = time.monotonic()
+        if cfg.mode == "lockstep":
+            self.create_timer(0.25, self._resend_if_stalled)
         if cfg.auto_start:
             self.start_episode()
 
@@ -232,6 +236,23 @@ class SimulatorNode(Node):
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=msg.header.stamp))
         self._state_pub.publish(msg)
+        self._last_state_msg = msg
+        self._last_progress = time.monotonic()
+
+    def _resend_if_stalled(self) -> None:
+        """Lockstep: no valid command for resend_period s -> publish the current state again
+        (same episode and step: a controller that already answered it refuses it as stale)."""
+        period = self.config.resend_period
+        msg = self._last_state_msg
+        if period <= 0.0 or msg is None or msg.done or not self.sim.started or self.sim.done:
+            return
+        if time.monotonic() - self._last_progress >= period:
+            self.stats["state_resends"] += 1
+            self.get_logger().warning(
+                f"no valid command for step {msg.step} within {period:.1f} s: state resent",
+                throttle_duration_sec=5.0,
+            )
+            self._publish(msg)
 
 
 def main(args: list[str] | None = None) -> None:
