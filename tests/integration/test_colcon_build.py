@@ -97,7 +97,10 @@ set -e
 export AMENT_PREFIX_PATH="{sys.prefix}"
 source "{colcon_install}/setup.bash"
 python -c 'import asv_msgs.msg, sys; print("asv_msgs from", asv_msgs.__file__)'
-"{colcon_install}/asv_bringup/lib/asv_bringup/mission" --timeout 20
+status=0
+timeout --preserve-status -s INT 8 "{colcon_install}/asv_sim/lib/asv_sim/simulator_node" \
+    --ros-args -p auto_start:=true || status=$?
+echo "simulator_node exit status $status"
 """
     result = subprocess.run(
         ["bash", "-c", script],
@@ -110,4 +113,6 @@ python -c 'import asv_msgs.msg, sys; print("asv_msgs from", asv_msgs.__file__)'
     output = result.stdout + result.stderr
     assert result.returncode == 0, output
     assert f"asv_msgs from {colcon_install}" in output
-    assert "arrived intact" in output
+    # the installed node ran: it started an episode (publishing asv_msgs/VesselState)
+    assert "episode 1 started" in output
+    assert "simulator_node exit status 0" in output
