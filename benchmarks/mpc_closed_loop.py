@@ -15,15 +15,15 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy/casadi load: measu
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
-import dataclasses  # noqa: E402
 import json  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 from asv_mpc_controller.closed_loop import run_episode  # noqa: E402
-from asv_mpc_controller.mpc_config import load_mpc_config  # noqa: E402
+from asv_mpc_controller.mpc_config import MpcConfig, load_mpc_config  # noqa: E402
 from asv_mpc_controller.policy import MpcPolicy  # noqa: E402
+from asv_sim.config_io import from_mapping, to_mapping  # noqa: E402
 from asv_sim.scenario import Scenario, load_scenario_config  # noqa: E402
 from asv_sim.simulator import Simulator  # noqa: E402
 from asv_sim.vessel import load_vessel  # noqa: E402
@@ -40,7 +40,7 @@ def main() -> None:
         nargs="*",
         default=[],
         metavar="FIELD=JSON",
-        help="override MpcConfig fields, e.g. action_coordinates='\"polar\"'",
+        help="override MpcConfig fields, e.g. solver='{\"tol\": 1e-6}'",
     )
     ap.add_argument("--no-sensitivity", action="store_true")
     ap.add_argument("--max-steps", type=int, default=None)
@@ -50,9 +50,16 @@ def main() -> None:
     vessel = load_vessel(args.vessel)
     scenario_cfg = load_scenario_config(args.scenario)
     cfg = load_mpc_config(args.mpc_config)
-    for item in args.set:
-        key, value = item.split("=", 1)
-        cfg = dataclasses.replace(cfg, **{key: json.loads(value)})
+    if args.set:
+        data = to_mapping(cfg)
+        for item in args.set:
+            key, value = item.split("=", 1)
+            value = json.loads(value)
+            if isinstance(value, dict):
+                data[key].update(value)
+            else:
+                data[key] = value
+        cfg = from_mapping(MpcConfig, data)
     t0 = time.perf_counter()
     policy = MpcPolicy(
         vessel,
