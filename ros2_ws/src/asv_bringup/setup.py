@@ -10,11 +10,16 @@ setup(
     packages=find_packages(exclude=["test", "test.*"]),
     # Configs live inside the python package, so they are found the same way in an editable
     # install (pip install -e) and a colcon install; they are also copied to share/<pkg>/config.
-    package_data={package_name: ["config/*.yaml"]},
+    package_data={package_name: ["config/*.yaml", "config/presets/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", sorted(glob(package_name + "/config/*.yaml"))),
+        (
+            "share/" + package_name + "/config/presets",
+            sorted(glob(package_name + "/config/presets/*.yaml")),
+        ),
+        ("share/" + package_name + "/launch", sorted(glob("launch/*.launch.py"))),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

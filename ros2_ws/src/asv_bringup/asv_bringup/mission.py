@@ -1,110 +1,557 @@
-"""SMOKE RUN placeholder for the mission runner (the real runner replaces this module).
+"""The mission runner: ``./asv mission`` (README "Main job").
 
-It checks that the stack's foundation works end to end: every asv_msgs type imports, an rclpy
-node starts in a fresh Context, and one VesselState published on a private topic arrives back
-at the same node intact. Exit status 0 when it arrived, 1 otherwise.
+One run = one run folder (``asv_bringup.run_folder``): the preset is resolved to every node's
+parameters and written to ``config.yaml`` (``asv_bringup.presets``); the recorder, simulator
+and MPC controller start as separate OS processes (``python -m <module> --ros-args
+--params-file config.yaml``, logs in ``logs/``); once they are up (the recorder subscribed
+to every topic it records, the controller to the state, the simulator's reset service
+offered) the learner starts and drives the episodes. A monitor node in this process shows
+the progress (``asv_bringup.progress``) and watches for a stall. The run ends when the
+learner exits (completed if it reported phase "done"), when a node dies (the others are
+stopped; which one, its exit code and its log tail are reported), on a stall (no state or
+learner status for ``stall_timeout`` s) or on SIGINT/SIGTERM/SIGHUP of the runner. In every
+case the children are stopped by PID (SIGINT, SIGTERM, SIGKILL; recorder last, so it
+closes its files), ``run.json`` gets the outcome, then ``summary.json`` and the figures are
+written from what was recorded (``asv_bringup.report``) and a one-screen summary printed.
+
+``--in-process`` runs the same nodes in this process on a MultiThreadedExecutor (tests).
+Exit status: 0 completed, 1 failed, 2 bad configuration, 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import signal
 import sys
-import tempfile
+import threading
 import time
+import traceback
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-# Before rclpy starts: LOCALHOST discovery (default discovery multicasts off the machine), and a
-# log dir when rclpy would find none (it fails to init without ROS_LOG_DIR, ROS_HOME or HOME).
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-if not any(os.environ.get(name) for name in ("ROS_LOG_DIR", "ROS_HOME", "HOME")):
-    os.environ["ROS_LOG_DIR"] = str(Path(tempfile.gettempdir()) / "ros_log")
+from asv_bringup.presets import (
+    MISSION_NODE,
+    NODE_BY_ROLE,
+    NODES,
+    MissionConfig,
+    ResolvedConfig,
+    given_values,
+    parse_override,
+    preset_path,
+    resolve,
+    write_params_file,
+)
+from asv_bringup.process_group import ProcessGroup, claim_domain_id, log_tail, ros_environment
+from asv_bringup.run_folder import RunFolder, create_run_folder, utc_now
+from asv_sim.config_io import ConfigError
 
-MESSAGE_TYPES = ("VesselState", "ThrusterCommand", "PolicySensitivity", "LearningUpdate")
-SERVICE_TYPES = ("ResetEpisode",)
+DEFAULT_PRESET = "quick"
+EXIT_CODES = {"completed": 0, "failed": 1, "interrupted": 130}
+POLL = 0.2  # s between two looks at the children and the monitor
 
 
+# --- configuration -----------------------------------------------------------------------------
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="asv mission",
-        description=(
-            "SMOKE RUN (placeholder until the mission runner lands): imports every asv_msgs "
-            "type, starts an rclpy node in a fresh Context, publishes one VesselState to itself "
-            "and reports whether it arrived. It runs no simulation and no learning."
-        ),
+        description="Run the freight mission end to end: simulator, MPC controller, recorder "
+        "and learner; a run folder with the config, episode MCAPs, summary.json and figures.",
+    )
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument(
+        "--preset", help="preset name: quick (default) or paper (m = 10, 13 updates)"
+    )
+    source.add_argument(
+        "--config", type=Path, help="a params file to run: a preset or a run's config.yaml"
     )
     parser.add_argument(
-        "--timeout", type=float, default=10.0, help="seconds to wait for the message (default 10)"
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="NODE.PARAM=VALUE",
+        help="override one parameter (VALUE is YAML), e.g. asv_learner.updates=1; repeatable",
     )
+    parser.add_argument("--seed", type=int, help="seed of the simulator and the learner")
+    parser.add_argument("--scenario", help="scenario YAML for the simulator and the controller")
+    parser.add_argument(
+        "--runs-dir", type=Path, default=Path("runs"), help="parent of the run folder (./runs)"
+    )
+    parser.add_argument(
+        "--in-process", action="store_true", help="all nodes in this process (for tests)"
+    )
+    parser.add_argument(
+        "--domain-id", type=int, help="ROS_DOMAIN_ID to use (default: a free one is claimed)"
+    )
+    parser.add_argument("--stall-timeout", type=float, help="s without progress before stopping")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser.parse_args(argv)
 
 
-def run_smoke(timeout: float) -> bool:
+def _overrides(args: argparse.Namespace) -> list[tuple[str, str, Any]]:
+    out = [parse_override(text) for text in args.overrides]
+    if args.seed is not None:
+        out += [("asv_simulator", "seed", args.seed), ("asv_learner", "seed", args.seed)]
+    if args.scenario is not None:
+        scenario = str(Path(args.scenario).expanduser().resolve())
+        out += [
+            ("asv_simulator", "scenario_file", scenario),
+            ("asv_mpc_controller", "scenario_file", scenario),
+        ]
+    if args.stall_timeout is not None:
+        out.append((MISSION_NODE, "stall_timeout", args.stall_timeout))
+    if args.no_figures:
+        out.append((MISSION_NODE, "figures", False))
+    return out
+
+
+def run_specific(folder: RunFolder) -> dict[str, dict[str, Any]]:
+    """What every run sets for itself: where the recorder and the learner write."""
+    return {
+        # the recorder expands strftime codes in run_dir: a literal % must be doubled
+        "asv_recorder": {"run_dir": str(folder.episodes).replace("%", "%%")},
+        "asv_learner": {"checkpoint_path": str(folder.checkpoint), "exit_when_done": True},
+    }
+
+
+def prepare_run(
+    *,
+    preset: str | None = None,
+    config: str | Path | None = None,
+    runs_dir: str | Path = "runs",
+    overrides: list[tuple[str, str, Any]] | None = None,
+) -> tuple[RunFolder, ResolvedConfig]:
+    """Resolve a preset (default quick) or a params file with ``overrides``, then create the
+    run folder with its config.yaml and copied inputs. A bad configuration raises
+    ConfigError before anything is created. Used by the runner and the launch file."""
+    if preset is not None and config is not None:
+        raise ConfigError("give a preset or a config file, not both")
+    name = preset or DEFAULT_PRESET
+    config_file = Path(config if config is not None else preset_path(name)).expanduser().resolve()
+    given = given_values(config_file, list(overrides or []))
+    if config is None:
+        given.setdefault(MISSION_NODE, {}).setdefault("preset", name)
+    probe = RunFolder(Path("/nonexistent-run-folder"))
+    checked = resolve(
+        given, base=config_file.parent, run_specific=run_specific(probe), inputs_dir=None
+    )
+    folder = create_run_folder(Path(runs_dir), checked.mission.preset)
+    resolved = resolve(
+        given, base=config_file.parent, run_specific=run_specific(folder), inputs_dir=folder.inputs
+    )
+    write_params_file(
+        folder.config,
+        resolved.params,
+        f"Exact parameters of run {folder.path.name} (from {config_file}).\n"
+        "Every node reads its section (--ros-args --params-file this file); rerun with\n"
+        "  ./asv mission --config <this file>",
+    )
+    return folder, resolved
+
+
+def prepare(args: argparse.Namespace) -> tuple[RunFolder, ResolvedConfig]:
+    return prepare_run(
+        preset=args.preset, config=args.config, runs_dir=args.runs_dir, overrides=_overrides(args)
+    )
+
+
+# --- signals -------------------------------------------------------------------------------
+class Interrupts:
+    """SIGINT/SIGTERM/SIGHUP set a flag the runner polls (installed in the main thread)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+    def __init__(self) -> None:
+        self.received: str | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self.received is None:
+            self.received = signal.Signals(signum).name
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[Interrupts]:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._handler)
+        try:
+            yield self
+        finally:
+            for sig, handler in self._previous.items():
+                signal.signal(sig, handler)
+
+
+# --- supervision ---------------------------------------------------------------------------
+@dataclass
+class Outcome:
+    status: str  # completed, failed, interrupted
+    reason: str
+    details: list[str] = field(default_factory=list)
+
+
+def _ros_env_for_this_process(folder: RunFolder, domain_id: int) -> None:
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    os.environ.setdefault("ROS_LOG_DIR", str(folder.ros_logs))
+
+
+def _total_episodes(params: dict[str, dict[str, Any]]) -> tuple[int, int]:
+    learner = params["asv_learner"]
+    updates = int(learner["updates"])
+    total = updates * int(learner["episodes_per_update"]) + int(bool(learner["final_evaluation"]))
+    return total, updates
+
+
+class Supervisor:
+    """The loop both modes share: progress, stall detection, interrupts, node checks."""
+
+    def __init__(
+        self, monitor: Any, mission: MissionConfig, interrupts: Interrupts, display: Any
+    ) -> None:
+        self.monitor = monitor
+        self.mission = mission
+        self.interrupts = interrupts
+        self.display = display
+        self.started = time.monotonic()
+
+    def stalled(self) -> Outcome | None:
+        snap = self.monitor.snapshot()
+        now = time.monotonic()
+        if snap.first_state is None and now - self.started > self.mission.startup_timeout:
+            return Outcome(
+                "failed",
+                f"stall: no vessel state within startup_timeout = {self.mission.startup_timeout} s",
+            )
+        if snap.first_state is not None and snap.idle(now) > self.mission.stall_timeout:
+            where = f"episode {snap.episode} step {snap.step}, learner {snap.status}"
+            return Outcome(
+                "failed",
+                f"stall: no vessel state or learner status for {self.mission.stall_timeout} s "
+                f"({where})",
+            )
+        return None
+
+    def run(self, check: Callable[[], Outcome | None]) -> Outcome:
+        while True:
+            if self.interrupts.received:
+                return Outcome("interrupted", f"{self.interrupts.received} received by the runner")
+            outcome = check()
+            if outcome is not None:
+                return outcome
+            self.display.refresh(self.monitor.snapshot())
+            outcome = self.stalled()
+            if outcome is not None:
+                return outcome
+            time.sleep(POLL)
+
+
+_READY = Outcome("ready", "every node is up")  # ends the start-up wait, not the run
+
+
+def _learner_outcome(phase: str | None, error: str | None, code: int | None) -> Outcome:
+    if phase == "done" and code in (0, None):
+        return Outcome("completed", "the learner completed every update")
+    reason = f"the learner stopped in phase {phase!r}"
+    if code not in (None, 0):
+        reason += f" with exit code {code}"
+    return Outcome("failed", reason + (f": {error}" if error else ""))
+
+
+def _spin_in_thread(executor: Any) -> tuple[threading.Thread, list[BaseException]]:
+    errors: list[BaseException] = []
+
+    def spin() -> None:
+        try:
+            executor.spin()
+        except BaseException as exc:  # reported by the supervisor
+            errors.append(exc)
+
+    thread = threading.Thread(target=spin, name="asv-mission-spin", daemon=True)
+    thread.start()
+    return thread, errors
+
+
+def _graph_ready(monitor: Any, params: dict[str, dict[str, Any]]) -> list[str]:
+    """What is still missing before the learner may start (empty: ready)."""
+    missing = []
+
+    def subscribed(node: str, topic: str) -> bool:
+        name = topic if topic.startswith("/") else "/" + topic
+        return any(i.node_name == node for i in monitor.get_subscriptions_info_by_topic(name))
+
+    for topic in params["asv_recorder"]["topics"]:
+        if not subscribed("asv_recorder", topic):
+            missing.append(f"asv_recorder on {topic}")
+    if not subscribed("asv_mpc_controller", params["asv_mpc_controller"]["state_topic"]):
+        missing.append("asv_mpc_controller on the state")
+    reset = params["asv_simulator"]["reset_service"]
+    reset = reset if reset.startswith("/") else "/" + reset
+    if reset not in {name for name, _ in monitor.get_service_names_and_types()}:
+        missing.append(f"asv_simulator's {reset} service")
+    return missing
+
+
+class ProcessMission:
+    """The nodes as separate OS processes."""
+
+    def __init__(self, folder: RunFolder, resolved: ResolvedConfig, domain_id: int) -> None:
+        self.folder, self.resolved, self.domain_id = folder, resolved, domain_id
+        env = ros_environment(domain_id, folder.ros_logs, os.environ)
+        self.group = ProcessGroup(env, folder.logs, resolved.mission.stop_timeout)
+
+    def nodes(self) -> dict[str, Any]:
+        return {
+            name: {
+                "pid": c.pid,
+                "log": str(c.log_path.relative_to(self.folder.path)),
+                "exit": c.describe_exit(),
+            }
+            for name, c in self.group.children.items()
+        }
+
+    def _died(self) -> Outcome | None:
+        for child in self.group.exited():
+            if child.name == NODE_BY_ROLE["learner"].name:
+                continue
+            return Outcome(
+                "failed",
+                f"{child.name} (pid {child.pid}) died unexpectedly: {child.describe_exit()}",
+                [f"last lines of {child.log_path}:", log_tail(child.log_path)],
+            )
+        return None
+
+    def run(self, supervisor: Supervisor, report_line: Callable[[str], None]) -> Outcome:
+        python, config = sys.executable, self.folder.config
+        for spec in NODES[:-1]:
+            child = self.group.start(spec.name, spec.command(python, config))
+            self.folder.write_status("running", nodes=self.nodes())  # PIDs known at once
+            report_line(f"started {spec.name} (pid {child.pid})")
+        ready_since = time.monotonic()
+
+        def wait_ready() -> Outcome | None:
+            died = self._died()
+            if died is not None:
+                return died
+            missing = _graph_ready(supervisor.monitor, self.resolved.params)
+            if not missing:
+                return _READY
+            if time.monotonic() - ready_since > self.resolved.mission.startup_timeout:
+                return Outcome("failed", f"startup: still waiting for {', '.join(missing)}")
+            return None
+
+        outcome = supervisor.run(wait_ready)
+        if outcome is not _READY:
+            return outcome
+        learner = NODE_BY_ROLE["learner"]
+        report_line(f"nodes ready after {time.monotonic() - ready_since:.1f} s")
+        child = self.group.start(learner.name, learner.command(python, config))
+        self.folder.write_status("running", nodes=self.nodes())
+        report_line(f"started {learner.name} (pid {child.pid})")
+
+        def check() -> Outcome | None:
+            died = self._died()
+            if died is not None:
+                return died
+            if child.returncode is None:
+                return None
+            status = supervisor.monitor.snapshot().status
+            out = _learner_outcome(status.get("phase"), status.get("error"), child.returncode)
+            if out.status != "completed":
+                out.details = [f"last lines of {child.log_path}:", log_tail(child.log_path)]
+            return out
+
+        return supervisor.run(check)
+
+    def stop(self) -> None:
+        self.group.stop_all()
+
+
+class InProcessMission:
+    """The nodes in this process, on one MultiThreadedExecutor."""
+
+    def __init__(self, context: Any) -> None:
+        self.context = context
+        self.nodes_by_name: dict[str, Any] = {}
+        self.executor: Any = None
+        self.errors: list[BaseException] = []
+        self.thread: threading.Thread | None = None
+
+    def nodes(self) -> dict[str, Any]:
+        return {name: {"pid": os.getpid(), "in_process": True} for name in self.nodes_by_name}
+
+    def run(self, supervisor: Supervisor, report_line: Callable[[str], None]) -> Outcome:
+        from rclpy.executors import MultiThreadedExecutor
+
+        from asv_bringup.recorder_node import RecorderNode
+        from asv_learner.learner_node import LearnerNode
+        from asv_mpc_controller.controller_node import MpcControllerNode
+        from asv_sim.simulator_node import SimulatorNode
+
+        classes = {
+            "recorder": RecorderNode,
+            "simulator": SimulatorNode,
+            "controller": MpcControllerNode,
+            "learner": LearnerNode,
+        }
+        self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
+        self.executor.add_node(supervisor.monitor)
+        for spec in NODES:  # the learner last: it starts its worker on construction
+            node = classes[spec.role](context=self.context)
+            self.nodes_by_name[spec.name] = node
+            self.executor.add_node(node)
+            report_line(f"created {spec.name}")
+        self.thread, self.errors = _spin_in_thread(self.executor)
+        learner = self.nodes_by_name[NODE_BY_ROLE["learner"].name]
+
+        def check() -> Outcome | None:
+            if self.errors:
+                exc = self.errors[0]
+                return Outcome("failed", f"the executor stopped: {type(exc).__name__}: {exc}")
+            if not learner.finished.is_set():
+                return None
+            return _learner_outcome(learner.status.get("phase"), learner.error, learner.exit_code)
+
+        return supervisor.run(check)
+
+    def stop(self) -> None:
+        learner = self.nodes_by_name.get(NODE_BY_ROLE["learner"].name)
+        if learner is not None:
+            learner.stop()
+        if self.executor is not None:
+            self.executor.shutdown(timeout_sec=10.0)
+        if self.thread is not None:
+            self.thread.join(timeout=10.0)
+        for name in reversed(list(self.nodes_by_name)):  # the recorder last: closes its files
+            self.nodes_by_name.pop(name).destroy_node()
+
+
+# --- the run -------------------------------------------------------------------------------
+def _print(text: str) -> None:
+    print(text, flush=True)
+
+
+def execute(
+    args: argparse.Namespace, folder: RunFolder, resolved: ResolvedConfig, domain_id: int
+) -> tuple[Outcome, dict[str, Any]]:
+    """Start the nodes, supervise them, stop them; the outcome and the nodes' exits."""
+    _ros_env_for_this_process(folder, domain_id)
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
 
-    from asv_msgs import msg as msg_module
-    from asv_msgs import srv as srv_module
+    from asv_bringup.progress import MissionMonitor, ProgressDisplay
 
-    for name in MESSAGE_TYPES:
-        getattr(msg_module, name)()
-    for name in SERVICE_TYPES:
-        service = getattr(srv_module, name)
-        service.Request()
-        service.Response()
-    print(f"smoke: imported asv_msgs {', '.join(MESSAGE_TYPES + SERVICE_TYPES)}")
-
-    sent = msg_module.VesselState()
-    sent.header.frame_id = "ned"
-    sent.episode = 1
-    sent.step = 0
-    sent.eta = [1.0, -2.0, 0.5]
-    sent.nu = [0.1, 0.0, -0.01]
-    sent.mode = msg_module.VesselState.MODE_PATH_FOLLOWING
-
+    total, updates = _total_episodes(resolved.params)
+    interrupts = Interrupts()
     context = Context()
-    rclpy.init(context=context)
-    received = []
-    try:
-        node = Node("asv_mission_smoke", context=context)
-        qos = QoSProfile(
-            depth=10,
-            reliability=QoSReliabilityPolicy.RELIABLE,
-            durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
+    with interrupts.installed():
+        rclpy.init(
+            args=["--ros-args", "--params-file", str(folder.config)] if args.in_process else None,
+            context=context,
+            domain_id=domain_id,
+            signal_handler_options=SignalHandlerOptions.NO,
         )
-        topic = f"asv_smoke_{os.getpid()}/vessel_state"
-        node.create_subscription(msg_module.VesselState, topic, received.append, qos)
-        publisher = node.create_publisher(msg_module.VesselState, topic, qos)
-        sent.header.stamp = node.get_clock().now().to_msg()
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        start = time.monotonic()
-        publisher.publish(sent)
-        while not received and time.monotonic() - start < timeout:
-            executor.spin_once(timeout_sec=0.05)
-        elapsed = time.monotonic() - start
-        executor.shutdown()
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=context)
+        display = ProgressDisplay(total, updates, bar=not args.no_progress)
+        monitor = MissionMonitor(context=context)
+        mission: ProcessMission | InProcessMission
+        executor, spin_thread = None, None
+        if args.in_process:
+            mission = InProcessMission(context)
+        else:
+            mission = ProcessMission(folder, resolved, domain_id)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(monitor)
+            spin_thread, _ = _spin_in_thread(executor)
+        supervisor = Supervisor(monitor, resolved.mission, interrupts, display)
+        try:
+            outcome = mission.run(supervisor, display.message)
+        except Exception as exc:  # stop the nodes and report it like any other failure
+            outcome = Outcome(
+                "failed", f"runner error: {type(exc).__name__}: {exc}", [traceback.format_exc()]
+            )
+        finally:
+            display.close()
+            _print("mission: stopping every node")
+            mission.stop()
+            if executor is not None and spin_thread is not None:
+                executor.shutdown(timeout_sec=5.0)
+                spin_thread.join(timeout=5.0)
+            monitor.destroy_node()
+            rclpy.try_shutdown(context=context)
+    return outcome, mission.nodes()
 
-    if received and received[0] == sent:
-        print(f"smoke: VesselState arrived intact after {elapsed * 1000:.1f} ms on /{topic}")
-        return True
-    if received:
-        print(f"smoke: VesselState arrived but differs: {received[0]}", file=sys.stderr)
-    else:
-        print(f"smoke: no VesselState arrived within {timeout} s", file=sys.stderr)
-    return False
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        folder, resolved = prepare(args)
+    except ConfigError as exc:
+        print(f"mission: invalid configuration: {exc}", file=sys.stderr)
+        return 2
+    from asv_bringup.report import format_summary, software_versions, write_report
+
+    mode = "in_process" if args.in_process else "processes"
+    started = time.monotonic()
+    domain_id, domain_lock = claim_domain_id(args.domain_id)
+    try:
+        folder.write_status(
+            "running",
+            preset=resolved.mission.preset,
+            mode=mode,
+            domain_id=domain_id,
+            command=[sys.executable, "-m", "asv_bringup.mission", *sys.argv[1:]],
+            started_utc=utc_now(),
+            software=software_versions(),
+            inputs=resolved.inputs,
+        )
+        _print(
+            f"mission: run folder {folder.path} (preset {resolved.mission.preset}, {mode}, "
+            f"ROS_DOMAIN_ID {domain_id})"
+        )
+        outcome, nodes = execute(args, folder, resolved, domain_id)
+    finally:
+        domain_lock.close()
+    wall = time.monotonic() - started
+    for line in outcome.details:
+        print(line, file=sys.stderr)
+    folder.write_status(
+        outcome.status,
+        reason=outcome.reason,
+        finished_utc=utc_now(),
+        wall_time_s=round(wall, 3),
+        nodes=nodes,
+    )
+    # the signal handlers are the defaults again: Ctrl-C now only cuts the report short
+    try:
+        summary = write_report(folder.path, figures=resolved.mission.figures)
+    except KeyboardInterrupt:
+        _print(
+            f"mission: report interrupted; rebuild it: python -m asv_bringup.report {folder.path}"
+        )
+        return EXIT_CODES["interrupted"]
+    folder.write_status(
+        outcome.status,
+        consistent=not summary["problems"],
+        problems=summary["problems"],
+        report_time_s=round(time.monotonic() - started - wall, 3),
+    )
+    _print(format_summary(summary))
+    if outcome.status == "interrupted":
+        state = "consistent" if not summary["problems"] else "with problems (see above)"
+        _print(f"mission: interrupted; every node stopped; run folder {state}: {folder.path}")
+    return EXIT_CODES[outcome.status]
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    return 0 if run_smoke(args.timeout) else 1
+    return run(parse_args(argv))
 
+
+__all__ = ["execute", "main", "parse_args", "prepare", "prepare_run", "run", "run_specific"]
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,0 +1,400 @@
+"""Mission presets: ROS ``--params-file`` YAML, resolved to the exact parameters of a run.
+
+A preset (``config/presets/<name>.yaml``) and a run's ``config.yaml`` have one format, the
+one ``--params-file`` reads: ``node_name: {ros__parameters: {...}}`` with one section per node
+of ``NODES`` plus ``asv_mission`` (the runner's own settings, ``MissionConfig``). A preset
+only states what differs from the nodes' defaults; ``resolve`` turns it into the complete
+parameter set of a run:
+
+- every declared parameter of every node, defaults filled in from the node's config
+  dataclass (the single source of the defaults) and validated by it, so a typo or a bad
+  value fails before any process starts, naming node and parameter;
+- the files the nodes load (scenario, vessel, MPC YAML; "" = the shipped default) copied
+  into ``<run>/inputs/`` and the parameters pointed at the copies;
+- the run-specific values (recorder run folder, learner checkpoint, exit when done).
+
+``<run>/config.yaml`` is the result; ``--config <run>/config.yaml`` reruns it exactly.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from asv_sim.config_io import ConfigError, from_mapping, require, to_mapping
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+PRESETS_DIR = PACKAGE_DIR / "config" / "presets"
+MISSION_NODE = "asv_mission"
+ROS_PARAMETERS = "ros__parameters"
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the mission: its ROS name, and how it is started."""
+
+    role: str
+    name: str  # ROS node name = section of the params file
+    package: str
+    executable: str  # console script (ros2 run / launch)
+    module: str  # python -m <module>
+
+    def command(self, python: str, params_file: Path) -> list[str]:
+        return [python, "-m", self.module, "--ros-args", "--params-file", str(params_file)]
+
+
+#: The mission's nodes in start order (the recorder first, so it sees episode 1 from step 0;
+#: the learner last, it starts the episodes). They are stopped in the reverse order.
+NODES: tuple[NodeSpec, ...] = (
+    NodeSpec(
+        "recorder", "asv_recorder", "asv_bringup", "recorder_node", "asv_bringup.recorder_node"
+    ),
+    NodeSpec("simulator", "asv_simulator", "asv_sim", "simulator_node", "asv_sim.simulator_node"),
+    NodeSpec(
+        "controller",
+        "asv_mpc_controller",
+        "asv_mpc_controller",
+        "mpc_controller_node",
+        "asv_mpc_controller.controller_node",
+    ),
+    NodeSpec("learner", "asv_learner", "asv_learner", "learner_node", "asv_learner.learner_node"),
+)
+NODE_BY_ROLE = {n.role: n for n in NODES}
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """The runner's own settings (section ``asv_mission`` of the params file)."""
+
+    preset: str = "custom"  # name used in the run folder
+    startup_timeout: float = 120.0  # s until every node is up and the first state arrived
+    stall_timeout: float = 60.0  # s without any state or learner status: stop, report a stall
+    stop_timeout: float = 5.0  # s to wait after each of SIGINT, SIGTERM, SIGKILL
+    figures: bool = True  # write the PNG figures after the run
+
+    def __post_init__(self) -> None:
+        require(bool(self.preset.strip()), "preset", "must not be empty")
+        require("/" not in self.preset, "preset", "must be a plain name (no /)")
+        require(self.startup_timeout > 0.0, "startup_timeout", "must be > 0")
+        require(self.stall_timeout > 0.0, "stall_timeout", "must be > 0")
+        require(self.stop_timeout > 0.0, "stop_timeout", "must be > 0")
+
+
+# --- the parameters each node declares -----------------------------------------------------
+def _simulator_config() -> type[Any]:
+    from asv_sim.sim_config import SimulatorConfig
+
+    return SimulatorConfig
+
+
+def _controller_config() -> type[Any]:
+    from asv_mpc_controller.controller_config import ControllerConfig
+
+    return ControllerConfig
+
+
+def _recorder_config() -> type[Any]:
+    from asv_bringup.recorder_config import RecorderConfig
+
+    return RecorderConfig
+
+
+def _learner_config() -> type[Any]:
+    from asv_learner.learner_node_config import LearnerNodeConfig
+
+    return LearnerNodeConfig
+
+
+def _theta_parameters() -> dict[str, Any]:
+    """The controller's theta parameters (declared outside its config dataclass)."""
+    from asv_mpc_controller.theta import THETA, THETA_0
+
+    return {name: [float(v) for v in THETA_0[sl]] for name, sl in THETA.slices().items()}
+
+
+def _check_theta(values: Mapping[str, Any]) -> None:
+    from asv_mpc_controller.theta import THETA, validate_theta
+
+    try:
+        validate_theta([float(v) for name in THETA.names for v in values[name]])
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"theta: {exc}") from exc
+
+
+def _shipped_scenario() -> Path:
+    from asv_sim.scenario import PACKAGE_DIR as SIM_DIR
+
+    return SIM_DIR / "config" / "scenario_default.yaml"
+
+
+def _shipped_vessel() -> Path:
+    from asv_sim.vessel import PACKAGE_DIR as SIM_DIR
+
+    return SIM_DIR / "config" / "vessel_default.yaml"
+
+
+def _shipped_mpc() -> Path:
+    from asv_mpc_controller.mpc_config import PACKAGE_DIR as MPC_DIR
+
+    return MPC_DIR / "config" / "mpc_default.yaml"
+
+
+@dataclass(frozen=True)
+class NodeParameters:
+    """A node's declared parameters: its config dataclass (names, defaults, validation, the
+    same ``asv_sim.ros_params`` mapping the node uses) plus parameters declared beside it."""
+
+    config_class: Callable[[], type[Any]]
+    extra: Callable[[], dict[str, Any]] = dict
+    check_extra: Callable[[Mapping[str, Any]], None] = lambda values: None
+    # parameters naming a YAML the node loads, with the file that "" stands for
+    files: Mapping[str, Callable[[], Path]] = field(default_factory=dict)
+
+    def declared(self) -> dict[str, Any]:
+        from asv_sim.ros_params import parameter_fields
+
+        out = {p.name: p.default for p in parameter_fields(self.config_class())}
+        out.update(self.extra())
+        return out
+
+    def check(self, values: Mapping[str, Any]) -> None:
+        from asv_sim.ros_params import config_from_values, parameter_fields
+
+        cls = self.config_class()
+        config_from_values(cls, parameter_fields(cls), values)
+        self.check_extra(values)
+
+
+_MODEL_FILES = {"scenario_file": _shipped_scenario, "vessel_file": _shipped_vessel}
+NODE_PARAMETERS: dict[str, NodeParameters] = {
+    "asv_recorder": NodeParameters(_recorder_config),
+    "asv_simulator": NodeParameters(_simulator_config, files=_MODEL_FILES),
+    "asv_mpc_controller": NodeParameters(
+        _controller_config,
+        _theta_parameters,
+        _check_theta,
+        files={**_MODEL_FILES, "mpc_file": _shipped_mpc},
+    ),
+    "asv_learner": NodeParameters(_learner_config),
+}
+
+
+# --- params-file I/O -----------------------------------------------------------------------
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested parameter maps to dotted names (``exploration: {seed: 1}``: ``exploration.seed``)."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def nest(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """Inverse of ``flatten`` (the params-file form rcl reads for dotted names)."""
+    out: dict[str, Any] = {}
+    for name, value in flat.items():
+        *parents, leaf = name.split(".")
+        target = out
+        for key in parents:
+            target = target.setdefault(key, {})
+        target[leaf] = value
+    return out
+
+
+def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
+    """``{node: {dotted parameter: value}}`` of a ``--params-file`` YAML (sections checked)."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    data = {} if data is None else data
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: expected node sections at the top level")
+    known = [MISSION_NODE, *(n.name for n in NODES)]
+    out: dict[str, dict[str, Any]] = {}
+    for node, section in data.items():
+        if node not in known:
+            raise ConfigError(f"{path}: unknown node section {node!r} (known: {known})")
+        if not isinstance(section, Mapping) or set(section) - {ROS_PARAMETERS}:
+            raise ConfigError(f"{path}: {node}: expected only a '{ROS_PARAMETERS}' mapping")
+        params = section.get(ROS_PARAMETERS) or {}
+        if not isinstance(params, Mapping):
+            raise ConfigError(f"{path}: {node}.{ROS_PARAMETERS}: expected a mapping")
+        out[node] = flatten(params)
+    return out
+
+
+def write_params_file(path: Path, params: Mapping[str, Mapping[str, Any]], header: str) -> Path:
+    """Write ``{node: {dotted: value}}`` as a ``--params-file`` YAML (nested names)."""
+    doc = {node: {ROS_PARAMETERS: nest(values)} for node, values in params.items()}
+    comment = "".join(f"# {line}\n" for line in header.splitlines())
+    path.write_text(comment + yaml.dump(doc, Dumper=_ParamsDumper, sort_keys=False, width=100))
+    return path
+
+
+class _ParamsDumper(yaml.SafeDumper):
+    """Block mappings (one parameter a line), flow sequences (an array on its line)."""
+
+
+_ParamsDumper.add_representer(
+    list, lambda dumper, data: dumper.represent_sequence("tag:yaml.org,2002:seq", data, True)
+)
+
+
+def preset_path(name: str) -> Path:
+    path = PRESETS_DIR / f"{name}.yaml"
+    if not path.is_file():
+        known = sorted(p.stem for p in PRESETS_DIR.glob("*.yaml"))
+        raise ConfigError(f"unknown preset {name!r} (known: {', '.join(known)})")
+    return path
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """``NODE.PARAM=VALUE`` (VALUE parsed as YAML) -> (node, dotted param, value)."""
+    target, sep, raw = text.partition("=")
+    node, dot, param = target.partition(".")
+    if not sep or not dot or not node or not param:
+        raise ConfigError(f"--set {text!r}: expected NODE.PARAM=VALUE")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set {text!r}: value is not valid YAML: {exc}") from exc
+    return node, param, value
+
+
+# --- resolution ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ResolvedConfig:
+    mission: MissionConfig
+    params: dict[str, dict[str, Any]]  # every node's complete parameters (dotted names)
+    inputs: dict[str, str]  # copied file (in the run folder) -> where it came from
+
+
+def mission_config(values: Mapping[str, Any]) -> MissionConfig:
+    try:
+        return from_mapping(MissionConfig, dict(values))
+    except ConfigError as exc:
+        raise ConfigError(f"{MISSION_NODE}: {exc}") from exc
+
+
+def _resolve_file(value: Any, shipped: Path, base: Path) -> Path:
+    if not isinstance(value, str):
+        raise ConfigError(f"expected a file name, got {value!r}")
+    if not value:
+        return shipped
+    path = Path(value).expanduser()
+    for candidate in [path] if path.is_absolute() else [base / path, Path.cwd() / path]:
+        if candidate.is_file():
+            return candidate.resolve()
+    raise ConfigError(f"file {value!r} not found (relative names: to {base} or the cwd)")
+
+
+class _InputCopies:
+    """Copies of the nodes' input files in ``<run>/inputs`` (one per distinct source)."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.by_source: dict[Path, Path] = {}
+
+    def copy(self, source: Path) -> Path:
+        if source in self.by_source:
+            return self.by_source[source]
+        self.folder.mkdir(parents=True, exist_ok=True)
+        target, n = self.folder / source.name, 0
+        while target.exists():
+            n += 1
+            target = self.folder / f"{source.stem}-{n}{source.suffix}"
+        shutil.copyfile(source, target)
+        self.by_source[source] = target
+        return target
+
+
+def resolve(
+    given: Mapping[str, Mapping[str, Any]],
+    *,
+    base: Path,
+    run_specific: Mapping[str, Mapping[str, Any]],
+    inputs_dir: Path | None,
+) -> ResolvedConfig:
+    """The complete, validated parameters of a run (see the module docstring).
+
+    ``given``: the preset/config file's values with the command-line overrides applied;
+    ``base``: folder relative file names resolve against (the config file's);
+    ``run_specific``: values the runner sets for this run (win over ``given``);
+    ``inputs_dir``: where the loaded files are copied (None: no copies, paths resolved only).
+    """
+    unknown = sorted(set(given) - {MISSION_NODE, *NODE_PARAMETERS})
+    if unknown:
+        raise ConfigError(f"unknown node(s) {unknown} (known: {[n.name for n in NODES]})")
+    mission = mission_config(given.get(MISSION_NODE, {}))
+    copies = _InputCopies(inputs_dir) if inputs_dir is not None else None
+    params: dict[str, dict[str, Any]] = {MISSION_NODE: to_mapping(mission)}
+    inputs: dict[str, str] = {}
+    for spec in NODES:
+        node = NODE_PARAMETERS[spec.name]
+        declared = node.declared()
+        values = {**declared}
+        stated = {**given.get(spec.name, {}), **run_specific.get(spec.name, {})}
+        typos = sorted(set(stated) - set(declared))
+        if typos:
+            raise ConfigError(
+                f"{spec.name}: unknown parameter(s) {typos} (declared: {sorted(declared)})"
+            )
+        values.update(stated)
+        for name, shipped in node.files.items():
+            try:
+                source = _resolve_file(values[name], shipped(), base)
+            except ConfigError as exc:
+                raise ConfigError(f"{spec.name}.{name}: {exc}") from exc
+            target = copies.copy(source) if copies is not None else source
+            inputs[str(target)] = str(source)
+            values[name] = str(target)
+        try:
+            node.check(values)
+        except ValueError as exc:  # ConfigError, or a node's own validation error
+            raise ConfigError(f"{spec.name}: {exc}") from exc
+        # rcl cannot infer a type from [] in a params file: leave those at their default
+        params[spec.name] = {k: v for k, v in values.items() if v != []}
+    return ResolvedConfig(mission, params, inputs)
+
+
+def given_values(
+    config_file: Path, overrides: list[tuple[str, str, Any]]
+) -> dict[str, dict[str, Any]]:
+    """The file's values with ``--set`` overrides applied (not yet validated)."""
+    given = read_params_file(config_file)
+    for node, param, value in overrides:
+        given.setdefault(node, {})[param] = value
+    return given
+
+
+__all__ = [
+    "MISSION_NODE",
+    "NODES",
+    "NODE_BY_ROLE",
+    "NODE_PARAMETERS",
+    "PRESETS_DIR",
+    "MissionConfig",
+    "NodeSpec",
+    "ResolvedConfig",
+    "flatten",
+    "given_values",
+    "mission_config",
+    "nest",
+    "parse_override",
+    "preset_path",
+    "read_params_file",
+    "resolve",
+    "write_params_file",
+]

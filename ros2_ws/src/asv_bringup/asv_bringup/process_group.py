@@ -1,0 +1,169 @@
+"""Child processes of a mission: start with logs to files, watch, stop by PID.
+
+Every child runs in its own session (``start_new_session``), so a Ctrl-C in the terminal
+reaches the runner only and the runner stops the children in its order. Stopping one child:
+SIGINT, wait; SIGTERM, wait; SIGKILL, wait (each ``timeout`` s) — always by its PID, never by
+name. ``claim_domain_id`` picks a ROS domain no other mission or test on the machine holds
+(the same lock files as the test suite's ``conftest.py``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import signal
+import subprocess
+import tempfile
+import time
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "asv-ros-domain-locks"
+DOMAIN_RANGE = (1, 100)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
+
+
+def claim_domain_id(preferred: int | None = None) -> tuple[int, IO[str]]:
+    """A ROS domain id and the open lock file that holds it (close it to release).
+
+    ``preferred``: take that id (even if locked elsewhere: the caller chose it)."""
+    DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    lo, hi = DOMAIN_RANGE
+    if preferred is not None:
+        if not 0 <= preferred <= 232:
+            raise ValueError(f"ROS domain id must be in [0, 232], got {preferred}")
+        lock = open(DOMAIN_LOCK_DIR / f"{preferred}.lock", "w")
+        with contextlib.suppress(OSError):
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return preferred, lock
+    start = os.getpid() % (hi - lo + 1)
+    for offset in range(hi - lo + 1):
+        domain_id = lo + (start + offset) % (hi - lo + 1)
+        lock = open(DOMAIN_LOCK_DIR / f"{domain_id}.lock", "w")
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        return domain_id, lock
+    raise RuntimeError(f"every ROS domain id {lo}-{hi} is in use")
+
+
+def ros_environment(domain_id: int, log_dir: Path, base: Mapping[str, str]) -> dict[str, str]:
+    """The environment of a process that starts rclpy: loopback discovery, its domain, logs."""
+    env = dict(base)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_LOG_DIR"] = str(log_dir)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def log_tail(path: Path, lines: int = 20) -> str:
+    """The last ``lines`` lines of a log file ('' if it does not exist)."""
+    try:
+        with path.open(errors="replace") as handle:
+            return "".join(deque(handle, maxlen=lines)).rstrip("\n")
+    except OSError:
+        return ""
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    log_path: Path
+    process: subprocess.Popen[bytes]
+    started: float = field(default_factory=time.monotonic)
+    stopped_by: str | None = None  # the signal that ended it when the runner stopped it
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    @property
+    def returncode(self) -> int | None:
+        return self.process.poll()
+
+    def describe_exit(self) -> str:
+        code = self.returncode
+        if code is None:
+            return "running"
+        how = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
+        return f"{how} after {self.stopped_by}" if self.stopped_by else how
+
+
+class ProcessGroup:
+    """The children of one run; ``stop_all()`` (also on ``__exit__``) leaves none running."""
+
+    def __init__(self, env: Mapping[str, str], log_dir: Path, stop_timeout: float = 5.0) -> None:
+        self.env = dict(env)
+        self.log_dir = log_dir
+        self.stop_timeout = stop_timeout
+        self.children: dict[str, Child] = {}
+        log_dir.mkdir(parents=True, exist_ok=True)
+
+    def start(self, name: str, argv: list[str], cwd: Path | None = None) -> Child:
+        if name in self.children:
+            raise ValueError(f"a child named {name!r} was started already")
+        log_path = self.log_dir / f"{name}.log"
+        with log_path.open("ab") as log:
+            process = subprocess.Popen(
+                argv,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=self.env,
+                cwd=cwd,
+                start_new_session=True,
+            )
+        child = Child(name, list(argv), log_path, process)
+        self.children[name] = child
+        return child
+
+    def exited(self) -> list[Child]:
+        """Children that have exited without being stopped by the runner."""
+        return [
+            c for c in self.children.values() if c.returncode is not None and c.stopped_by is None
+        ]
+
+    def running(self) -> list[Child]:
+        return [c for c in self.children.values() if c.returncode is None]
+
+    def stop(self, name: str) -> Child:
+        """Stop one child: SIGINT, then SIGTERM, then SIGKILL, by PID."""
+        child = self.children[name]
+        for sig in STOP_SIGNALS:
+            if child.returncode is not None:
+                break
+            child.stopped_by = sig.name
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(child.pid, sig)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                child.process.wait(timeout=self.stop_timeout)
+        return child
+
+    def stop_all(self) -> list[Child]:
+        """Stop every child still running, the last started first."""
+        for name in reversed(list(self.children)):
+            self.stop(name)
+        return list(self.children.values())
+
+    def __enter__(self) -> ProcessGroup:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop_all()
+
+
+__all__ = [
+    "Child",
+    "ProcessGroup",
+    "claim_domain_id",
+    "log_tail",
+    "ros_environment",
+]

@@ -1,0 +1,221 @@
+"""Watching a running mission: a monitor node and the progress display fed from it.
+
+``MissionMonitor`` subscribes to ``learner_status`` (std_msgs/String, JSON: phase, update,
+episode, of, J), ``vessel_state`` and ``learning_update``; callbacks only update a snapshot
+under a lock, and the runner's main thread reads it (``snapshot()``) for the display and the
+stall check. ``ProgressDisplay`` is a tqdm bar over the episodes of the run on a terminal,
+and one plain line per finished episode / update otherwise (logs, CI).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import threading
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any, TextIO
+
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from asv_msgs.msg import LearningUpdate, VesselState
+
+
+@dataclass(frozen=True)
+class UpdateSummary:
+    update: int
+    j_estimate: float
+    gradient_norm: float
+    theta_change: float
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What the monitor has seen so far (times from ``time.monotonic``)."""
+
+    started: float
+    last_activity: float
+    first_state: float | None = None
+    episode: int | None = None
+    step: int = 0
+    episode_cost: float = 0.0
+    docking: bool = False
+    episodes_done: int = 0
+    last_episode_cost: float | None = None
+    last_episode_steps: int | None = None
+    last_episode_docked: bool | None = None
+    status: dict[str, Any] = field(default_factory=dict)
+    updates: tuple[UpdateSummary, ...] = ()
+
+    def idle(self, now: float) -> float:
+        return now - self.last_activity
+
+
+def _reliable(depth: int) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE
+    )
+
+
+class MissionMonitor(Node):
+    def __init__(
+        self,
+        *,
+        context: Any = None,
+        node_name: str = "asv_mission_monitor",
+        state_topic: str = "vessel_state",
+        status_topic: str = "learner_status",
+        update_topic: str = "learning_update",
+    ) -> None:
+        super().__init__(node_name, context=context)
+        self._lock = threading.Lock()
+        now = time.monotonic()
+        self._snap = Snapshot(started=now, last_activity=now)
+        self._done_episodes: set[int] = set()
+        self.create_subscription(VesselState, state_topic, self._on_state, _reliable(1000))
+        self.create_subscription(String, status_topic, self._on_status, _reliable(100))
+        self.create_subscription(LearningUpdate, update_topic, self._on_update, _reliable(100))
+
+    def snapshot(self) -> Snapshot:
+        with self._lock:
+            return self._snap
+
+    def _on_state(self, msg: VesselState) -> None:
+        now = time.monotonic()
+        with self._lock:
+            s = self._snap
+            cost = s.episode_cost if msg.episode == s.episode else 0.0
+            cost += float(msg.stage_cost)
+            changes: dict[str, Any] = dict(
+                last_activity=now,
+                first_state=now if s.first_state is None else s.first_state,
+                episode=int(msg.episode),
+                step=int(msg.step),
+                episode_cost=cost,
+                docking=msg.mode == VesselState.MODE_DOCKING,
+            )
+            if msg.done and msg.episode not in self._done_episodes:
+                self._done_episodes.add(int(msg.episode))
+                changes.update(
+                    episodes_done=len(self._done_episodes),
+                    last_episode_cost=cost,
+                    last_episode_steps=int(msg.step),
+                    last_episode_docked=bool(msg.terminated),
+                )
+            self._snap = replace(s, **changes)
+
+    def _on_status(self, msg: String) -> None:
+        try:
+            status = json.loads(msg.data)
+        except ValueError:
+            status = {"phase": msg.data}
+        if not isinstance(status, dict):
+            status = {"phase": str(status)}
+        with self._lock:
+            self._snap = replace(self._snap, status=status, last_activity=time.monotonic())
+
+    def _on_update(self, msg: LearningUpdate) -> None:
+        before, after = list(msg.theta_before), list(msg.theta_after)
+        change = (
+            math.sqrt(sum((a - b) ** 2 for a, b in zip(after, before, strict=False)))
+            if len(before) == len(after)
+            else math.nan
+        )
+        summary = UpdateSummary(
+            int(msg.update_index), float(msg.j_estimate), float(msg.gradient_norm), change
+        )
+        with self._lock:
+            s = self._snap
+            self._snap = replace(s, updates=(*s.updates, summary), last_activity=time.monotonic())
+
+
+def _fmt(value: Any, spec: str = ".4g") -> str:
+    try:
+        return format(float(value), spec)
+    except (TypeError, ValueError):
+        return "-"
+
+
+class ProgressDisplay:
+    """Progress over ``total_episodes`` episodes of ``updates`` updates."""
+
+    def __init__(
+        self, total_episodes: int, updates: int, *, stream: TextIO | None = None, bar: bool = True
+    ) -> None:
+        self.stream = stream or sys.stderr
+        self.updates = updates
+        self.total = total_episodes
+        self._bar = None
+        self._episodes_done = 0
+        self._updates_done = 0
+        if bar and self.stream.isatty():
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=total_episodes,
+                unit="episode",
+                file=self.stream,
+                dynamic_ncols=True,
+                smoothing=0.0,  # remaining time from the average episode so far
+                bar_format="{n_fmt}/{total_fmt} episodes |{bar}| {elapsed}<{remaining} {desc}",
+            )
+
+    def describe(self, snap: Snapshot) -> str:
+        status = snap.status
+        phase = status.get("phase")
+        update = status.get("update", len(snap.updates) + 1)
+        if phase == "collecting":
+            of = status.get("of")
+            text = f"update {update}/{self.updates} episode {status.get('episode', '?')}"
+            text += f"/{of}" if of is not None else ""
+        elif phase == "updating":
+            text = f"update {update}/{self.updates}: computing"
+        elif phase == "evaluating":
+            text = "final policy episode"
+        else:
+            text = f"[{phase or 'starting'}]"
+        text += f" step {snap.step} J {_fmt(snap.episode_cost, '.1f')}"
+        if snap.updates:
+            text += f" | last J_hat {_fmt(snap.updates[-1].j_estimate)}"
+        return text
+
+    def refresh(self, snap: Snapshot) -> None:
+        if self._bar is not None:
+            self._bar.set_description_str(self.describe(snap), refresh=False)
+            self._bar.update(snap.episodes_done - self._bar.n)
+            self._bar.refresh()
+        else:
+            if snap.episodes_done > self._episodes_done:
+                outcome = "docked" if snap.last_episode_docked else "not docked"
+                self._line(
+                    f"episode {snap.episodes_done}/{self.total} done: {outcome}, "
+                    f"K = {snap.last_episode_steps}, J = {_fmt(snap.last_episode_cost, '.2f')}"
+                )
+            for u in snap.updates[self._updates_done :]:
+                self._line(
+                    f"update {u.update}: J_hat = {_fmt(u.j_estimate)}, "
+                    f"|grad J| = {_fmt(u.gradient_norm)}, |dtheta| = {_fmt(u.theta_change)}"
+                )
+        self._episodes_done = snap.episodes_done
+        self._updates_done = len(snap.updates)
+
+    def message(self, text: str) -> None:
+        """A line that does not break the bar."""
+        if self._bar is not None:
+            self._bar.write(f"mission: {text}", file=self.stream)
+        else:
+            self._line(text)
+
+    def _line(self, text: str) -> None:
+        print(f"mission: {text}", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+__all__ = ["MissionMonitor", "ProgressDisplay", "Snapshot", "UpdateSummary"]

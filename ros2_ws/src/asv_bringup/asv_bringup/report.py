@@ -1,0 +1,708 @@
+"""A run folder's report: ``summary.json``, the figures and a one-screen text summary.
+
+    python -m asv_bringup.report RUN_DIR [--no-figures]
+
+Sources (see ``asv_bringup.run_folder``): the episode MCAPs (read with
+``bag_reader.read_episode``), the LearningUpdate messages in ``learning.mcap`` (the learning
+history; the learner's checkpoint is cross-checked against it), ``recording.json`` (the
+recorder's counts), ``config.yaml`` (scenario and vessel files, m, updates) and ``run.json``
+(status, wall time, software versions). Everything is recomputed from the files, so the
+report of an interrupted or failed run shows what was recorded up to then.
+
+An episode belongs to policy ``u`` (theta after ``u`` updates) when it started after ``u``
+LearningUpdate messages had been recorded (recorder receive times). Its J is the sum of the
+stage costs of its states (gamma = 1, truncation cost included), which must equal the
+learner's ``episode_costs`` for the batch of update ``u + 1``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import json
+import math
+import platform
+import subprocess
+import sys
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from asv_bringup.presets import read_params_file
+from asv_bringup.run_folder import RunFolder, write_json
+
+STATE, COMMAND, SENSITIVITY, UPDATE = (
+    "/vessel_state",
+    "/thruster_command",
+    "/policy_sensitivity",
+    "/learning_update",
+)
+J_TOLERANCE = 1e-6  # relative, recorded J vs the learner's episode_costs
+PACKAGES = ("ros-jazzy-rclpy", "casadi", "numpy", "scipy", "matplotlib", "mcap", "rosbags", "tqdm")
+
+
+# --- software --------------------------------------------------------------------------------
+def _git(*args: str) -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", *args],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip()
+
+
+def software_versions() -> dict[str, Any]:
+    """Python, the key packages and the git commit of the code (with a dirty flag)."""
+    versions: dict[str, Any] = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            versions[name] = None
+    commit = _git("rev-parse", "HEAD")
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    versions["git_commit"] = commit
+    versions["git_dirty"] = None if status is None else bool(status)
+    return versions
+
+
+# --- the run's inputs ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RunInputs:
+    params: dict[str, dict[str, Any]]
+    scenario: Any  # asv_sim.scenario.Scenario
+    vessel: Any  # asv_sim.vessel.VesselConfig
+
+
+def load_inputs(folder: RunFolder) -> RunInputs:
+    from asv_sim.scenario import Scenario, load_scenario_config
+    from asv_sim.vessel import load_vessel
+
+    params = read_params_file(folder.config) if folder.config.exists() else {}
+    sim = params.get("asv_simulator", {})
+    vessel = load_vessel(sim.get("vessel_file") or None)
+    scenario = Scenario(load_scenario_config(sim.get("scenario_file") or None), vessel.radius)
+    return RunInputs(params, scenario, vessel)
+
+
+# --- episodes --------------------------------------------------------------------------------
+@dataclass
+class Episode:
+    """One recorded episode, as arrays (index = position in the recording)."""
+
+    episode: int
+    file: str
+    complete: bool
+    problem: str | None
+    start_ns: int
+    counts: dict[str, int]
+    steps: np.ndarray  # (n,) step of each state
+    eta: np.ndarray  # (n, 3)
+    nu: np.ndarray  # (n, 3)
+    mode: np.ndarray  # (n,)
+    stage_cost: np.ndarray  # (n,)
+    done: bool
+    terminated: bool
+    truncated: bool
+    applied_force: np.ndarray  # (n, 3): applied in the transition that produced the state
+    applied_azimuth: np.ndarray
+    command_steps: np.ndarray
+    solver_status: np.ndarray
+    sensitivity_valid: np.ndarray
+    theta_versions: list[int]
+    theta: list[float] | None
+    explored: bool
+
+
+def _arr(values: list[Any], width: int | None = None) -> np.ndarray:
+    if width is None:
+        return np.asarray(values, dtype=float)
+    return np.asarray(values, dtype=float).reshape(-1, width)
+
+
+def read_episode_file(path: Path) -> Episode:
+    from asv_bringup.bag_reader import BagReadError, read_episode, read_raw
+
+    problem = None
+    try:
+        topics = read_episode(path)
+    except BagReadError as exc:
+        topics = read_episode(path, allow_truncated=True)
+        problem = read_raw(path, allow_truncated=True).problem or str(exc)
+    states = [m for _, m in topics.get(STATE, [])]
+    sens = [m for _, m in topics.get(SENSITIVITY, [])]
+    commands = [m for _, m in topics.get(COMMAND, [])]
+    times = [t for msgs in topics.values() for t, _ in msgs]
+    last = states[-1] if states else None
+    explored = any(
+        np.max(np.abs(np.subtract(s.applied_action, s.policy_action)), initial=0.0) > 1e-9
+        for s in sens
+    )
+    episode_ids = {m.episode for m in states + sens + commands}
+    return Episode(
+        episode=min(episode_ids) if episode_ids else -1,
+        file=path.name,
+        complete=problem is None,
+        problem=problem,
+        start_ns=min(times) if times else 0,
+        counts={topic: len(msgs) for topic, msgs in topics.items()},
+        steps=np.array([m.step for m in states], dtype=int),
+        eta=_arr([list(m.eta) for m in states], 3),
+        nu=_arr([list(m.nu) for m in states], 3),
+        mode=np.array([m.mode for m in states], dtype=int),
+        stage_cost=_arr([m.stage_cost for m in states]),
+        done=bool(last is not None and last.done),
+        terminated=bool(last is not None and last.terminated),
+        truncated=bool(last is not None and last.truncated),
+        applied_force=_arr([list(m.applied_force) for m in states], 3),
+        applied_azimuth=_arr([list(m.applied_azimuth) for m in states], 3),
+        command_steps=np.array([m.step for m in commands], dtype=int),
+        solver_status=np.array([m.solver_status for m in sens], dtype=int),
+        sensitivity_valid=np.array([m.sensitivity_valid for m in sens], dtype=bool),
+        theta_versions=sorted({int(m.theta_version) for m in sens}),
+        theta=[float(v) for v in sens[0].theta] if sens else None,
+        explored=explored,
+    )
+
+
+def _step_integrity(steps: np.ndarray, expected: int) -> dict[str, int]:
+    """Missing and repeated steps of a topic that should carry steps 0..expected-1 once."""
+    seen = Counter(int(s) for s in steps)
+    return {
+        "missing": sum(1 for k in range(expected) if k not in seen),
+        "duplicated": sum(n - 1 for n in seen.values() if n > 1),
+    }
+
+
+def episode_metrics(ep: Episode, inputs: RunInputs) -> dict[str, Any]:
+    scenario = inputs.scenario
+    k = int(ep.steps.max()) if ep.steps.size else 0
+    positions = ep.eta[:, :2]
+    ratios = np.array([scenario.clearance_ratios(p).min() for p in positions])
+    docking = ep.mode == 1
+    outside = np.array([not scenario.in_safe_region(p) for p in positions], dtype=bool)
+    return {
+        "episode": ep.episode,
+        "file": ep.file,
+        "complete_file": ep.complete,
+        "file_problem": ep.problem,
+        "steps": k,
+        "done": ep.done,
+        "terminated": ep.terminated,
+        "truncated": ep.truncated,
+        "success": ep.terminated,
+        "J": float(ep.stage_cost[ep.steps > 0].sum()) if ep.steps.size else 0.0,
+        "min_clearance_ratio": float(ratios.min()) if ratios.size else None,
+        "collision_steps": int((ratios < 1.0).sum()),
+        "collision": bool((ratios < 1.0).any()),
+        "docking_steps": int(docking.sum()),
+        "docking_steps_outside_S": int((docking & outside).sum()),
+        "terminal_speed": float(np.linalg.norm(ep.nu[-1])) if ep.nu.size else None,
+        "terminal_dock_distance_sq": scenario.dock_distance_sq(ep.eta[-1]) if ep.eta.size else None,
+        "solver_failures": int((ep.solver_status != 0).sum()),
+        "sensitivity_invalid": int((~ep.sensitivity_valid).sum()),
+        "theta_versions": ep.theta_versions,
+        "exploration": ep.explored,
+        "messages": ep.counts,
+        "state_steps": _step_integrity(ep.steps, k + 1),
+        "command_steps": _step_integrity(ep.command_steps, k if ep.done else k + 1),
+    }
+
+
+# --- learning --------------------------------------------------------------------------------
+def read_updates(folder: RunFolder) -> tuple[list[tuple[int, Any]], dict[str, int], list[str]]:
+    """LearningUpdate messages with their receive times, message counts, problems."""
+    from asv_bringup.bag_reader import BagReadError, read_episode
+
+    updates: list[tuple[int, Any]] = []
+    counts: Counter[str] = Counter()
+    problems = []
+    for path in folder.learning_files():
+        try:
+            topics = read_episode(path)
+        except BagReadError as exc:
+            problems.append(str(exc))
+            topics = read_episode(path, allow_truncated=True)
+        for topic, msgs in topics.items():
+            counts[topic] += len(msgs)
+        updates += topics.get(UPDATE, [])
+    updates.sort(key=lambda tm: (tm[1].update_index, tm[0]))
+    return updates, dict(counts), problems
+
+
+def _norm(values: list[float]) -> float:
+    return float(np.linalg.norm(values)) if values else 0.0
+
+
+def read_checkpoint(folder: RunFolder) -> dict[str, Any] | None:
+    try:
+        doc = json.loads(folder.checkpoint.read_text())
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def _num(value: Any) -> float:
+    """A history number (the checkpoint stores non-finite floats as strings)."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def update_entry(
+    index: int, msg: Any, record: dict[str, Any] | None, episodes: list[dict[str, Any]]
+) -> dict[str, Any]:
+    """One update from its LearningUpdate message (``msg``) and/or the checkpoint's history
+    record; ``episodes``: the metrics of the batch's episodes that the learner used."""
+    rec = record or {}
+    if msg is not None:
+        before, after = list(msg.theta_before), list(msg.theta_after)
+        costs = [float(c) for c in msg.episode_costs]
+        values = {
+            "j_estimate": float(msg.j_estimate),
+            "gradient": [float(v) for v in msg.gradient],
+            "gradient_norm": float(msg.gradient_norm),
+            "learning_rate": float(msg.learning_rate),
+            "transitions_used": int(msg.transitions_used),
+            "transitions_excluded": int(msg.transitions_excluded),
+            "critic_v_condition": float(msg.critic_v_condition),
+            "critic_w_condition": float(msg.critic_w_condition),
+        }
+    else:
+        before, after = list(rec.get("theta_before") or []), list(rec.get("theta_after") or [])
+        costs = [_num(c) for c in rec.get("J") or []]
+        values = {
+            "j_estimate": _num(rec.get("J_mean")),
+            "gradient": [_num(v) for v in rec.get("gradient") or []],
+            "gradient_norm": _num(rec.get("gradient_norm")),
+            "learning_rate": _num(rec.get("learning_rate")),
+            "transitions_used": int(rec.get("transitions_used") or 0),
+            "transitions_excluded": int(rec.get("transitions_excluded") or 0),
+            "critic_v_condition": _num(rec.get("critic_condition")),
+            "critic_w_condition": _num(rec.get("advantage_condition")),
+        }
+    recorded = [e["J"] for e in episodes]
+    deviation = (
+        max(abs(a - b) / max(1.0, abs(b)) for a, b in zip(recorded, costs, strict=True))
+        if len(recorded) == len(costs) and costs
+        else None
+    )
+    return {
+        "update": index,
+        "skipped": bool(rec.get("skipped", False)),
+        "skip_reason": rec.get("skip_reason") or "",
+        "published": msg is not None,
+        "episode_ids": [e["episode"] for e in episodes],
+        "episodes_excluded": rec.get("episodes_excluded") or [],
+        "transitions_excluded_by_reason": rec.get("transitions_excluded_by_reason") or {},
+        "episode_costs": costs,
+        "episode_costs_recorded": recorded,
+        "J_consistent": deviation is not None and deviation <= J_TOLERANCE,
+        **values,
+        "theta_before": before,
+        "theta_after": after,
+        "theta_change_norm": _norm(list(np.subtract(after, before))) if before else None,
+        "episode_lengths": [e["steps"] for e in episodes],
+        "success": [e["success"] for e in episodes],
+        "collisions": sum(e["collision"] for e in episodes),
+        "docking_steps_outside_S": sum(e["docking_steps_outside_S"] for e in episodes),
+        "solver_failures": sum(e["solver_failures"] for e in episodes),
+    }
+
+
+def learning_updates(
+    update_msgs: list[tuple[int, Any]], checkpoint: dict[str, Any] | None, metrics: list[dict]
+) -> list[dict[str, Any]]:
+    """Per update: the message, the checkpoint record, the batch's recorded episodes (the
+    record's used episode ids; without a record: the episodes of policy ``update - 1``)."""
+    messages = {int(m.update_index): m for _, m in update_msgs}
+    history = {
+        int(r["update_index"]): r
+        for r in (checkpoint or {}).get("history") or []
+        if isinstance(r, dict) and isinstance(r.get("update_index"), int)
+    }
+    by_id = {m["episode"]: m for m in metrics}
+    out = []
+    for index in sorted(set(messages) | set(history)):
+        record = history.get(index)
+        if record is not None and isinstance(record.get("episodes"), list):
+            ids = [e.get("episode") for e in record["episodes"] if e.get("used", True)]
+            batch = [by_id[i] for i in ids if i in by_id]
+        else:
+            batch = [m for m in metrics if m["policy_index"] == index - 1 and m["exploration"]]
+        out.append(update_entry(index, messages.get(index), record, batch))
+    return out
+
+
+def checkpoint_info(
+    checkpoint: dict[str, Any] | None, updates: list[dict[str, Any]]
+) -> dict[str, Any] | None:
+    if checkpoint is None:
+        return None
+    theta = checkpoint.get("theta")
+    info: dict[str, Any] = {
+        "update_index": checkpoint.get("update_index"),
+        "theta": theta,
+        "history_entries": len(checkpoint.get("history") or []),
+        # the learner's join of states and policy outputs: gaps, duplicates, failed solves, ...
+        "learner_message_counts": (checkpoint.get("metadata") or {}).get("messages"),
+    }
+    if updates and isinstance(theta, list):
+        last = updates[-1]
+        info["matches_last_update"] = bool(
+            checkpoint.get("update_index") == last["update"]
+            and len(theta) == len(last["theta_after"])
+            and np.allclose(theta, last["theta_after"], rtol=1e-12, atol=1e-12)
+        )
+    return info
+
+
+def final_episode(
+    metrics: list[dict[str, Any]], checkpoint: dict[str, Any] | None, n_updates: int
+) -> dict[str, Any] | None:
+    """The learner's evaluation episode (checkpoint), else the last exploration-free episode
+    after the last update, else the last episode; ``evaluation`` says which."""
+    evaluation = ((checkpoint or {}).get("metadata") or {}).get("final_evaluation") or {}
+    chosen = next((m for m in metrics if m["episode"] == evaluation.get("episode")), None)
+    if chosen is None:
+        chosen = next(
+            (
+                m
+                for m in reversed(metrics)
+                if m["policy_index"] == n_updates and not m["exploration"]
+            ),
+            None,
+        )
+    if chosen is None and metrics:
+        chosen = metrics[-1]
+    return None if chosen is None else {**chosen, "evaluation": not chosen["exploration"]}
+
+
+# --- the summary -----------------------------------------------------------------------------
+def _finite(value: Any) -> Any:
+    """JSON-safe: non-finite floats as "inf"/"-inf"/"nan" (the checkpoint's convention)."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    if isinstance(value, float | np.floating) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+@dataclass
+class Report:
+    summary: dict[str, Any]
+    episodes: list[Episode]
+    inputs: RunInputs
+
+
+def build_report(run_dir: str | Path) -> Report:
+    folder = RunFolder(Path(run_dir).resolve())
+    if not folder.path.is_dir():
+        raise FileNotFoundError(f"{folder.path}: no such run folder")
+    inputs = load_inputs(folder)
+    problems: list[str] = []
+    episodes = []
+    for path in folder.episode_files():
+        try:
+            episodes.append(read_episode_file(path))
+        except Exception as exc:  # an unreadable file is reported, the others still count
+            problems.append(f"{path.name}: {exc}")
+    episodes.sort(key=lambda e: e.episode)
+    update_msgs, learning_counts, learning_problems = read_updates(folder)
+    problems += learning_problems
+    update_times = sorted(t for t, _ in update_msgs)
+    metrics = []
+    for ep in episodes:
+        m = episode_metrics(ep, inputs)
+        m["policy_index"] = int(np.searchsorted(update_times, ep.start_ns))
+        metrics.append(m)
+        if ep.problem:
+            problems.append(f"{ep.file}: {ep.problem}")
+    checkpoint = read_checkpoint(folder)
+    updates = learning_updates(update_msgs, checkpoint, metrics)
+    for u in updates:  # the learner's own batch membership wins over the receive times
+        for m in metrics:
+            if m["episode"] in u["episode_ids"]:
+                m["policy_index"] = u["update"] - 1
+    final = final_episode(metrics, checkpoint, len(updates))
+    status = folder.read_status()
+    recording = _read_json(folder.recording)
+    totals_messages: Counter[str] = Counter(learning_counts)
+    for m in metrics:
+        totals_messages.update(m["messages"])
+    summary = {
+        "run": {
+            "folder": str(folder.path),
+            **{k: status.get(k) for k in ("status", "reason", "preset", "mode", "domain_id")},
+            "wall_time_s": status.get("wall_time_s"),
+            "started_utc": status.get("started_utc"),
+            "finished_utc": status.get("finished_utc"),
+            "nodes": status.get("nodes"),
+        },
+        "config": _config_summary(inputs),
+        "updates": updates,
+        "episodes": metrics,
+        "final_episode": final,
+        "totals": {
+            "episodes": len(metrics),
+            "updates": len(updates),
+            "docked": sum(m["success"] for m in metrics),
+            "truncated": sum(m["truncated"] for m in metrics),
+            "collisions": sum(m["collision"] for m in metrics),
+            "solver_failures": sum(m["solver_failures"] for m in metrics),
+            "sensitivity_invalid": sum(m["sensitivity_invalid"] for m in metrics),
+            "docking_steps_outside_S": sum(m["docking_steps_outside_S"] for m in metrics),
+            "transitions_used": sum(u["transitions_used"] for u in updates),
+            "transitions_excluded": sum(u["transitions_excluded"] for u in updates),
+            "state_steps_missing": sum(m["state_steps"]["missing"] for m in metrics),
+            "state_steps_duplicated": sum(m["state_steps"]["duplicated"] for m in metrics),
+            "J_consistent": all(u["J_consistent"] for u in updates),
+            "messages": dict(sorted(totals_messages.items())),
+        },
+        "recording": _recording_summary(recording),
+        "checkpoint": checkpoint_info(checkpoint, updates),
+        "software": status.get("software") or {**software_versions(), "at": "report time"},
+        "problems": problems,
+    }
+    return Report(_finite(summary), episodes, inputs)
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _config_summary(inputs: RunInputs) -> dict[str, Any]:
+    learner = inputs.params.get("asv_learner", {})
+    keys = ("episodes_per_update", "updates", "learning_rate", "final_evaluation", "seed")
+    cfg = inputs.scenario.config
+    return {
+        **{k: learner.get(k) for k in keys},
+        "scenario": cfg.name,
+        "step_cap": cfg.step_cap,
+        "vessel": inputs.vessel.name,
+        "scenario_file": inputs.params.get("asv_simulator", {}).get("scenario_file"),
+    }
+
+
+def _recording_summary(recording: dict[str, Any] | None) -> dict[str, Any] | None:
+    if recording is None:
+        return None
+    episodes = recording.get("episodes") or {}
+
+    def total(key: str) -> int:
+        return sum(sum((e.get(key) or {}).values()) for e in episodes.values())
+
+    return {
+        "episode_files": len(episodes),
+        "closed": recording.get("closed"),
+        "step_gaps": total("step_gaps"),
+        "step_repeats": total("step_repeats"),
+        "late_not_written": sum((recording.get("late_not_written") or {}).values()),
+        "lost_in_middleware": sum((recording.get("lost_in_middleware") or {}).values()),
+        "errors": recording.get("errors") or {},
+        "received": recording.get("received") or {},
+    }
+
+
+# --- figures ---------------------------------------------------------------------------------
+def write_figures(report: Report, folder: Path) -> list[Path]:
+    from asv_bringup import figures
+    from asv_mpc_controller.theta import THETA
+
+    s, scenario, vessel = report.summary, report.inputs.scenario, report.inputs.vessel
+    geometry = figures.MapGeometry(
+        path=scenario.path.points,
+        obstacle_centers=scenario.obstacle_centers,
+        obstacle_radii=scenario.obstacle_radii,
+        vessel_radius=scenario.vessel_radius,
+        safe_region_a=scenario.safe_region_a,
+        safe_region_b=scenario.safe_region_b,
+        start=np.array(scenario.config.start_pose),
+        dock=scenario.dock_pose,
+    )
+    final = s["final_episode"]
+    by_id = {m["episode"]: m for m in s["episodes"]}
+    traces = [
+        figures.PathTrace(
+            ep.eta[:, :2],
+            by_id[ep.episode]["policy_index"],
+            final is not None and ep.episode == final["episode"] and final["evaluation"],
+        )
+        for ep in report.episodes
+        if ep.eta.size
+    ]
+    out = [figures.plot_paths(geometry, traces, len(s["updates"]), folder / figures.FILES["paths"])]
+    if s["updates"]:
+        theta = [s["updates"][0]["theta_before"]] + [u["theta_after"] for u in s["updates"]]
+        out.append(
+            figures.plot_theta(
+                np.array(theta), THETA.labels(), THETA.slices(), folder / figures.FILES["theta"]
+            )
+        )
+        out.append(
+            figures.plot_learning(
+                np.array([u["update"] for u in s["updates"]]),
+                np.array([u["j_estimate"] for u in s["updates"]], dtype=float),
+                np.array([u["gradient_norm"] for u in s["updates"]], dtype=float),
+                folder / figures.FILES["learning"],
+                final["J"] if final is not None and final["evaluation"] else None,
+                [u["episode_costs"] for u in s["updates"]],
+            )
+        )
+    if final is not None:
+        ep = next(e for e in report.episodes if e.episode == final["episode"])
+        dt = scenario.config.dt
+        kind = "final policy, no exploration" if final["evaluation"] else "last recorded episode"
+        errors = np.array([scenario.pose_error(eta) for eta in ep.eta])
+        out += figures.plot_final_episode(
+            figures.FinalEpisode(
+                t=ep.steps * dt,
+                pose_error=errors,
+                nu=ep.nu,
+                t_input=(ep.steps[1:] - 1) * dt,
+                force=ep.applied_force[1:, : vessel.n_thrusters],
+                azimuth=ep.applied_azimuth[1:, : vessel.n_thrusters],
+                f_min=vessel.f_min,
+                f_max=vessel.f_max,
+                alpha_min=vessel.alpha_min,
+                alpha_max=vessel.alpha_max,
+                thruster_names=tuple(t.name for t in vessel.thrusters),
+                fixed_angle=tuple(t.kind == "tunnel" for t in vessel.thrusters),
+                title=f"episode {ep.episode} ({kind}), K = {final['steps']}",
+                t_switch=float(ep.steps[ep.mode == 1][0] * dt) if (ep.mode == 1).any() else None,
+            ),
+            folder,
+        )
+    return out
+
+
+def write_report(run_dir: str | Path, *, figures: bool = True) -> dict[str, Any]:
+    """Build and write ``summary.json`` (and the figures); returns the summary."""
+    folder = RunFolder(Path(run_dir).resolve())
+    report = build_report(folder.path)
+    if figures:
+        try:
+            paths = write_figures(report, folder.figures)
+            report.summary["figures"] = [str(p.relative_to(folder.path)) for p in paths]
+        except Exception as exc:  # a figure problem must not lose the summary
+            report.summary["problems"].append(f"figures: {type(exc).__name__}: {exc}")
+            report.summary["figures"] = []
+    write_json(folder.summary, report.summary)
+    return report.summary
+
+
+# --- text ------------------------------------------------------------------------------------
+def _g(value: Any, spec: str = ".4g") -> str:
+    return format(value, spec) if isinstance(value, int | float) else str(value)
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """The one-screen summary printed after a run."""
+    run, totals = s["run"], s["totals"]
+    lines = [
+        f"run {run.get('status') or '?'}: {run.get('reason') or ''}".rstrip(": "),
+        f"  {totals['episodes']} episodes, {totals['updates']} updates, "
+        f"wall time {_g(run.get('wall_time_s') or float('nan'), '.1f')} s",
+    ]
+    if s["updates"]:
+        lines.append("  update        J_hat    |grad J|   |dtheta|  docked  transitions (excl.)")
+        for u in s["updates"]:
+            lines.append(
+                f"  {u['update']:>6}  {_g(u['j_estimate'], '11.5g')}  "
+                f"{_g(u['gradient_norm'], '10.3g')}  {_g(u['theta_change_norm'], '9.3g')}  "
+                f"{sum(u['success'])}/{len(u['success'])}     "
+                f"{u['transitions_used']} ({u['transitions_excluded']})"
+            )
+    final = s["final_episode"]
+    if final is not None:
+        kind = "final policy" if final["evaluation"] else "last episode (with exploration)"
+        lines.append(
+            f"  {kind}: episode {final['episode']}, K = {final['steps']}, "
+            f"docked {final['terminated']}, J = {_g(final['J'], '.5g')}"
+        )
+        lines.append(
+            f"    min clearance {_g(final['min_clearance_ratio'], '.3f')} x (r_n + r0), "
+            f"docking steps outside S {final['docking_steps_outside_S']}, "
+            f"solver failures {final['solver_failures']}, "
+            f"terminal speed {_g(final['terminal_speed'], '.3f')} m/s"
+        )
+    lines.append(
+        f"  all episodes: docked {totals['docked']}, truncated {totals['truncated']}, "
+        f"collisions {totals['collisions']}, solver failures {totals['solver_failures']}, "
+        f"invalid sensitivities {totals['sensitivity_invalid']}"
+    )
+    lines.append(
+        f"    missing/duplicated states {totals['state_steps_missing']}/"
+        f"{totals['state_steps_duplicated']}, recorded J = learner's J: {totals['J_consistent']}"
+    )
+    excluded: Counter[str] = Counter()
+    for u in s["updates"]:
+        excluded.update(u.get("transitions_excluded_by_reason") or {})
+    learner = (s.get("checkpoint") or {}).get("learner_message_counts") or {}
+    rec = s.get("recording") or {}
+    lines.append(
+        f"  transitions used {totals['transitions_used']}, excluded "
+        f"{totals['transitions_excluded']} {dict(excluded) or ''}"
+    )
+    lines.append(
+        f"    learner: gaps {learner.get('gaps', '-')}, duplicates "
+        f"{learner.get('duplicates', '-')}; recorder: step gaps {rec.get('step_gaps', '-')}, "
+        f"repeats {rec.get('step_repeats', '-')}, lost {rec.get('lost_in_middleware', '-')}, "
+        f"late {rec.get('late_not_written', '-')}"
+    )
+    folder = Path(run["folder"])
+    lines.append(f"  files: {folder}")
+    lines.append("    config.yaml (rerun: ./asv mission --config <it>), summary.json, run.json,")
+    lines.append(f"    episodes/ ({len(s['episodes'])} MCAP), logs/, figures/")
+    for problem in s["problems"][:5]:
+        lines.append(f"  problem: {problem}")
+    if len(s["problems"]) > 5:
+        lines.append(f"  ... {len(s['problems']) - 5} more problems in summary.json")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m asv_bringup.report",
+        description="Rebuild summary.json and the figures of a mission run folder.",
+    )
+    parser.add_argument("run_dir", type=Path, help="the run folder (runs/<timestamp>-<preset>)")
+    parser.add_argument("--no-figures", action="store_true", help="only write summary.json")
+    args = parser.parse_args(argv)
+    try:
+        summary = write_report(args.run_dir, figures=not args.no_figures)
+    except FileNotFoundError as exc:
+        print(f"report: {exc}", file=sys.stderr)
+        return 2
+    print(format_summary(summary))
+    return 0
+
+
+__all__ = [
+    "build_report",
+    "format_summary",
+    "main",
+    "software_versions",
+    "write_figures",
+    "write_report",
+]
+
+if __name__ == "__main__":
+    sys.exit(main())

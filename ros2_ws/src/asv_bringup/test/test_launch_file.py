@@ -1,0 +1,110 @@
+"""launch/mission.launch.py names the runner's executables and parameter file.
+
+launch / launch_ros are not installable here: the file is checked by parsing it, and by
+running it against stand-in ``launch`` modules that record what it asks for."""
+
+from __future__ import annotations
+
+import ast
+import importlib.util
+import re
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+from asv_bringup.presets import NODES, read_params_file
+
+PACKAGE = Path(__file__).resolve().parents[1]
+LAUNCH_FILE = PACKAGE / "launch" / "mission.launch.py"
+SRC = PACKAGE.parent
+
+
+def console_scripts(package: str) -> dict[str, str]:
+    """executable -> module of a package's setup.py console_scripts."""
+    text = (SRC / package / "setup.py").read_text()
+    return {m[0]: m[1] for m in re.findall(r'"(\w+) = ([\w.]+):main"', text)}
+
+
+def launch_nodes_by_ast() -> list[dict[str, str]]:
+    tree = ast.parse(LAUNCH_FILE.read_text(), filename=str(LAUNCH_FILE))
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "Node":
+            kw = {k.arg: k.value for k in node.keywords}
+            entry = {k: v.value for k, v in kw.items() if isinstance(v, ast.Constant)}
+            params = kw["parameters"]
+            entry["parameters"] = params.id if isinstance(params, ast.Name) else ast.dump(params)
+            found.append(entry)
+    return found
+
+
+def test_launch_file__same_nodes_and_executables_as_the_runner():
+    nodes = launch_nodes_by_ast()
+    expected = {(n.package, n.executable, n.name) for n in NODES}
+    assert {(n["package"], n["executable"], n["name"]) for n in nodes} == expected
+    assert len(nodes) == len(NODES)
+    # every node gets the one parameter list (the run's config.yaml)
+    assert {n["parameters"] for n in nodes} == {"params"}
+    for spec in NODES:  # the console script launch starts runs the module the runner runs
+        assert console_scripts(spec.package)[spec.executable] == spec.module
+
+
+class Recorder:
+    """Stand-in for a launch action: keeps its arguments."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self.args, self.kwargs = args, kwargs
+
+
+@pytest.fixture
+def stub_launch(monkeypatch):
+    modules = {}
+    for name in ("launch", "launch.actions", "launch_ros", "launch_ros.actions"):
+        modules[name] = types.ModuleType(name)
+        monkeypatch.setitem(sys.modules, name, modules[name])
+    modules["launch"].LaunchDescription = Recorder
+    for action in (
+        "DeclareLaunchArgument", "OpaqueFunction", "SetEnvironmentVariable", "Shutdown",
+        "TimerAction",
+    ):  # fmt: skip
+        setattr(modules["launch.actions"], action, type(action, (Recorder,), {}))
+    modules["launch_ros.actions"].Node = type("Node", (Recorder,), {})
+    spec = importlib.util.spec_from_file_location("mission_launch", LAUNCH_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_launch_file__runs_the_nodes_with_the_runners_config_yaml(stub_launch, tmp_path):
+    description = stub_launch.generate_launch_description()
+    actions = description.args[0]
+    names = [type(a).__name__ for a in actions]
+    assert names[0] == "SetEnvironmentVariable"
+    assert actions[0].args == ("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    declared = {
+        a.args[0]: a.kwargs["default_value"]
+        for a in actions
+        if type(a).__name__ == "DeclareLaunchArgument"
+    }
+    assert declared["preset"] == "quick"
+    opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
+    context = types.SimpleNamespace(
+        launch_configurations={**declared, "runs_dir": str(tmp_path / "runs")}
+    )
+    started = opaque.kwargs["function"](context)
+    nodes = [a for a in started if type(a).__name__ == "Node"]
+    timers = [a for a in started if type(a).__name__ == "TimerAction"]
+    nodes += [n for t in timers for n in t.kwargs["actions"]]
+    assert [n.kwargs["name"] for n in nodes] == [n.name for n in NODES]
+    (run,) = list((tmp_path / "runs").iterdir())
+    config = run / "config.yaml"
+    for node in nodes:
+        assert node.kwargs["parameters"] == [str(config)]
+    params = read_params_file(config)
+    assert params["asv_mission"]["preset"] == "quick"
+    assert params["asv_recorder"]["run_dir"] == str(run / "episodes")
+    assert params["asv_learner"]["checkpoint_path"] == str(run / "checkpoint.json")
+    learner = nodes[-1]
+    assert type(learner.kwargs["on_exit"]).__name__ == "Shutdown"

@@ -1,0 +1,182 @@
+"""Presets and their resolution to a run's config.yaml (no ROS graph needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from asv_bringup import mission
+from asv_bringup.presets import (
+    MISSION_NODE,
+    NODES,
+    flatten,
+    given_values,
+    nest,
+    parse_override,
+    preset_path,
+    read_params_file,
+    resolve,
+    write_params_file,
+)
+from asv_bringup.run_folder import create_run_folder
+from asv_learner.learner_node_config import LearnerNodeConfig
+from asv_mpc_controller.theta import THETA_0
+from asv_sim.config_io import ConfigError
+from asv_sim.sim_config import SimulatorConfig
+
+
+def resolved(preset: str, overrides=()):
+    path = preset_path(preset)
+    return resolve(
+        given_values(path, list(overrides)), base=path.parent, run_specific={}, inputs_dir=None
+    )
+
+
+def test_presets__quick_and_paper__episodes_and_updates():
+    quick, paper = resolved("quick"), resolved("paper")
+    assert quick.mission.preset == "quick" and paper.mission.preset == "paper"
+    q, p = quick.params["asv_learner"], paper.params["asv_learner"]
+    assert (q["episodes_per_update"], q["updates"]) == (2, 3)
+    assert (p["episodes_per_update"], p["updates"]) == (10, 13)
+    # everything else is the learner node's defaults
+    defaults = LearnerNodeConfig()
+    assert q["learning_rate"] == p["learning_rate"] == defaults.learning_rate
+    assert q["final_evaluation"] is True
+
+
+def test_resolve__fills_every_declared_parameter_with_its_default():
+    params = resolved("quick").params
+    assert set(params) == {MISSION_NODE, *(n.name for n in NODES)}
+    sim = params["asv_simulator"]
+    assert sim["substeps"] == SimulatorConfig().substeps and sim["mode"] == "lockstep"
+    ctrl = params["asv_mpc_controller"]
+    assert ctrl["exploration.enabled"] is False
+    flat_theta = [v for name in ("theta_l", "theta_eta", "theta_nu") for v in ctrl[name]]
+    assert flat_theta == list(THETA_0[:8])
+    # "" (shipped default) is resolved to the file that is loaded
+    assert Path(sim["scenario_file"]).name == "scenario_default.yaml"
+    assert Path(ctrl["mpc_file"]).name == "mpc_default.yaml"
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        (("asv_learner", "updatez", 3), "asv_learner: unknown parameter(s) ['updatez']"),
+        (("asv_learner", "updates", 0), "asv_learner"),
+        (("asv_simulator", "substeps", "four"), "asv_simulator: substeps"),
+        (("asv_mpc_controller", "theta_g", [2.0]), "theta_g = 2.0 outside"),
+        (("asv_mpc_controller", "theta_l", [1.0]), "theta"),
+        (("asv_simulator", "scenario_file", "no_such.yaml"), "asv_simulator.scenario_file"),
+        (("asv_nobody", "x", 1), "unknown node"),
+        ((MISSION_NODE, "stall_timeout", -1.0), "stall_timeout"),
+    ],
+)
+def test_resolve__bad_values__name_node_and_parameter(override, message):
+    with pytest.raises(ConfigError, match=None) as info:
+        resolved("quick", [override])
+    assert message in str(info.value)
+
+
+def test_params_file__roundtrip_and_rcl_layout(tmp_path):
+    params = resolved("quick").params
+    path = write_params_file(tmp_path / "c.yaml", params, "header line")
+    text = path.read_text()
+    assert text.startswith("# header line\n")
+    doc = yaml.safe_load(text)
+    assert doc["asv_mpc_controller"]["ros__parameters"]["exploration"]["std_fraction"] == 0.05
+    assert read_params_file(path) == params
+
+
+def test_params_file__rejects_unknown_sections(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({"asv_simulatr": {"ros__parameters": {}}}))
+    with pytest.raises(ConfigError, match="unknown node section 'asv_simulatr'"):
+        read_params_file(path)
+    path.write_text(yaml.safe_dump({"asv_simulator": {"parameters": {}}}))
+    with pytest.raises(ConfigError, match="ros__parameters"):
+        read_params_file(path)
+
+
+def test_flatten_nest__inverse():
+    tree = {"a": 1, "exploration": {"enabled": True, "deep": {"x": [1.0]}}}
+    flat = flatten(tree)
+    assert flat == {"a": 1, "exploration.enabled": True, "exploration.deep.x": [1.0]}
+    assert nest(flat) == tree
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("asv_learner.updates=2", ("asv_learner", "updates", 2)),
+        ("asv_mpc_controller.theta_g=[0.3]", ("asv_mpc_controller", "theta_g", [0.3])),
+        ("asv_mpc_controller.exploration.seed=4", ("asv_mpc_controller", "exploration.seed", 4)),
+        ("asv_recorder.compression=zstd", ("asv_recorder", "compression", "zstd")),
+    ],
+)
+def test_parse_override(text, expected):
+    assert parse_override(text) == expected
+
+
+@pytest.mark.parametrize("text", ["updates=2", "asv_learner.updates", "=3", "asv_learner.=1"])
+def test_parse_override__malformed(text):
+    with pytest.raises(ConfigError, match="NODE.PARAM=VALUE"):
+        parse_override(text)
+
+
+def test_unknown_preset__lists_the_known_ones():
+    with pytest.raises(ConfigError, match="known: paper, quick"):
+        preset_path("fast")
+
+
+def test_prepare_run__run_specific_values_and_copied_inputs(tmp_path):
+    scenario = tmp_path / "my_scenario.yaml"
+    scenario.write_text("step_cap: 7\n")
+    args = mission.parse_args(
+        ["--runs-dir", str(tmp_path / "runs"), "--seed", "5", "--scenario", str(scenario),
+         "--set", "asv_learner.updates=1", "--stall-timeout", "9"]
+    )  # fmt: skip
+    folder, res = mission.prepare(args)
+    assert folder.path.parent == (tmp_path / "runs").resolve()
+    assert folder.path.name.endswith("Z-quick")
+    params = read_params_file(folder.config)
+    assert params == res.params
+    assert params["asv_recorder"]["run_dir"] == str(folder.episodes)
+    assert params["asv_learner"]["checkpoint_path"] == str(folder.checkpoint)
+    assert params["asv_learner"]["exit_when_done"] is True
+    assert params["asv_learner"]["updates"] == 1
+    assert params["asv_simulator"]["seed"] == params["asv_learner"]["seed"] == 5
+    assert params[MISSION_NODE]["stall_timeout"] == 9.0
+    copied = Path(params["asv_simulator"]["scenario_file"])
+    assert copied.parent == folder.inputs and copied.read_text() == "step_cap: 7\n"
+    assert params["asv_mpc_controller"]["scenario_file"] == str(copied)
+    assert res.inputs[str(copied)] == str(scenario.resolve())
+
+
+def test_prepare_run__bad_config_creates_no_folder(tmp_path):
+    runs = tmp_path / "runs"
+    with pytest.raises(ConfigError):
+        mission.prepare_run(runs_dir=runs, overrides=[("asv_learner", "updates", -1)])
+    assert not runs.exists()
+    assert mission.main(["--runs-dir", str(runs), "--set", "asv_learner.nope=1"]) == 2
+    assert not runs.exists()
+
+
+def test_prepare_run__percent_in_folder_is_escaped_for_the_recorder(tmp_path):
+    runs = tmp_path / "100%"
+    folder, res = mission.prepare_run(runs_dir=runs)
+    assert res.params["asv_recorder"]["run_dir"] == str(folder.episodes).replace("%", "%%")
+
+
+def test_run_folder__unique_names_and_status(tmp_path):
+    a = create_run_folder(tmp_path, "quick", now=0.0)
+    b = create_run_folder(tmp_path, "quick", now=0.0)
+    assert a.path.name == "19700101T000000Z-quick" and b.path.name == a.path.name + "-1"
+    assert a.logs.is_dir() and a.ros_logs.is_dir()
+    a.write_status("running", preset="quick")
+    doc = a.write_status("completed", reason="done")
+    assert doc["status"] == "completed" and doc["preset"] == "quick" and doc["reason"] == "done"
+    assert a.read_status() == doc
+    with pytest.raises(ValueError):
+        a.write_status("finished")

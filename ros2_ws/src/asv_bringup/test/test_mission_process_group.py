@@ -1,0 +1,107 @@
+"""Child processes of the runner: logs, exits, stop escalation by PID, domain claims."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import pytest
+
+from asv_bringup.process_group import ProcessGroup, claim_domain_id, log_tail, ros_environment
+
+STUBBORN = (
+    "import signal, sys, time\n"
+    "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+    "signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
+    "print('ignoring', flush=True)\n"
+    "time.sleep(60)\n"
+)
+POLITE = (
+    "import signal, sys, time\n"
+    "signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
+    "print('ready', flush=True)\n"
+    "try:\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    print('bye', flush=True)\n"
+)
+
+
+def wait_for_line(path, text, timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while text not in path.read_text():
+        assert time.monotonic() < deadline, path.read_text()
+        time.sleep(0.02)
+
+
+@pytest.fixture
+def group(tmp_path):
+    g = ProcessGroup(dict(os.environ), tmp_path / "logs", stop_timeout=0.5)
+    yield g
+    g.stop_all()
+
+
+def test_stop__sigint_is_enough_for_a_polite_child(group):
+    child = group.start("polite", [sys.executable, "-c", POLITE])
+    wait_for_line(child.log_path, "ready")
+    group.stop("polite")
+    assert child.returncode == 0 and child.stopped_by == "SIGINT"
+    assert "bye" in child.log_path.read_text()
+    assert child.describe_exit() == "exit code 0 after SIGINT"
+
+
+def test_stop__escalates_to_sigkill(group):
+    child = group.start("stubborn", [sys.executable, "-c", STUBBORN])
+    wait_for_line(child.log_path, "ignoring")
+    started = time.monotonic()
+    group.stop("stubborn")
+    assert child.returncode == -9 and child.stopped_by == "SIGKILL"
+    assert 1.0 <= time.monotonic() - started < 5.0  # two grace periods of 0.5 s, then SIGKILL
+    assert child.describe_exit() == "signal SIGKILL after SIGKILL"
+
+
+def test_exited__reports_only_unexpected_exits(group):
+    quick = group.start("quick", [sys.executable, "-c", "import sys; print('x'); sys.exit(3)"])
+    slow = group.start("slow", [sys.executable, "-c", POLITE])
+    quick.process.wait(10)
+    wait_for_line(slow.log_path, "ready")
+    assert [c.name for c in group.exited()] == ["quick"]
+    assert quick.describe_exit() == "exit code 3"
+    group.stop("slow")
+    assert [c.name for c in group.exited()] == ["quick"]
+    assert group.running() == []
+    with pytest.raises(ValueError):
+        group.start("quick", [sys.executable, "-c", "pass"])
+
+
+def test_children_run_in_their_own_session(group):
+    child = group.start("polite", [sys.executable, "-c", POLITE])
+    wait_for_line(child.log_path, "ready")
+    assert os.getsid(child.pid) == child.pid != os.getsid(0)
+
+
+def test_log_tail(tmp_path):
+    path = tmp_path / "x.log"
+    assert log_tail(path) == ""
+    path.write_text("".join(f"line {i}\n" for i in range(50)))
+    assert log_tail(path, 3) == "line 47\nline 48\nline 49"
+
+
+def test_ros_environment__localhost_domain_and_log_dir(tmp_path):
+    env = ros_environment(42, tmp_path, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "KEEP": "1"})
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert env["ROS_DOMAIN_ID"] == "42" and env["ROS_LOG_DIR"] == str(tmp_path)
+    assert env["KEEP"] == "1"
+
+
+def test_claim_domain_id__two_claims_differ_and_release():
+    first, lock_a = claim_domain_id()
+    second, lock_b = claim_domain_id()
+    try:
+        assert first != second
+    finally:
+        lock_a.close()
+        lock_b.close()
+    chosen, lock = claim_domain_id(7)
+    lock.close()
+    assert chosen == 7
+    with pytest.raises(ValueError):
+        claim_domain_id(999)
