@@ -19,7 +19,9 @@ class SolverConfig:
     acceptable_tol: float = 1e-6
     acceptable_iter: int = 5
     max_iter: int = 150
-    mu_init_warm: float = 1e-3  # barrier parameter when warm-started from the shifted solution
+    # barrier parameter when warm-started from the shifted solution (measured: 1e-4 takes 0.86x
+    # the CPU of 1e-3 on the same closed-loop states; 1e-5 0.89x)
+    mu_init_warm: float = 1e-4
     warm_start_push: float = 1e-6  # bound push / frac of the warm-started point
     linear_solver: str = "mumps"
     mu_strategy: Literal["monotone", "adaptive"] = "monotone"
