@@ -38,7 +38,11 @@ from asv_mpc_controller.theta import (  # noqa: E402
 )
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState  # noqa: E402
 from asv_sim.config_io import ConfigError  # noqa: E402
-from asv_sim.ros_params import ConfigParameters  # noqa: E402
+from asv_sim.ros_params import (  # noqa: E402
+    ConfigParameters,
+    declare_checked,
+    reject_unknown_overrides,
+)
 from asv_sim.scenario import Scenario, load_scenario_config  # noqa: E402
 from asv_sim.vessel import load_vessel  # noqa: E402
 
@@ -66,12 +70,17 @@ class MpcControllerNode(Node):
         vessel = load_vessel(cfg.vessel_file or None)
         scenario = Scenario(load_scenario_config(cfg.scenario_file or None), vessel.radius)
         self._declare_theta()
+        reject_unknown_overrides(self)
+        try:
+            theta = self._theta_from_parameters({})
+        except ValueError as exc:  # a params file's theta: wrong length, NaN, out of bounds
+            raise ConfigError(f"theta: {exc}") from None
         self.policy = MpcPolicy(
             vessel,
             scenario,
             load_mpc_config(cfg.mpc_file or None),
             exploration=cfg.exploration,
-            theta=self._theta_from_parameters({}),
+            theta=theta,
             compute_sensitivity=cfg.compute_sensitivity,
         )
         self.policy.inject_failures(cfg.inject_failures)
@@ -111,7 +120,7 @@ class MpcControllerNode(Node):
                     f"{THETA_UPPER[sl][0]}]"
                 ),
             )
-            self.declare_parameter(name, [float(v) for v in THETA_0[sl]], desc)
+            declare_checked(self, name, [float(v) for v in THETA_0[sl]], desc)
         self.add_on_set_parameters_callback(self._validate_theta)
         self.add_post_set_parameters_callback(self._apply_theta)
 
@@ -226,8 +235,8 @@ def main(args: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ConfigError as exc:
-        print(f"asv_mpc_controller: configuration error: {exc}")
+    except ConfigError as exc:  # exit status 1 with the reason on stderr
+        raise SystemExit(f"asv_mpc_controller: invalid configuration: {exc}") from exc
     finally:
         if node is not None:
             node.destroy_node()

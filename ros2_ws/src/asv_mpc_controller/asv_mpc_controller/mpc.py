@@ -88,6 +88,8 @@ class MpcSolver:
             "max_iter": s.max_iter,
             "print_level": s.print_level,
             "linear_solver": s.linear_solver,
+            "mumps_scaling": s.mumps_scaling,
+            "mumps_permuting_scaling": s.mumps_permuting_scaling,
             "mu_strategy": s.mu_strategy,
             "sb": "yes",
         }

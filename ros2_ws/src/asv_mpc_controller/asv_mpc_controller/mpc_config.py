@@ -24,6 +24,10 @@ class SolverConfig:
     mu_init_warm: float = 1e-4
     warm_start_push: float = 1e-6  # bound push / frac of the warm-started point
     linear_solver: str = "mumps"
+    # MUMPS' own row/column scaling of the KKT matrix: off (0) measured 0.89x CPU per solve
+    # with the same iterations; IPOPT's defaults are 7 and 1
+    mumps_scaling: int = 0
+    mumps_permuting_scaling: int = 0
     mu_strategy: Literal["monotone", "adaptive"] = "monotone"
     # "expand": one SX graph for the whole NLP (fast evaluation, no compilation)
     print_level: int = 0
