@@ -84,6 +84,7 @@ class MpcControllerNode(Node):
             compute_sensitivity=cfg.compute_sensitivity,
         )
         self.policy.inject_failures(cfg.inject_failures)
+        self.add_post_set_parameters_callback(self._on_inject_failures)
         self.stats: Counter[str] = Counter()
         self._episode: int | None = None
         self._last_step = -1
@@ -104,8 +105,14 @@ class MpcControllerNode(Node):
 
     def _on_config(self, config: ControllerConfig) -> None:
         if hasattr(self, "policy"):
-            self.policy.inject_failures(config.inject_failures)
             self.policy.exploration.config = config.exploration
+
+    def _on_inject_failures(self, parameters: list[Parameter]) -> None:
+        """Arm the drill only when inject_failures itself is set (the config is rebuilt on
+        every accepted set, e.g. the learner's exploration settings: that must not re-arm)."""
+        for p in parameters:
+            if p.name == "inject_failures":
+                self.policy.inject_failures(p.value)
 
     # --- theta parameters --------------------------------------------------------------------
     def _declare_theta(self) -> None:
@@ -164,13 +171,29 @@ class MpcControllerNode(Node):
         if not np.all(np.isfinite(state)):
             self._refuse("non_finite", msg)
             return
-        if self._episode is not None and msg.episode < self._episode:
+        # The initial state of an episode id that is not after the current one: a restarted
+        # simulator numbers its episodes from 1 again. It starts a new episode.
+        restarted = (
+            msg.step == 0
+            and self._episode is not None
+            and (
+                msg.episode < self._episode
+                or (msg.episode == self._episode and self._last_step > 0)
+            )
+        )
+        if restarted:
+            self.stats["episode_id_restarts"] += 1
+            self.get_logger().warning(
+                f"episode {msg.episode} starts after episode {self._episode} step "
+                f"{self._last_step}: the simulator restarted; answering the new episode"
+            )
+        elif self._episode is not None and msg.episode < self._episode:
             self._refuse("old_episode", msg)
             return
-        if msg.episode == self._episode and msg.step <= self._last_step:
+        elif msg.episode == self._episode and msg.step <= self._last_step:
             self._refuse("stale_step", msg)
             return
-        if msg.episode != self._episode:
+        if msg.episode != self._episode or restarted:
             # exploration noise seeded per episode from (exploration.seed, episode id):
             # reproducible across restarts of the controller
             seed = int(

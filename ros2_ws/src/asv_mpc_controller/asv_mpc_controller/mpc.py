@@ -11,9 +11,18 @@ import numpy as np
 
 from asv_mpc_controller.mpc_config import MpcConfig
 from asv_mpc_controller.nlp import N_STATE, MpcNlp
-from asv_sim.dynamics import cartesian_to_polar, discrete_dynamics, polar_to_cartesian
+from asv_mpc_controller.theta import THETA
+from asv_sim.dynamics import (
+    cartesian_to_polar,
+    discrete_dynamics,
+    polar_to_cartesian,
+    thrust_cartesian,
+    thrust_polar,
+)
 from asv_sim.scenario import Scenario
 from asv_sim.vessel import VesselConfig
+
+THETA_A = THETA.slices()["theta_a"]  # theta_a: the additive model force, in p and theta
 
 
 @dataclass
@@ -126,7 +135,7 @@ class MpcSolver:
             if t.kind == "tunnel":
                 alpha[i] = t.alpha
         u = self.action_to_variables(self.polar_to_action(force, alpha))
-        tau = np.array(self._tau(u)).ravel() + theta[8:11]
+        tau = np.array(self._tau(u)).ravel() + theta[THETA_A]
         w = np.zeros(lay.n_w)
         s = np.asarray(state, dtype=float)
         for i in range(lay.horizon + 1):
@@ -137,8 +146,6 @@ class MpcSolver:
         return w
 
     def _tau(self, u: np.ndarray) -> ca.DM:
-        from asv_sim.dynamics import thrust_cartesian, thrust_polar
-
         scale = self.config.force_scale
         if self.config.action_coordinates == "cartesian":
             return thrust_cartesian(self.vessel, ca.DM(u) * scale)
@@ -155,7 +162,7 @@ class MpcSolver:
         w[lay.state(n - 1)] = sol.w[lay.state(n)]
         w[lay.control(n - 1)] = sol.w[lay.control(n - 1)]
         w[lay.sigma(n - 1)] = sol.w[lay.sigma(n)]
-        tau = np.array(self._tau(w[lay.control(n - 1)])).ravel() + sol.p[8:11]
+        tau = np.array(self._tau(w[lay.control(n - 1)])).ravel() + sol.p[THETA_A]
         w[lay.state(n)] = np.array(self._model(w[lay.state(n - 1)], tau)).ravel()
         w[lay.sigma(n)] = sol.w[lay.sigma(n)]
         lam_w = sol.lam_w.copy()
