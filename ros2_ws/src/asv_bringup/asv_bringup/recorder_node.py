@@ -36,7 +36,7 @@ from asv_bringup.mcap_episode_writer import EpisodeRecorder
 from asv_bringup.msg_definitions import MessageDefinitionError, full_definition, import_type
 from asv_bringup.recorder_config import RecorderConfig
 from asv_sim.config_io import ConfigError
-from asv_sim.ros_params import ConfigParameters
+from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
 
 Extractor = Callable[[bytes], tuple[int | None, int | None, bool]]
 _HEADER_EPISODE_STEP = [("header", "std_msgs/Header"), ("episode", "uint32"), ("step", "uint32")]
@@ -101,6 +101,7 @@ class RecorderNode(Node):
             node_name, context=context, parameter_overrides=parameter_overrides, **node_kwargs
         )
         self._params = ConfigParameters(self, RecorderConfig, on_change=self._on_config)
+        reject_unknown_overrides(self)
         cfg = self.config
         self._lock = threading.Lock()
         self._last_log: dict[str, float] = {}

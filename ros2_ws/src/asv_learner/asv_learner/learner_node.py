@@ -55,7 +55,7 @@ from asv_mpc_controller.theta import THETA
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, VesselState
 from asv_msgs.srv import ResetEpisode
 from asv_sim.config_io import ConfigError, to_mapping
-from asv_sim.ros_params import ConfigParameters
+from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
 
 
 class LearnerError(RuntimeError):
@@ -102,6 +102,7 @@ class LearnerNode(Node):
             node_name, context=context, parameter_overrides=parameter_overrides, **kwargs
         )
         self._params = ConfigParameters(self, LearnerNodeConfig)
+        reject_unknown_overrides(self)
         cfg = self.config
         self.learner_config = cfg.learner_config()
         self.collector = EpisodeCollector(bootstrap_truncated=cfg.bootstrap_truncated)
@@ -342,14 +343,7 @@ class LearnerNode(Node):
         cfg = self.config
         abandoned: list[Episode] = []
         for attempt in range(1, cfg.service_retries + 1):
-            res = self._call(
-                self._reset,
-                ResetEpisode.Request(use_default_initial_state=True, seed=seed),
-                "reset_episode",
-            )
-            if not res.success:
-                raise LearnerError(f"reset_episode refused: {res.message}")
-            episode_id = int(res.episode)
+            episode_id = self._reset_episode(seed)
             abandoned += self.collector.abandon_others(episode_id)
             episode = self.collector.wait_episode(
                 episode_id,
@@ -365,6 +359,26 @@ class LearnerNode(Node):
                 f"(attempt {attempt}/{cfg.service_retries}); resetting again"
             )
         raise LearnerError(f"no episode started after {cfg.service_retries} resets")
+
+    def _reset_episode(self, seed: int) -> int:
+        """reset_episode; the new episode's id. An id used before means the simulator
+        restarted (its ids start again at 1): the old episodes with such ids are forgotten and
+        the reset repeated, since the new episode's first messages were taken for late ones of
+        the old episode (the repeated reset's id is new; the abandoned one is reported)."""
+        request = ResetEpisode.Request(use_default_initial_state=True, seed=seed)
+        for repeat in (False, True):
+            res = self._call(self._reset, request, "reset_episode")
+            if not res.success:
+                raise LearnerError(f"reset_episode refused: {res.message}")
+            episode_id = int(res.episode)
+            if repeat or not self.collector.id_reused(episode_id):
+                break
+            forgotten = self.collector.forget_from(episode_id)
+            self.get_logger().warning(
+                f"reset_episode returned episode {episode_id}, an id used before: the simulator "
+                f"restarted. Forgot episodes {forgotten}; resetting again"
+            )
+        return episode_id
 
     def _collect_batch(self, update: int, theta: np.ndarray) -> list[Episode]:
         cfg = self.config

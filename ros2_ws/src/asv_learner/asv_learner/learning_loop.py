@@ -219,6 +219,30 @@ class EpisodeCollector:
             out += [self._finished.pop(e) for e in list(self._finished) if e != keep]
             return out
 
+    def id_reused(self, episode: int) -> bool:
+        """Whether ``episode``, the id a reset just returned, was used before: an id already
+        finalised (not the new episode completing early) or below one seen. Episode ids only
+        increase within one simulator, so the simulator restarted."""
+        with self._cond:
+            finalised = set(self._assembler.finalised_episodes)
+            known = {*self._assembler.pending_episodes, *finalised, *self._policy_seen}
+            if any(e > episode for e in known):
+                return True
+            return episode in finalised and episode not in self._finished
+
+    def forget_from(self, episode: int) -> list[int]:
+        """Forget the episodes with ids >= ``episode`` (a restarted simulator reuses them):
+        pending ones are finalised and kept for :meth:`abandon_others` to report; their
+        finalised marks and first theta are dropped, so new messages with those ids make new
+        episodes. Returns the finalised ids forgotten."""
+        with self._cond:
+            for e in [e for e in self._assembler.pending_episodes if e >= episode]:
+                self._finished[e] = self._assembler.finalize(e)
+            for e in [e for e in self._theta if e >= episode]:
+                del self._theta[e]
+            self._policy_seen = {e for e in self._policy_seen if e < episode}
+            return self._assembler.forget_from(episode)
+
     @property
     def counters(self) -> dict[str, int]:
         """The assembler's counts (gaps, duplicates, out_of_order, ...) and messages seen."""

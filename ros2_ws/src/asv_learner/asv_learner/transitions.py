@@ -776,6 +776,19 @@ class TransitionAssembler:
             return ExclusionReason.INVALID, "invalid " + ", ".join(n for n, _ in missing)
         return ExclusionReason.GAP, "missing " + ", ".join(n for n, _ in missing)
 
+    def forget_from(self, episode: int) -> list[int]:
+        """Forget that the episodes with ids >= ``episode`` were finalised: messages with those
+        ids open new episodes again instead of counting as late (for a source that numbers
+        its episodes anew, e.g. a restarted simulator). Returns the ids forgotten."""
+        ids = sorted(e for e in self._finalised if e >= episode)
+        for e in ids:
+            del self._finalised[e]
+        return ids
+
+    @property
+    def finalised_episodes(self) -> tuple[int, ...]:
+        return tuple(self._finalised)
+
     def finalize_all(self) -> list[Episode]:
         """Finalise every pending episode (e.g. at shutdown) and return them."""
         return [self.finalize(e) for e in list(self._pending)]

@@ -24,7 +24,11 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterUninitializedException,
+)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -146,15 +150,40 @@ def parameter_fields(
     return out
 
 
+def declare_checked(
+    node: Node, name: str, value: Any, descriptor: ParameterDescriptor | None = None
+) -> Parameter:
+    """``node.declare_parameter``; an override (params file, ``-p``, ``parameter_overrides``)
+    that rclpy refuses (wrong type, outside the descriptor's range) raises ConfigError naming
+    the parameter, instead of rclpy's exception."""
+    try:
+        return node.declare_parameter(name, value, descriptor)
+    except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+        raise ConfigError(f"parameter {name}: {exc}") from None
+
+
+def reject_unknown_overrides(node: Node) -> None:
+    """Raise ConfigError naming every parameter given to ``node`` (params file, ``-p``,
+    ``parameter_overrides``) that it has not declared: rclpy would ignore a misspelt name
+    silently. Call after the node declared all its parameters."""
+    overrides = getattr(node, "_parameter_overrides", {})  # rclpy keeps no public accessor
+    unknown = sorted(name for name in overrides if not node.has_parameter(name))
+    if unknown:
+        raise ConfigError(
+            f"unknown parameter(s) {unknown} for node {node.get_fully_qualified_name()}"
+        )
+
+
 def declare_from_dataclass(node: Node, cls: type[Any], **kwargs: Any) -> list[ParamField]:
-    """Declare every parameter of ``cls`` on ``node`` (overrides given to the node win)."""
+    """Declare every parameter of ``cls`` on ``node`` (overrides given to the node win; one
+    that rclpy refuses raises ConfigError)."""
     fields = parameter_fields(cls, **kwargs)
     for p in fields:
         if isinstance(p.default, list) and not p.default:
             # rclpy cannot infer a type from []: declared typed but unset (reads as the default)
-            node.declare_parameter(p.name, p.type_, p.descriptor)
+            declare_checked(node, p.name, p.type_, p.descriptor)
         else:
-            node.declare_parameter(p.name, p.default, p.descriptor)
+            declare_checked(node, p.name, p.default, p.descriptor)
     return fields
 
 
@@ -252,7 +281,9 @@ __all__ = [
     "config_from_parameters",
     "config_from_values",
     "current_values",
+    "declare_checked",
     "declare_from_dataclass",
     "make_on_set_callback",
     "parameter_fields",
+    "reject_unknown_overrides",
 ]

@@ -30,7 +30,7 @@ from rosgraph_msgs.msg import Clock
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
 from asv_sim.config_io import ConfigError
-from asv_sim.ros_params import ConfigParameters
+from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
 from asv_sim.scenario import load_scenario_config
 from asv_sim.sim_config import SimulatorConfig
 from asv_sim.simulator import SimState, Simulator, StepResult
@@ -62,6 +62,7 @@ class SimulatorNode(Node):
             node_name, context=context, parameter_overrides=parameter_overrides, **node_kwargs
         )
         self._params = ConfigParameters(self, SimulatorConfig, on_change=self._on_config)
+        reject_unknown_overrides(self)
         cfg = self.config
         scenario = load_scenario_config(cfg.scenario_file or None)
         self.sim = Simulator(load_vessel(cfg.vessel_file or None), scenario, cfg)
