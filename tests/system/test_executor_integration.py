@@ -1,0 +1,119 @@
+"""The simulator, controller, learner and recorder nodes in one process on one rclpy
+MultiThreadedExecutor (how ``asv_bringup.mission --in-process`` runs them)."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.parameter import Parameter
+
+from asv_bringup.recorder_node import RecorderNode
+from asv_learner.learner_node import LearnerNode
+from asv_mpc_controller.controller_node import MpcControllerNode
+from asv_sim.simulator_node import SimulatorNode
+
+CAP, EPISODES = 12, 2
+
+
+def test_multithreaded_executor__learner_driven_episodes__recorded_mcap_matches_probe(
+    ros_context, probe, wait_until, make_scenario, recorded_as_probed, read_bag, tmp_path
+):
+    files = [Parameter("scenario_file", value=make_scenario(step_cap=CAP))]
+    run_dir = tmp_path / "run"
+    # no stalled-state resends (they exist for a restarted controller): under CPU load a slow
+    # first solve would make one, a deliberate duplicate every observer would count
+    sim = SimulatorNode(
+        context=ros_context,
+        parameter_overrides=[*files, Parameter("resend_period", value=0.0)],
+    )
+    ctrl = MpcControllerNode(context=ros_context, parameter_overrides=files)
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("run_dir", value=str(run_dir)),
+            Parameter("grace_period", value=0.3),
+        ],
+    )
+    learner_params = {
+        "episodes_per_update": EPISODES,
+        "updates": 1,
+        "final_evaluation": False,
+        "checkpoint_path": str(tmp_path / "ckpt.json"),
+        "discovery_settle": 0.3,
+        "seed": 2,
+    }
+    learner = LearnerNode(
+        context=ros_context,
+        parameter_overrides=[Parameter(k, value=v) for k, v in learner_params.items()],
+        autostart=False,
+    )
+    nodes = [sim, ctrl, recorder, learner]
+    executor = MultiThreadedExecutor(num_threads=4, context=ros_context)
+    for node in nodes:
+        executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, name="mt-spin", daemon=True)
+    thread.start()
+    try:
+        # every subscriber (the learner's, the recorder's, the probe's) matched before episode 1
+        assert wait_until(
+            lambda: (
+                sim._state_pub.get_subscription_count() >= 4
+                and ctrl._cmd_pub.get_subscription_count() >= 3
+                and ctrl._sens_pub.get_subscription_count() >= 3
+                and learner._update_pub.get_subscription_count() >= 2
+            ),
+            timeout=20.0,
+        )
+        learner.start()
+        assert wait_until(learner.finished.is_set, timeout=60.0), learner.status
+        assert learner.exit_code == 0 and learner.error is None, learner.error
+
+        def closed() -> bool:
+            episodes = recorder.stats["episodes"]
+            return len(episodes) == EPISODES and all(e["closed"] for e in episodes.values())
+
+        assert wait_until(closed, timeout=10.0), recorder.summary()
+        assert wait_until(lambda: len(probe.updates) == 1, timeout=5.0)
+    finally:
+        executor.shutdown(timeout_sec=5.0)
+        thread.join(timeout=5.0)
+        stuck = thread.is_alive()
+        for node in nodes:
+            node.destroy_node()  # the recorder closes its files
+    assert not stuck, "MultiThreadedExecutor did not stop"
+
+    states, commands, sens = probe.snapshot()
+    episodes = sorted({m.episode for m in states})
+    assert len(episodes) == EPISODES
+    for ep in episodes:  # every episode ran to its end, each step exactly once
+        assert [m.step for m in states if m.episode == ep] == list(range(CAP + 1))
+        assert [m.step for m in commands if m.episode == ep] == list(range(CAP))
+        assert [m.step for m in sens if m.episode == ep] == list(range(CAP))
+    summary = recorded_as_probed(run_dir, probe, episodes)
+    assert sorted(p.name for p in run_dir.iterdir()) == [
+        "episode_0001.mcap",
+        "episode_0002.mcap",
+        "learning.mcap",
+        "recording.json",
+    ]
+    assert summary["closed"] and summary["learning"]["counts"] == {"/learning_update": 1}
+    # the learner saw the same messages, joined without a gap, duplicate or late one
+    counts = learner.collector.counters
+    assert {k: counts[k] for k in ("gaps", "duplicates", "out_of_order", "late", "invalid")} == {
+        "gaps": 0,
+        "duplicates": 0,
+        "out_of_order": 0,
+        "late": 0,
+        "invalid": 0,
+    }
+    assert counts["states"] == len(states) and counts["policy_outputs"] == len(sens)
+    update = probe.updates[0]
+    assert update.transitions_used + update.transitions_excluded == EPISODES * CAP
+    assert update.transitions_used == counts["transitions"]
+    # the recorded LearningUpdate is the published one
+    (recorded,) = read_bag(run_dir / "learning.mcap")["/learning_update"]
+    assert recorded.update_index == update.update_index == 1
+    np.testing.assert_array_equal(recorded.theta_after, update.theta_after)
+    np.testing.assert_array_equal(recorded.gradient, update.gradient)
