@@ -57,10 +57,13 @@ def finish(stack, node: str = "asv_learner", timeout: float = RUN_TIMEOUT) -> in
     return proc.returncode
 
 
-def theta_of(event: dict[str, list[float]]) -> np.ndarray:
-    """theta from one parameter event of the controller (an atomic set of all seven parts)."""
-    assert set(event) == set(THETA.slices()), sorted(event)
-    return np.concatenate([event[name] for name in THETA.slices()])
+def theta_pushes(probe, since: float) -> list[np.ndarray]:  # noqa: ANN001
+    """theta of every atomic set of all seven parts on the controller (what the learner sends;
+    one event each) received after ``since``."""
+    with probe.lock:
+        events = [e for t, e in probe.theta_events if t > since]
+    full = [e for e in events if set(e) == set(THETA.slices())]
+    return [np.concatenate([e[name] for name in THETA.slices()]) for e in full]
 
 
 def test_learner_sigkill_between_updates__restart_resumes_same_theta_and_index(
@@ -84,14 +87,20 @@ def test_learner_sigkill_between_updates__restart_resumes_same_theta_and_index(
         for n, s in THETA.slices().items()
     ]
     assert all(r.successful for r in probe.set_controller(wait_until, *zero))
+    # its parameter events (one per part: SetParameters is not atomic) are in before the restart
+    assert wait_until(
+        lambda: any(
+            set(e) == {"theta_g"} and e["theta_g"] == [THETA_0[-1]] for _, e in probe.theta_events
+        ),
+        timeout=5.0,
+    )
     restarted_at = time.monotonic()
 
     stack.start("asv_learner", **params)
     assert finish(stack) == 0, stack.log("asv_learner")
     assert "resuming from" in stack.log("asv_learner", 20000)
     # the first theta the restarted learner pushed is the checkpoint's
-    with probe.lock:
-        pushed = [theta_of(e) for t, e in probe.theta_events if t > restarted_at]
+    pushed = theta_pushes(probe, restarted_at)
     assert pushed, "no theta pushed after the restart"
     np.testing.assert_array_equal(pushed[0], theta_1)
     done = load_checkpoint(ckpt)
@@ -106,7 +115,8 @@ def test_learner_sigkill_between_updates__restart_resumes_same_theta_and_index(
     assert done.history[0] == saved.history[0]
     assert done.history[1]["theta_before"] == list(theta_1)
     np.testing.assert_array_equal(done.theta, update_2.theta_after)
-    assert pushed[-1].tolist() == list(done.theta)  # and theta_after reached the controller
+    # and theta_after reached the controller
+    assert wait_until(lambda: theta_pushes(probe, restarted_at)[-1].tolist() == list(done.theta))
 
 
 def test_solver_forced_to_fail_mid_episode__ladder_reported_and_excluded_by_learner(
