@@ -33,6 +33,7 @@ import numpy as np
 import rclpy
 from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -494,6 +495,12 @@ class LearnerNode(Node):
     def status(self) -> dict[str, Any]:
         return dict(self._status)
 
+    def wait_for_outputs_acked(self, timeout: float) -> bool:
+        """Block until every matched subscriber acknowledged the learning updates and the
+        status (reliable), at most ``timeout`` s per publisher."""
+        limit = Duration(seconds=timeout)
+        return all(p.wait_for_all_acked(limit) for p in (self._update_pub, self._status_pub))
+
 
 def main(args: list[str] | None = None) -> int:
     """Run the learner; 0 when the run completed or was stopped by SIGINT/SIGTERM."""
@@ -508,6 +515,7 @@ def main(args: list[str] | None = None) -> int:
             executor.spin_once(timeout_sec=0.1)
         for _ in range(5):  # let the final status and update reach late subscribers
             executor.spin_once(timeout_sec=0.02)
+        node.wait_for_outputs_acked(2.0)  # the last update published just before the exit
         code = node.exit_code or 0
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
