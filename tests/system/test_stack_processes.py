@@ -34,7 +34,9 @@ def _start_stack(tmp_path, ros_process, sim: dict | None = None, ctrl: dict | No
 def test_full_episode_across_processes__docks_with_no_drop_or_duplicate(
     probe, steps, wait_until, ros_process, tmp_path
 ):  # noqa: ANN001
-    procs, _ = _start_stack(tmp_path, ros_process)
+    # resend_period 0: a resend (a first solve slower than the period under load) would be a
+    # legitimate duplicate state; this test asserts that nothing is ever duplicated
+    procs, _ = _start_stack(tmp_path, ros_process, sim={"resend_period": 0.0})
     assert wait_until(lambda: probe.count_publishers("policy_sensitivity") >= 1, timeout=60.0)
     assert wait_until(lambda: probe.count_subscribers("vessel_state") >= 2, timeout=30.0)
     response = probe.reset(wait_until, seed=3)
