@@ -19,32 +19,13 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import (
-    DurabilityPolicy,
-    HistoryPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
     qos_profile_parameter_events,
 )
 
 from asv_mpc_controller.theta import THETA
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
-
-
-def reliable(depth: int = 1000) -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE
-    )
-
-
-def latched(depth: int = 100) -> QoSProfile:
-    """Reliable, transient local: what the learner's outputs use."""
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    )
+from asv_sim.qos import reliable_qos
 
 
 class Probe(Node):
@@ -62,7 +43,10 @@ class Probe(Node):
         self.updates: list[LearningUpdate] = []
         self.theta_events: list[tuple[float, dict[str, list[float]]]] = []  # (monotonic, set)
         self.create_subscription(
-            LearningUpdate, "learning_update", self._add(self.updates), latched()
+            LearningUpdate,
+            "learning_update",
+            self._add(self.updates),
+            reliable_qos(100, latched=True),
         )
         self.create_subscription(
             ParameterEvent,
@@ -71,12 +55,17 @@ class Probe(Node):
             qos_profile_parameter_events,
         )
         self.set_client = self.create_client(SetParameters, f"{self.CONTROLLER}/set_parameters")
-        self.create_subscription(VesselState, "vessel_state", self._add(self.states), reliable())
         self.create_subscription(
-            ThrusterCommand, "thruster_command", self._add(self.commands), reliable()
+            VesselState, "vessel_state", self._add(self.states), reliable_qos(1000)
         )
         self.create_subscription(
-            PolicySensitivity, "policy_sensitivity", self._add(self.sensitivities), reliable()
+            ThrusterCommand, "thruster_command", self._add(self.commands), reliable_qos(1000)
+        )
+        self.create_subscription(
+            PolicySensitivity,
+            "policy_sensitivity",
+            self._add(self.sensitivities),
+            reliable_qos(1000),
         )
         self.reset_client = self.create_client(ResetEpisode, "reset_episode")
 

@@ -16,9 +16,9 @@ from rclpy.serialization import serialize_message
 
 from asv_bringup.mcap_episode_writer import McapEpisodeWriter
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
+from asv_sim.qos import reliable_qos
 from asv_sim.scenario import load_scenario_config
 from asv_sim.simulator import Simulator
-from asv_sim.simulator_node import state_qos
 from asv_sim.vessel import load_vessel
 
 CRUISE_F, CRUISE_A = [0.0, 60.0, 60.0], [math.pi / 2, 0.0, 0.0]
@@ -40,7 +40,7 @@ def test_lockstep_process__nan_out_of_range_stale_future_commands__only_valid_on
     (sanitised) commands alone."""
     scenario = make_scenario(step_cap=50)
     stack.start("asv_simulator", scenario_file=scenario, resend_period=0.0)
-    pub = probe.create_publisher(ThrusterCommand, "thruster_command", state_qos(100))
+    pub = probe.create_publisher(ThrusterCommand, "thruster_command", reliable_qos(100))
     assert wait_until(lambda: pub.get_subscription_count() >= 1, timeout=30.0), stack.logs_text()
     assert wait_until(lambda: probe.count_publishers("vessel_state") >= 1, timeout=10.0)
     response = probe.reset(wait_until, seed=SEED)

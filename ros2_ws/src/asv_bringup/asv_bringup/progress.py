@@ -18,10 +18,10 @@ from dataclasses import dataclass, field, replace
 from typing import Any, TextIO
 
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from asv_msgs.msg import LearningUpdate, VesselState
+from asv_sim.qos import reliable_qos
 
 
 @dataclass(frozen=True)
@@ -54,12 +54,6 @@ class Snapshot:
         return now - self.last_activity
 
 
-def _reliable(depth: int) -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE
-    )
-
-
 class MissionMonitor(Node):
     def __init__(
         self,
@@ -75,9 +69,9 @@ class MissionMonitor(Node):
         now = time.monotonic()
         self._snap = Snapshot(started=now, last_activity=now)
         self._done_episodes: set[int] = set()
-        self.create_subscription(VesselState, state_topic, self._on_state, _reliable(1000))
-        self.create_subscription(String, status_topic, self._on_status, _reliable(100))
-        self.create_subscription(LearningUpdate, update_topic, self._on_update, _reliable(100))
+        self.create_subscription(VesselState, state_topic, self._on_state, reliable_qos(1000))
+        self.create_subscription(String, status_topic, self._on_status, reliable_qos(100))
+        self.create_subscription(LearningUpdate, update_topic, self._on_update, reliable_qos(100))
 
     def snapshot(self) -> Snapshot:
         with self._lock:

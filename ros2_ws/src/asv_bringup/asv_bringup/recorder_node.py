@@ -28,7 +28,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventType
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 
@@ -36,6 +36,7 @@ from asv_bringup.mcap_episode_writer import EpisodeRecorder
 from asv_bringup.msg_definitions import MessageDefinitionError, full_definition, import_type
 from asv_bringup.recorder_config import RecorderConfig
 from asv_sim.config_io import ConfigError
+from asv_sim.qos import reliable_qos
 from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
 
 Extractor = Callable[[bytes], tuple[int | None, int | None, bool]]
@@ -76,16 +77,6 @@ def make_extractor(msg_type: type) -> Extractor:
     return deserialize
 
 
-def recorder_qos(depth: int) -> QoSProfile:
-    """Reliable, keep-last ``depth``, volatile (the QoS of the stack's topics)."""
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
-
-
 class RecorderNode(Node):
     """Records the configured topics; ``stats``/``summary()`` report counts; ``close()``."""
 
@@ -109,7 +100,7 @@ class RecorderNode(Node):
         self._names: dict[str, str] = {}  # configured topic -> resolved name (the MCAP's)
         episode_topics: dict[str, str] = {}
         other_topics: dict[str, str] = {}
-        qos = recorder_qos(cfg.qos_depth)
+        qos = reliable_qos(cfg.qos_depth)
         for topic, type_name in cfg.topic_types.items():
             msg_type = import_type(type_name)
             full_definition(type_name)  # fail now, not at the first message

@@ -16,8 +16,9 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 
 from asv_bringup.bag_reader import read_raw
-from asv_bringup.recorder_node import RecorderNode, header_episode_step, recorder_qos
+from asv_bringup.recorder_node import RecorderNode, header_episode_step
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, ThrusterCommand, VesselState
+from asv_sim.qos import reliable_qos
 
 TYPES = {
     "vessel_state": VesselState,
@@ -101,7 +102,7 @@ def test_recorder__two_episodes__rosbags_decodes_every_message(
         ],
     )
     peer = Node("peer", context=ros_context)
-    pubs = {t: peer.create_publisher(cls, t, recorder_qos(1000)) for t, cls in TYPES.items()}
+    pubs = {t: peer.create_publisher(cls, t, reliable_qos(1000)) for t, cls in TYPES.items()}
     spin(recorder, peer)
     assert wait_until(lambda: all(p.get_subscription_count() == 1 for p in pubs.values()))
     sent = episode_messages(1, 6) + [("learning_update", learning_update(1))]
@@ -155,7 +156,7 @@ def test_recorder__drain__takes_what_was_delivered_before_shutdown(
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(recorder)
     try:
-        pub = peer.create_publisher(VesselState, "vessel_state", recorder_qos(1000))
+        pub = peer.create_publisher(VesselState, "vessel_state", reliable_qos(1000))
         assert wait_until(lambda: pub.get_subscription_count() == 1)
         for k in range(50):
             pub.publish(VesselState(episode=1, step=k))

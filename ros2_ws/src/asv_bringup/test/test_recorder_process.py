@@ -13,8 +13,8 @@ from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 
 from asv_bringup.bag_reader import BagReadError, read_episode, read_raw
-from asv_bringup.recorder_node import recorder_qos
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, ThrusterCommand, VesselState
+from asv_sim.qos import reliable_qos
 
 TYPES = {
     "vessel_state": VesselState,
@@ -58,7 +58,7 @@ class Peer:
             stderr=subprocess.STDOUT,
         )
         self.node = Node("peer", context=ctx)
-        qos = recorder_qos(1000)
+        qos = reliable_qos(1000)
         self.pubs = {t: self.node.create_publisher(c, t, qos) for t, c in TYPES.items()}
         matched = wait_until(lambda: all(p.get_subscription_count() for p in self.pubs.values()))
         assert matched, self.output()

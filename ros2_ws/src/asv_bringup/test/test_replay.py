@@ -12,9 +12,9 @@ from rclpy.serialization import serialize_message
 
 from asv_bringup.bag_reader import read_raw
 from asv_bringup.mcap_episode_writer import McapEpisodeWriter
-from asv_bringup.recorder_node import recorder_qos
 from asv_bringup.replay import Replayer, select_topics
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
+from asv_sim.qos import reliable_qos
 
 TOPICS = {
     "/vessel_state": "asv_msgs/msg/VesselState",
@@ -50,7 +50,7 @@ class Listener(Node):
         self.got: dict[str, list] = {t: [] for t in TOPICS}
         self.lock = threading.Lock()
         for topic, cls in TYPES.items():
-            self.create_subscription(cls, topic, self._cb(topic), recorder_qos(1000))
+            self.create_subscription(cls, topic, self._cb(topic), reliable_qos(1000))
 
     def _cb(self, topic):
         def cb(msg) -> None:

@@ -37,7 +37,6 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from asv_learner.checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
@@ -56,6 +55,7 @@ from asv_mpc_controller.theta import THETA
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, VesselState
 from asv_msgs.srv import ResetEpisode
 from asv_sim.config_io import ConfigError, to_mapping
+from asv_sim.qos import reliable_qos
 from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
 
 
@@ -65,15 +65,6 @@ class LearnerError(RuntimeError):
 
 class _Stopped(Exception):
     """The node is shutting down."""
-
-
-def _qos(depth: int, latched: bool = False) -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
-    )
 
 
 def _json_safe(value: Any) -> Any:
@@ -108,7 +99,7 @@ class LearnerNode(Node):
         self.learner_config = cfg.learner_config()
         self.collector = EpisodeCollector(bootstrap_truncated=cfg.bootstrap_truncated)
         group = ReentrantCallbackGroup()
-        inputs = _qos(cfg.qos_depth)
+        inputs = reliable_qos(cfg.qos_depth)
         self.create_subscription(
             VesselState, cfg.state_topic, self.collector.on_state, inputs, callback_group=group
         )
@@ -119,8 +110,12 @@ class LearnerNode(Node):
             inputs,
             callback_group=group,
         )
-        self._update_pub = self.create_publisher(LearningUpdate, cfg.update_topic, _qos(100, True))
-        self._status_pub = self.create_publisher(String, cfg.status_topic, _qos(10, True))
+        self._update_pub = self.create_publisher(
+            LearningUpdate, cfg.update_topic, reliable_qos(100, latched=True)
+        )
+        self._status_pub = self.create_publisher(
+            String, cfg.status_topic, reliable_qos(10, latched=True)
+        )
         prefix = cfg.controller_service_prefix
         self._set_theta = self.create_client(
             SetParametersAtomically, f"{prefix}/set_parameters_atomically", callback_group=group

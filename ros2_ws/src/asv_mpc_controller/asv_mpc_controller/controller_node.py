@@ -24,7 +24,6 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult  # noqa:
 from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from asv_mpc_controller.controller_config import ControllerConfig  # noqa: E402
 from asv_mpc_controller.mpc_config import load_mpc_config  # noqa: E402
@@ -38,6 +37,7 @@ from asv_mpc_controller.theta import (  # noqa: E402
 )
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState  # noqa: E402
 from asv_sim.config_io import ConfigError  # noqa: E402
+from asv_sim.qos import reliable_qos  # noqa: E402
 from asv_sim.ros_params import (  # noqa: E402
     ConfigParameters,
     declare_checked,
@@ -45,12 +45,6 @@ from asv_sim.ros_params import (  # noqa: E402
 )
 from asv_sim.scenario import Scenario, load_scenario_config  # noqa: E402
 from asv_sim.vessel import load_vessel  # noqa: E402
-
-
-def reliable_qos(depth: int) -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE
-    )
 
 
 class MpcControllerNode(Node):

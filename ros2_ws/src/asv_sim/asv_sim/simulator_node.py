@@ -23,28 +23,18 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
 from asv_sim.config_io import ConfigError
+from asv_sim.qos import reliable_qos
 from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
 from asv_sim.scenario import load_scenario_config
 from asv_sim.sim_config import SimulatorConfig
 from asv_sim.simulator import SimState, Simulator, StepResult
 from asv_sim.vessel import load_vessel
-
-
-def state_qos(depth: int) -> QoSProfile:
-    """Reliable, keep-last, volatile: the QoS of state and command."""
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
 
 
 class SimulatorNode(Node):
@@ -75,7 +65,7 @@ class SimulatorNode(Node):
         self._held_time = 0.0
         self._last_accepted_step = -1
         self._watchdog_active = False
-        qos = state_qos(cfg.qos_depth)
+        qos = reliable_qos(cfg.qos_depth)
         self._state_pub = self.create_publisher(VesselState, cfg.state_topic, qos)
         self._clock_pub = None
         if cfg.mode == "lockstep" and cfg.publish_clock:
@@ -277,7 +267,7 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
 
 
-__all__ = ["SimulatorNode", "main", "state_qos"]
+__all__ = ["SimulatorNode", "main"]
 
 if __name__ == "__main__":
     main()

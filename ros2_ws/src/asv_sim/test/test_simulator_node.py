@@ -18,8 +18,9 @@ from rosgraph_msgs.msg import Clock
 
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
+from asv_sim.qos import reliable_qos
 from asv_sim.simulator import derive_seed
-from asv_sim.simulator_node import SimulatorNode, state_qos
+from asv_sim.simulator_node import SimulatorNode
 
 CRUISE_F, CRUISE_A = [0.0, 50.0, 50.0], [math.pi / 2, 0.0, 0.0]
 
@@ -34,8 +35,8 @@ class Peer(Node):
         self.clock: list[int] = []
         self.sent: list[tuple[int, int]] = []
         self.lock = threading.Lock()
-        self.pub = self.create_publisher(ThrusterCommand, "thruster_command", state_qos(100))
-        self.create_subscription(VesselState, "vessel_state", self._on_state, state_qos(100))
+        self.pub = self.create_publisher(ThrusterCommand, "thruster_command", reliable_qos(100))
+        self.create_subscription(VesselState, "vessel_state", self._on_state, reliable_qos(100))
         best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(Clock, "/clock", self._on_clock, best_effort)
         self.reset_client = self.create_client(ResetEpisode, "reset_episode")
