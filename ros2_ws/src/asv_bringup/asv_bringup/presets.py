@@ -26,7 +26,7 @@ from typing import Any
 
 import yaml
 
-from asv_sim.config_io import ConfigError, from_mapping, require, to_mapping
+from asv_sim.config_io import ConfigError, from_mapping, read_yaml_mapping, require, to_mapping
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 PRESETS_DIR = PACKAGE_DIR / "config" / "presets"
@@ -212,15 +212,7 @@ def nest(flat: Mapping[str, Any]) -> dict[str, Any]:
 def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """``{node: {dotted parameter: value}}`` of a ``--params-file`` YAML (sections checked)."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
-    data = {} if data is None else data
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{path}: expected node sections at the top level")
+    data = read_yaml_mapping(path, "node sections")
     known = [MISSION_NODE, *(n.name for n in NODES)]
     out: dict[str, dict[str, Any]] = {}
     for node, section in data.items():

@@ -17,12 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
-
 from asv_learner.config import ConfigError as CoreConfigError
 from asv_learner.config import LearnerConfig
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
-from asv_sim.config_io import ConfigError, from_mapping, require
+from asv_sim.config_io import ConfigError, from_mapping, read_yaml_mapping, require
 
 _CORE = LearnerConfig()
 NODE_NAME = "asv_learner"
@@ -208,15 +206,7 @@ def load_node_config(path: str | Path | None) -> LearnerNodeConfig:
     (the format ``--ros-args --params-file`` reads); ``None``: the defaults."""
     if path is None:
         return LearnerNodeConfig()
-    try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read: {exc}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
-    data = {} if data is None else data
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{path}: expected a mapping at the top level")
+    data = read_yaml_mapping(path)
     try:
         return from_mapping(LearnerNodeConfig, dict(_ros_parameters(data)))
     except ConfigError as exc:

@@ -99,17 +99,26 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
         raise ConfigError(f"{where or cls.__name__}: {exc}") from exc
 
 
-def load_yaml(cls: type[T], path: str | Path) -> T:
-    """Load ``cls`` from a YAML file; errors name the file and the field."""
+def read_yaml_mapping(path: str | Path, what: str = "a mapping") -> Mapping[str, Any]:
+    """The top-level mapping of a YAML file (an empty file is ``{}``); unreadable, invalid or
+    non-mapping content raises ConfigError naming the file."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc}") from exc
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
-    if data is None:
-        data = {}
+    data = {} if data is None else data
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: expected {what} at the top level")
+    return data
+
+
+def load_yaml(cls: type[T], path: str | Path) -> T:
+    """Load ``cls`` from a YAML file; errors name the file and the field."""
+    path = Path(path)
+    data = read_yaml_mapping(path)
     try:
         return from_mapping(cls, data)
     except ConfigError as exc:
