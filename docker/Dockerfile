@@ -20,7 +20,7 @@ RUN apt-get update \
 # shadow it with another one in /usr/local.
 COPY requirements.txt /tmp/requirements.txt
 RUN echo "numpy==$(python3 -c 'import numpy; print(numpy.__version__)')" > /tmp/constraints.txt \
- && grep -E '^(casadi|scipy|mcap|rosbags|matplotlib|tqdm)==' /tmp/requirements.txt \
+ && grep -E '^(casadi|scipy|qdldl|mcap|rosbags|matplotlib|tqdm)==' /tmp/requirements.txt \
       > /tmp/requirements-pip.txt \
  && pip install --break-system-packages -c /tmp/constraints.txt -r /tmp/requirements-pip.txt
 

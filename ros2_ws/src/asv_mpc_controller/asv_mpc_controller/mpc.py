@@ -11,6 +11,7 @@ import numpy as np
 
 from asv_mpc_controller.mpc_config import MpcConfig
 from asv_mpc_controller.nlp import N_STATE, MpcNlp
+from asv_mpc_controller.oracle import NlpOracle
 from asv_mpc_controller.theta import THETA
 from asv_sim.dynamics import (
     cartesian_to_polar,
@@ -66,6 +67,7 @@ class MpcSolver:
                 self.codegen_error = str(exc)
                 warnings.warn(f"MPC code generation unavailable: {exc}", stacklevel=2)
         self._codegen = self.library is not None
+        self.oracle = NlpOracle(self.nlp, self.library)  # derivatives for sensitivity / SQP
         self._opts_cold = self._ipopt_options(warm=False)
         self._opts_warm = self._ipopt_options(warm=True)
         self._solver_cold = ca.nlpsol("mpc_cold", "ipopt", problem, self._opts_cold)
@@ -100,6 +102,7 @@ class MpcSolver:
             "mumps_scaling": s.mumps_scaling,
             "mumps_permuting_scaling": s.mumps_permuting_scaling,
             "mu_strategy": s.mu_strategy,
+            "fast_step_computation": "yes" if s.fast_step_computation else "no",
             "sb": "yes",
         }
         if warm:

@@ -29,6 +29,9 @@ class SolverConfig:
     mumps_scaling: int = 0
     mumps_permuting_scaling: int = 0
     mu_strategy: Literal["monotone", "adaptive"] = "monotone"
+    # IPOPT's fast_step_computation: no residual check of the search direction (measured 0.85x
+    # CPU per warm solve, same iterations, same solution to 2e-13)
+    fast_step_computation: bool = True
     # "expand": one SX graph for the whole NLP (fast evaluation, no compilation)
     print_level: int = 0
     # compile the NLP functions to C, cached in .cache/mpc_codegen (~40-60 s the first time per
