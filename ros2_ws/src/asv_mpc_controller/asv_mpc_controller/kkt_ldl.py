@@ -44,6 +44,9 @@ class KktLdl:
         source = cols.astype(np.int64) * n + rows
         self._pos = np.searchsorted(linear, source)  # pattern position of every source entry
         self._n_h, self._n_src = h_rows.size, h_rows.size + j_rows.size
+        self._src_pos = self._pos[: self._n_src]
+        assert np.unique(self._src_pos).size == self._n_src
+        self._no_fixed = np.zeros(n, dtype=bool)
         self._indices, self._indptr = pattern.indices, pattern.indptr
         self._rows, self._cols = pattern.indices, entry_cols
         self._diag = self._pos[-n:]
@@ -51,24 +54,38 @@ class KktLdl:
         self._nnz = pattern.nnz
         self._shift = np.r_[np.full(n_w, quasi_definite_shift), np.full(n_g, -quasi_definite_shift)]
         self._solver: qdldl.Solver | None = None
-        self._upper: sps.csc_matrix | None = None
-        self._diagonal = np.zeros(n)
+        self._matrix: sps.csc_matrix | None = None
+        self._data = np.zeros(self._nnz)
         self.n_negative = -1
 
     def factorise(
-        self, hessian: np.ndarray, jacobian: np.ndarray, fixed: np.ndarray, delta: float = 0.0
+        self,
+        hessian: np.ndarray,
+        jacobian: np.ndarray,
+        fixed: np.ndarray | None = None,
+        delta: float = 0.0,
+        diagonal: np.ndarray | None = None,
     ) -> bool:
-        """Factorise K for the given nonzeros; False if the factorisation broke down."""
+        """Factorise K (+ delta on the free w rows, + ``diagonal`` on all rows) for the given
+        nonzeros; False if the factorisation broke down."""
         data = np.zeros(self._nnz)
-        np.add.at(data, self._pos[: self._n_src], np.concatenate([hessian, jacobian]))
-        data *= ~(fixed[self._rows] | fixed[self._cols])
+        data[self._src_pos] = np.concatenate([hessian, jacobian])  # distinct positions
+        if fixed is None:
+            fixed = self._no_fixed
+        else:
+            data *= ~(fixed[self._rows] | fixed[self._cols])
         free_w = np.r_[~fixed[: self.n_w], np.zeros(self.n_g, dtype=bool)]
         data[self._diag] += fixed + delta * free_w
-        shape = (self.n, self.n)
-        self._upper = sps.csc_matrix((data.copy(), self._indices, self._indptr), shape=shape)
-        self._diagonal = data[self._diag].copy()
+        if diagonal is not None:
+            data[self._diag] += np.where(fixed, 0.0, diagonal)
+        self._data = data.copy()  # unshifted, for the refinement's products
         data[self._diag] += np.where(fixed, 0.0, self._shift)
-        shifted = sps.csc_matrix((data, self._indices, self._indptr), shape=shape)
+        if self._matrix is None:
+            shape = (self.n, self.n)
+            self._matrix = sps.csc_matrix((data, self._indices, self._indptr), shape=shape)
+        else:
+            self._matrix.data[:] = data
+        shifted = self._matrix
         try:
             if self._solver is None:
                 self._solver = qdldl.Solver(shifted, upper=True)
@@ -81,19 +98,24 @@ class KktLdl:
         if not np.all(np.isfinite(d)) or np.any(d == 0.0):
             return False
         self.n_negative = int(np.sum(d < 0.0))
+        self.min_abs_pivot = float(np.abs(d).min())
         return True
 
     def matvec(self, x: np.ndarray) -> np.ndarray:
         """K x (unshifted) from the stored upper triangle."""
-        assert self._upper is not None
-        diag = self._diagonal if x.ndim == 1 else self._diagonal[:, None]
-        return self._upper @ x + self._upper.T @ x - diag * x
+        if x.ndim == 2:
+            return np.column_stack([self.matvec(x[:, j]) for j in range(x.shape[1])])
+        rows, cols, data = self._rows, self._cols, self._data
+        strict = data * self._strict_upper
+        return np.bincount(rows, weights=data * x[cols], minlength=self.n) + np.bincount(
+            cols, weights=strict * x[rows], minlength=self.n
+        )
 
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        """K^-1 rhs (a vector or columns) with one step of iterative refinement."""
+    def solve(self, rhs: np.ndarray, refine: bool = True) -> np.ndarray:
+        """K^-1 rhs (a vector or columns), by default with one step of iterative refinement."""
         assert self._solver is not None
         x = self._solve_shifted(rhs)
-        return x + self._solve_shifted(rhs - self.matvec(x))
+        return x + self._solve_shifted(rhs - self.matvec(x)) if refine else x
 
     def _solve_shifted(self, rhs: np.ndarray) -> np.ndarray:
         if rhs.ndim == 1:

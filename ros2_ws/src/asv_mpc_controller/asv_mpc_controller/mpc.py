@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from asv_mpc_controller.interior_point import InteriorPoint, InteriorPointOptions
 from asv_mpc_controller.mpc_config import MpcConfig
 from asv_mpc_controller.nlp import N_STATE, MpcNlp
 from asv_mpc_controller.oracle import NlpOracle
@@ -67,7 +68,16 @@ class MpcSolver:
                 self.codegen_error = str(exc)
                 warnings.warn(f"MPC code generation unavailable: {exc}", stacklevel=2)
         self._codegen = self.library is not None
-        self.oracle = NlpOracle(self.nlp, self.library)  # derivatives for sensitivity / SQP
+        self.oracle = NlpOracle(self.nlp, self.library)  # derivatives: sensitivity, fast path
+        self.fast_path: InteriorPoint | None = None
+        if s.fast_path:
+            self.fast_path = InteriorPoint(
+                self.nlp,
+                self.oracle,
+                InteriorPointOptions(
+                    tol=s.tol, mu_init=s.mu_init_warm, bound_push=s.warm_start_push
+                ),
+            )
         self._opts_cold = self._ipopt_options(warm=False)
         self._opts_warm = self._ipopt_options(warm=True)
         self._solver_cold = ca.nlpsol("mpc_cold", "ipopt", problem, self._opts_cold)
@@ -203,6 +213,18 @@ class MpcSolver:
             solver = self._solver_cold
             args["x0"] = self.rollout_guess(state, theta)
         t0 = time.perf_counter()
+        fast_iterations, fast_note = 0, ""
+        if guess is not None and self.fast_path is not None:
+            fast = self.fast_path.solve(p, w0, lam_g0, lam_w0)
+            if fast is not None:
+                return self._solution(
+                    p, fast.w, fast.lam_g, fast.lam_w, fast.cost, True,
+                    "Solve_Succeeded (interior_point)", fast.iterations,
+                    time.perf_counter() - t0, {"fast_path": "converged"},
+                )  # fmt: skip
+            # reported in the status; IPOPT solves the same problem from the same guess
+            fast_iterations = self.fast_path.last_iterations
+            fast_note = f"interior_point: {self.fast_path.failure}; IPOPT: "
         try:
             out = solver(**args)
             stats = solver.stats()
@@ -210,32 +232,61 @@ class MpcSolver:
             stats = {"success": False, "return_status": f"exception: {exc}", "iter_count": 0}
             out = None
         solve_time = time.perf_counter() - t0
+        if fast_note:
+            stats["return_status"] = fast_note + str(stats["return_status"])
+            stats["iter_count"] = int(stats.get("iter_count", 0)) + fast_iterations
         if out is None:
             sol = self.failed_solution(stats["return_status"], state, theta, reference)
             sol.solve_time, sol.stats = solve_time, stats
             return sol
         w = np.array(out["x"]).ravel()
-        u0 = w[lay.control(0)]
-        action = self.variables_to_action(u0)
+        return self._solution(
+            p,
+            w,
+            np.array(out["lam_g"]).ravel(),
+            np.array(out["lam_x"]).ravel(),
+            float(out["f"]),
+            bool(stats["success"]),
+            str(stats["return_status"]),
+            int(stats.get("iter_count", 0)),
+            solve_time,
+            {k: stats[k] for k in ("return_status", "iter_count", "success") if k in stats},
+        )
+
+    def _solution(
+        self,
+        p: np.ndarray,
+        w: np.ndarray,
+        lam_g: np.ndarray,
+        lam_w: np.ndarray,
+        cost: float,
+        converged: bool,
+        status: str,
+        iterations: int,
+        solve_time: float,
+        stats: dict,
+    ) -> MpcSolution:
+        lay = self.nlp.layout
+        action = self.variables_to_action(w[lay.control(0)])
         finite = bool(np.all(np.isfinite(w)))
-        success = bool(stats["success"]) and finite
+        success = converged and finite
         prev_alpha = self._previous.alpha if self._previous is not None else None
         force, alpha = self.action_to_polar(action, prev_alpha)
         sol = MpcSolution(
             success=success,
-            status=str(stats["return_status"]),
-            iterations=int(stats.get("iter_count", 0)),
+            status=status,
+            iterations=iterations,
             solve_time=solve_time,
             action=action,
             force=force,
             alpha=alpha,
             w=w,
-            lam_g=np.array(out["lam_g"]).ravel(),
-            lam_w=np.array(out["lam_x"]).ravel(),
+            lam_g=lam_g,
+            lam_w=lam_w,
             p=p,
-            cost=float(out["f"]),
+            cost=cost,
             finite=finite,
-            stats={k: stats[k] for k in ("return_status", "iter_count", "success") if k in stats},
+            stats=stats,
         )
         self._previous = sol if success else None
         return sol

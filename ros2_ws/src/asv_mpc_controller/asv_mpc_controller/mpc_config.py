@@ -32,6 +32,9 @@ class SolverConfig:
     # IPOPT's fast_step_computation: no residual check of the search direction (measured 0.85x
     # CPU per warm solve, same iterations, same solution to 2e-13)
     fast_step_computation: bool = True
+    # warm-started solves first try the QDLDL interior-point solver (`interior_point`: IPOPT's
+    # algorithm and tolerance with cheaper linear algebra), IPOPT takes over where it fails
+    fast_path: bool = True
     # "expand": one SX graph for the whole NLP (fast evaluation, no compilation)
     print_level: int = 0
     # compile the NLP functions to C, cached in .cache/mpc_codegen (~40-60 s the first time per

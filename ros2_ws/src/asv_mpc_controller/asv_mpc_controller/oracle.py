@@ -1,18 +1,38 @@
-"""Numerical derivatives of the MPC NLP for the SQP and the sensitivity, compiled when possible.
+"""Numerical derivatives of the MPC NLP for the interior-point solver and the sensitivity.
 
 With code generation the functions are the ones IPOPT loads from the compiled library
-(`nlp_grad`, `nlp_jac_g`, `nlp_hess_l`); without, the same signatures are built on the SX
-graph. Only the theta-Jacobian of the KKT residual (the sensitivity's right-hand side) is
-always an SX function: it is small (14 columns).
+(`nlp_f`, `nlp_g`, `nlp_grad`, `nlp_jac_g`, `nlp_hess_l`), called through their C API
+(`compiled_function`, 4-15x cheaper per call than `casadi.external`); without a compiled
+library the same signatures are built on the SX graph. Every function returns the nonzeros
+of its outputs in CasADi's column-major order. Only the theta-Jacobian of the KKT residual
+(the sensitivity's right-hand side, 14 columns) is always an SX function.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import casadi as ca
 import numpy as np
-import scipy.sparse as sps
 
+from asv_mpc_controller.compiled_function import CompiledFunction
 from asv_mpc_controller.nlp import MpcNlp
+
+
+class _SxFunction:
+    """A CasADi Function with the call convention of `CompiledFunction` (list of nonzeros)."""
+
+    def __init__(self, fn: ca.Function) -> None:
+        self._fn = fn
+        self.sparsity_out = [
+            (sp.size1(), sp.size2(), np.array(sp.colind()), np.array(sp.row()))
+            for sp in (fn.sparsity_out(i) for i in range(fn.n_out()))
+        ]
+
+    def __call__(self, *inputs: np.ndarray | float) -> list[np.ndarray]:
+        out = self._fn(*inputs)
+        out = out if isinstance(out, tuple) else (out,)
+        return [np.asarray(ca.DM(o).nonzeros()) for o in out]
 
 
 class NlpOracle:
@@ -20,72 +40,83 @@ class NlpOracle:
         lay = nlp.layout
         w, p = nlp.w, nlp.p
         lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", lay.n_g)
-        lagrangian = lam_f * nlp.f + ca.dot(lam_g, nlp.g)
+        names = ("nlp_f", "nlp_g", "nlp_grad", "nlp_jac_g", "nlp_hess_l")
+        fns: dict[str, Callable[..., list[np.ndarray]]]
         if library is not None:
-            self._f = ca.external("nlp_f", library)
-            self._g = ca.external("nlp_g", library)
-            self._grad = ca.external("nlp_grad", library)
-            self._jac = ca.external("nlp_jac_g", library)
-            self._hess = ca.external("nlp_hess_l", library)
+            fns = {name: CompiledFunction(library, name) for name in names}
         else:
-            self._f = ca.Function("nlp_f", [w, p], [nlp.f])
-            self._g = ca.Function("nlp_g", [w, p], [nlp.g])
-            grad_l = ca.gradient(lagrangian, w)
-            self._grad = ca.Function(
-                "nlp_grad", [w, p, lam_f, lam_g], [nlp.f, nlp.g, grad_l, ca.SX(lay.n_p, 1)]
-            )
-            self._jac = ca.Function("nlp_jac_g", [w, p], [nlp.g, ca.jacobian(nlp.g, w)])
-            self._hess = ca.Function(
-                "nlp_hess_l", [w, p, lam_f, lam_g], [ca.triu(ca.jacobian(grad_l, w))]
-            )
+            grad_l = ca.gradient(lam_f * nlp.f + ca.dot(lam_g, nlp.g), w)
+            sx = {
+                "nlp_f": ca.Function("nlp_f", [w, p], [nlp.f]),
+                "nlp_g": ca.Function("nlp_g", [w, p], [nlp.g]),
+                "nlp_grad": ca.Function(
+                    "nlp_grad", [w, p, lam_f, lam_g], [nlp.f, nlp.g, grad_l, ca.SX(lay.n_p, 1)]
+                ),
+                "nlp_jac_g": ca.Function("nlp_jac_g", [w, p], [nlp.g, ca.jacobian(nlp.g, w)]),
+                "nlp_hess_l": ca.Function(
+                    "nlp_hess_l", [w, p, lam_f, lam_g], [ca.triu(ca.jacobian(grad_l, w))]
+                ),
+            }
+            fns = {name: _SxFunction(fn) for name, fn in sx.items()}
+        self._f, self._g, self._grad = fns["nlp_f"], fns["nlp_g"], fns["nlp_grad"]
+        self._jac, self._hess = fns["nlp_jac_g"], fns["nlp_hess_l"]
         grad_l1 = ca.gradient(nlp.f + ca.dot(lam_g, nlp.g), w)
         rhs = ca.vertcat(ca.jacobian(grad_l1, p), ca.jacobian(nlp.g, p))[:, lay.p_theta]
         self._theta_rhs = ca.Function("theta_rhs", [w, p, lam_g], [rhs])
         rs = self._theta_rhs.sparsity_out(0)
         self._rhs_sp = (np.array(rs.row()), np.array(rs.get_col()), rs.shape)
-        hs, js = self._hess.sparsity_out(0), self._jac.sparsity_out(1)
-        self.hessian_sparsity = (np.array(hs.row()), np.array(hs.get_col()))
-        self.jacobian_sparsity = (np.array(js.row()), np.array(js.get_col()))
-        self._h_ccs = (np.array(hs.row()), np.array(hs.colind()))  # CasADi stores CCS
-        self._j_ccs = (np.array(js.row()), np.array(js.colind()))
-        self._h_diag = self.hessian_sparsity[0] == self.hessian_sparsity[1]
-        self._h_diag_pos = np.flatnonzero(self._h_diag)  # nonzero positions of the H_ii
-        self._h_diag_index = self.hessian_sparsity[0][self._h_diag_pos]
+        _, _, h_colind, h_row = self._hess.sparsity_out[0]
+        _, _, j_colind, j_row = self._jac.sparsity_out[1]
+        h_col = np.repeat(np.arange(lay.n_w), np.diff(h_colind))
+        j_col = np.repeat(np.arange(lay.n_w), np.diff(j_colind))
+        if np.any(h_row > h_col):
+            raise ValueError("nlp_hess_l must return the upper triangle")
+        self.hessian_sparsity = (h_row, h_col)
+        self.jacobian_sparsity = (j_row, j_col)
+        self._h_strict = h_row < h_col
         self.n_w, self.n_g = lay.n_w, lay.n_g
         self._zero_g = np.zeros(lay.n_g)
+
+    def objective(self, w: np.ndarray, p: np.ndarray) -> float:
+        return float(self._f(w, p)[0][0])
+
+    def constraints(self, w: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return self._g(w, p)[0]
 
     def objective_constraints_gradient(
         self, w: np.ndarray, p: np.ndarray
     ) -> tuple[float, np.ndarray, np.ndarray]:
         """(f, g, grad f) at w."""
         f, g, grad_f, _ = self._grad(w, p, 1.0, self._zero_g)
-        return float(f), np.asarray(g).ravel(), np.asarray(grad_f).ravel()
+        return float(f[0]), g, grad_f
 
-    def objective_constraints(self, w: np.ndarray, p: np.ndarray) -> tuple[float, np.ndarray]:
-        """(f, g) at w (cheaper: no derivatives), for line searches."""
-        return float(self._f(w, p)[0]), np.asarray(self._g(w, p)).ravel()
-
-    def hessian_nonzeros(self, w: np.ndarray, p: np.ndarray, lam_g: np.ndarray) -> np.ndarray:
-        """Upper-triangle nonzeros of the Lagrangian Hessian (f + lam_g' g)."""
-        return np.asarray(self._hess(w, p, 1.0, lam_g).nonzeros())
+    def hessian_nonzeros(
+        self, w: np.ndarray, p: np.ndarray, lam_g: np.ndarray, lam_f: float = 1.0
+    ) -> np.ndarray:
+        """Upper-triangle nonzeros of the Lagrangian Hessian (lam_f f + lam_g' g)."""
+        return self._hess(w, p, lam_f, lam_g)[0]
 
     def jacobian_nonzeros(self, w: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Nonzeros of J in the order of `jacobian_sparsity`."""
-        return np.asarray(self._jac(w, p)[1].nonzeros())
+        return self._jac(w, p)[1]
 
-    def jacobian(self, w: np.ndarray, p: np.ndarray) -> tuple[sps.csc_matrix, np.ndarray]:
-        """J as a sparse matrix and its nonzeros in the order of `jacobian_sparsity`."""
-        nz = np.asarray(self._jac(w, p)[1].nonzeros())
-        rows, colind = self._j_ccs
-        return sps.csc_matrix((nz, rows, colind), shape=(self.n_g, self.n_w)), nz
+    def jacobian_product(self, j_nz: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """J x (sparse, no matrix object: cheaper than scipy for one product)."""
+        rows, cols = self.jacobian_sparsity
+        return np.bincount(rows, weights=j_nz * x[cols], minlength=self.n_g)
+
+    def jacobian_transpose_product(self, j_nz: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """J' y."""
+        rows, cols = self.jacobian_sparsity
+        return np.bincount(cols, weights=j_nz * y[rows], minlength=self.n_w)
 
     def hessian_product(self, h_nz: np.ndarray, x: np.ndarray) -> np.ndarray:
         """H x from the upper-triangle nonzeros of the symmetric Hessian."""
-        rows, colind = self._h_ccs
-        upper = sps.csc_matrix((h_nz, rows, colind), shape=(self.n_w, self.n_w))
-        out = upper @ x + upper.T @ x
-        out[self._h_diag_index] -= h_nz[self._h_diag_pos] * x[self._h_diag_index]
-        return out
+        rows, cols = self.hessian_sparsity
+        strict = np.where(self._h_strict, h_nz, 0.0)
+        return np.bincount(rows, weights=h_nz * x[cols], minlength=self.n_w) + np.bincount(
+            cols, weights=strict * x[rows], minlength=self.n_w
+        )
 
     def theta_rhs(self, w: np.ndarray, p: np.ndarray, lam_g: np.ndarray) -> np.ndarray:
         """d/dtheta of the KKT residual [grad_w L; g]: (n_w + n_g) x n_theta."""

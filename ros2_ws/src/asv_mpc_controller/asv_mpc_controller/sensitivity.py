@@ -75,7 +75,7 @@ class PolicySensitivity:
         if not sol.success:
             return SensitivityResult(nan, False, 0.0, 0, 0, np.nan, "failed solve: no sensitivity")
         oracle = self._oracle
-        _, g_val, _ = oracle.objective_constraints_gradient(sol.w, sol.p)
+        g_val = oracle.constraints(sol.w, sol.p)
         h_nz = oracle.hessian_nonzeros(sol.w, sol.p, sol.lam_g)
         j_nz = oracle.jacobian_nonzeros(sol.w, sol.p)
         lam_g, lam_w = sol.lam_g, sol.lam_w
