@@ -27,6 +27,7 @@ class EpisodeReport:
     sensitivity_times: np.ndarray
     iterations: np.ndarray
     trajectory: np.ndarray = field(repr=False)  # (K+1, 6)
+    fast_path_steps: int = 0  # steps solved by the interior-point fast path (the rest: IPOPT)
 
     @property
     def collided(self) -> bool:
@@ -59,6 +60,7 @@ def run_episode(
     outside = failures = fallbacks = 0
     cost = 0.0
     solve_t, sens_t, iters = [], [], []
+    fast = 0
     result = None
     limit = max_steps if max_steps is not None else scenario.config.step_cap
     for _ in range(limit):
@@ -66,6 +68,7 @@ def run_episode(
         solve_t.append(out.solve_time)
         sens_t.append(out.sensitivity_time)
         iters.append(out.iterations)
+        fast += int(out.solver_message.endswith("(interior_point)"))
         failures += int(out.status != 0)
         fallbacks += int(out.source != SOURCE_MPC)
         result = sim.step(out.force, out.alpha)
@@ -92,4 +95,5 @@ def run_episode(
         sensitivity_times=np.array(sens_t),
         iterations=np.array(iters),
         trajectory=np.array(traj),
+        fast_path_steps=fast,
     )
