@@ -10,12 +10,14 @@ derivatives are called through their C API (`oracle`). It has no restoration pha
 cold start: it starts from the shifted previous solution, and whenever it cannot finish
 (iteration limit, line search or inertia failure) it returns None and the caller solves the
 same problem with IPOPT. Its convergence test is IPOPT's scaled optimality error with the
-same tolerance, so both return the same optimum to solver tolerance.
+same tolerance, and a result is accepted only where the unregularised KKT matrix has the
+inertia of a strict local minimum. Where both solvers end in the same local minimum they agree
+to solver tolerance; the MPC is non-convex, and on a few per cent of the steps the two paths
+end in different local minima (measured in benchmarks/mpc_accuracy.py).
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,8 +25,6 @@ import numpy as np
 from asv_mpc_controller.kkt_ldl import KktLdl
 from asv_mpc_controller.nlp import MpcNlp
 from asv_mpc_controller.oracle import NlpOracle
-
-DEBUG = bool(os.environ.get("IPM_DEBUG"))
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,7 @@ class KktLdl:
         linear = entry_cols.astype(np.int64) * n + pattern.indices
         source = cols.astype(np.int64) * n + rows
         self._pos = np.searchsorted(linear, source)  # pattern position of every source entry
-        self._n_h, self._n_src = h_rows.size, h_rows.size + j_rows.size
+        self._n_src = h_rows.size + j_rows.size
         self._src_pos = self._pos[: self._n_src]
         assert np.unique(self._src_pos).size == self._n_src
         self._no_fixed = np.zeros(n, dtype=bool)
@@ -56,7 +56,8 @@ class KktLdl:
         self._solver: qdldl.Solver | None = None
         self._matrix: sps.csc_matrix | None = None
         self._data = np.zeros(self._nnz)
-        self.n_negative = -1
+        self.n_negative = -1  # negative pivots of the last factorisation (its inertia)
+        self.min_abs_pivot = np.nan
 
     def factorise(
         self,

@@ -215,7 +215,10 @@ class MpcSolver:
         t0 = time.perf_counter()
         fast_iterations, fast_note = 0, ""
         if guess is not None and self.fast_path is not None:
-            fast = self.fast_path.solve(p, w0, lam_g0, lam_w0)
+            try:
+                fast = self.fast_path.solve(p, w0, lam_g0, lam_w0)
+            except (RuntimeError, ValueError, FloatingPointError) as exc:  # evaluation errors
+                fast, self.fast_path.failure = None, f"exception: {exc}"
             if fast is not None:
                 return self._solution(
                     p, fast.w, fast.lam_g, fast.lam_w, fast.cost, True,

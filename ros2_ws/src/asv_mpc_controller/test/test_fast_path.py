@@ -184,3 +184,19 @@ def test_solver__fast_path_failure__falls_back_to_ipopt_and_says_so(
     solver.fast_path.options = InteriorPointOptions()
     sol = solver.solve(start, THETA_0, ref)
     assert sol.success and sol.status == "Solve_Succeeded (interior_point)"
+
+
+def test_solver__fast_path_evaluation_error__falls_back_to_ipopt(
+    vessel, scenario, mpc_config, start, monkeypatch
+) -> None:  # noqa: ANN001
+    solver = MpcSolver(vessel, scenario, mpc_config)
+    ref = scenario.reference_horizon(0.0, mpc_config.horizon)
+    assert solver.solve(start, THETA_0, ref).success
+
+    def broken(*_args: object) -> None:
+        raise RuntimeError("nlp_hess_l returned 1")
+
+    monkeypatch.setattr(solver.fast_path, "solve", broken)
+    sol = solver.solve(start, THETA_0, ref)
+    assert sol.success
+    assert sol.status.startswith("interior_point: exception: nlp_hess_l returned 1; IPOPT: ")
