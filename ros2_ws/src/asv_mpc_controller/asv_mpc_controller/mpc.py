@@ -47,6 +47,16 @@ class MpcSolution:
     stats: dict = field(default_factory=dict)
 
 
+@dataclass
+class _Plan:
+    """A primal-dual point to shift (the fields of MpcSolution that `shifted` reads)."""
+
+    w: np.ndarray
+    lam_g: np.ndarray
+    lam_w: np.ndarray
+    p: np.ndarray
+
+
 class MpcSolver:
     """Solves the MPC for (state, theta, reference); keeps the warm start between calls."""
 
@@ -83,6 +93,11 @@ class MpcSolver:
         self._solver_cold = ca.nlpsol("mpc_cold", "ipopt", problem, self._opts_cold)
         self._solver_warm = ca.nlpsol("mpc_warm", "ipopt", problem, self._opts_warm)
         self._previous: MpcSolution | None = None
+        # after a failed step the next solve starts from the last good solution, shifted once
+        # per step since (as the failure ladder's plan), not cold (measured: with a learned
+        # theta near an obstacle one failure otherwise led to 33 failed cold starts in a row)
+        self._last_good: MpcSolution | None = None
+        self._steps_since_good = 0
 
     def _compile(self, problem: dict) -> object:
         from asv_mpc_controller.codegen import compiled_nlp
@@ -138,6 +153,8 @@ class MpcSolver:
     def reset(self) -> None:
         """Forget the warm start (new episode)."""
         self._previous = None
+        self._last_good = None
+        self._steps_since_good = 0
 
     def rollout_guess(self, state: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """Initial guess: roll the model out with the configured forces and alpha = 0."""
@@ -165,7 +182,7 @@ class MpcSolver:
         force, alpha = self.variables_to_polar(u)
         return thrust_polar(self.vessel, ca.DM(force), ca.DM(alpha))
 
-    def shifted(self, sol: MpcSolution) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def shifted(self, sol: MpcSolution | _Plan) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Primal-dual guess shifted by one stage; the last stage repeats."""
         lay = self.nlp.layout
         n, sw, gw = lay.horizon, lay.stage_w, lay.n_stage_g
@@ -203,6 +220,11 @@ class MpcSolver:
         }
         if guess is None and self._previous is not None and self._previous.success:
             guess = self.shifted(self._previous)
+        elif guess is None and self._last_good is not None:
+            if self._steps_since_good < lay.horizon // 2:
+                guess = self._last_good.w, self._last_good.lam_g, self._last_good.lam_w
+                for _ in range(self._steps_since_good + 1):
+                    guess = self.shifted(_Plan(*guess, self._last_good.p))
         if guess is not None:
             w0, lam_g0, lam_w0 = guess
             w0 = w0.copy()
@@ -292,14 +314,19 @@ class MpcSolver:
             stats=stats,
         )
         self._previous = sol if success else None
+        if success:
+            self._last_good, self._steps_since_good = sol, 0
+        else:
+            self._steps_since_good += 1
         return sol
 
     def failed_solution(
         self, status: str, state: np.ndarray, theta: np.ndarray, reference: np.ndarray
     ) -> MpcSolution:
-        """A failed solve's result (all NaN); the warm start is dropped."""
+        """A failed solve's result (all NaN); the warm start falls back to the last good plan."""
         lay, n_thr = self.nlp.layout, self.vessel.n_thrusters
         self._previous = None
+        self._steps_since_good += 1
         return MpcSolution(
             success=False,
             status=status,

@@ -200,3 +200,17 @@ def test_solver__fast_path_evaluation_error__falls_back_to_ipopt(
     sol = solver.solve(start, THETA_0, ref)
     assert sol.success
     assert sol.status.startswith("interior_point: exception: nlp_hess_l returned 1; IPOPT: ")
+
+
+def test_solver__after_a_failed_step__warm_starts_from_the_last_good_plan(
+    vessel, scenario, mpc_config, start
+) -> None:  # noqa: ANN001
+    solver = MpcSolver(vessel, scenario, mpc_config)
+    ref = scenario.reference_horizon(0.0, mpc_config.horizon)
+    assert solver.solve(start, THETA_0, ref).success  # cold: IPOPT
+    for _ in range(2):  # two failed steps (as the policy's fault drill makes them)
+        solver.failed_solution("injected failure", start, THETA_0, ref)
+    sol = solver.solve(start, THETA_0, ref)
+    assert sol.success and sol.status == "Solve_Succeeded (interior_point)"  # warm, not cold
+    solver.reset()
+    assert "interior_point" not in solver.solve(start, THETA_0, ref).status  # cold again
