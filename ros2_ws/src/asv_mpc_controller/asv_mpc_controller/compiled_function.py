@@ -4,7 +4,8 @@
 costs more than evaluating the compiled code itself for the MPC's derivatives (measured:
 0.31 ms for the Lagrangian Hessian through `external`). This wrapper keeps preallocated
 argument, result and work buffers and passes pointers, so a call costs the C evaluation plus
-a few microseconds. Outputs are the nonzeros in CasADi's column-major order, as copies.
+a few microseconds. Outputs are the nonzeros in CasADi's column-major order, as copies. The
+buffers are shared, so one instance must not be called from two threads at once.
 """
 
 from __future__ import annotations

@@ -214,3 +214,30 @@ def test_solver__after_a_failed_step__warm_starts_from_the_last_good_plan(
     assert sol.success and sol.status == "Solve_Succeeded (interior_point)"  # warm, not cold
     solver.reset()
     assert "interior_point" not in solver.solve(start, THETA_0, ref).status  # cold again
+
+
+def test_fast_path_and_sensitivity__same_without_code_generation(
+    vessel, scenario, mpc_config, start
+) -> None:  # noqa: ANN001
+    """The SX-graph oracle (no C compiler) gives the fast path and the sensitivity the same
+    numbers as the compiled library."""
+    from asv_mpc_controller.sensitivity import PolicySensitivity
+
+    ref = scenario.reference_horizon(0.0, mpc_config.horizon)
+    results = {}
+    for codegen in (False, True):
+        cfg = dataclasses.replace(
+            mpc_config, solver=dataclasses.replace(mpc_config.solver, codegen=codegen)
+        )
+        solver = MpcSolver(vessel, scenario, cfg)
+        if codegen and solver.library is None:
+            pytest.skip(f"no compiled MPC library (code generation: {solver.codegen_error})")
+        assert solver.solve(start, THETA_0, ref).success
+        moved = start + np.array([0.02, -0.01, 0.01, 0.0, 0.0, 0.0])
+        sol = solver.solve(moved, THETA_0, ref)
+        assert sol.status == "Solve_Succeeded (interior_point)", sol.status
+        sens = PolicySensitivity(solver).compute(sol)
+        assert sens.valid
+        results[codegen] = (sol.action, sens.matrix)
+    assert np.allclose(results[False][0], results[True][0], atol=1e-6)
+    assert np.allclose(results[False][1], results[True][1], rtol=1e-5, atol=1e-6)
