@@ -70,8 +70,10 @@ class MissionMonitor(Node):
         self._snap = Snapshot(started=now, last_activity=now)
         self._done_episodes: set[int] = set()
         self.create_subscription(VesselState, state_topic, self._on_state, reliable_qos(1000))
-        self.create_subscription(String, status_topic, self._on_status, reliable_qos(100))
-        self.create_subscription(LearningUpdate, update_topic, self._on_update, reliable_qos(100))
+        # latched like the learner's publishers: a late match still delivers the last status
+        latched = reliable_qos(100, latched=True)
+        self.create_subscription(String, status_topic, self._on_status, latched)
+        self.create_subscription(LearningUpdate, update_topic, self._on_update, latched)
 
     def snapshot(self) -> Snapshot:
         with self._lock:

@@ -238,6 +238,17 @@ class LearnerNode(Node):
                 if time.monotonic() > deadline:
                     raise LearnerError(f"no publisher on {topic} after {cfg.startup_timeout} s")
                 time.sleep(0.05)
+        # the updates and the status are volatile for the recorder: it must be matched before
+        # the first one is published (the nodes started before this one may discover it late)
+        match_deadline = time.monotonic() + cfg.output_match_timeout
+        while min(self.output_subscribers()) < 1 and time.monotonic() < match_deadline:
+            self._check_stop()
+            time.sleep(0.05)
+        if min(self.output_subscribers()) < 1:
+            self.get_logger().info(
+                f"no subscriber of {cfg.update_topic} / {cfg.status_topic} after "
+                f"{cfg.output_match_timeout} s: going on (nothing records them)"
+            )
         self._sleep(cfg.discovery_settle)
 
     def _initial_theta(self) -> np.ndarray:
@@ -490,6 +501,10 @@ class LearnerNode(Node):
     def status(self) -> dict[str, Any]:
         return dict(self._status)
 
+    def output_subscribers(self) -> tuple[int, int]:
+        """Matched subscribers of (the learning updates, the status)."""
+        return self._update_pub.get_subscription_count(), self._status_pub.get_subscription_count()
+
     def wait_for_outputs_acked(self, timeout: float) -> bool:
         """Block until every matched subscriber acknowledged the learning updates and the
         status (reliable), at most ``timeout`` s per publisher."""
@@ -508,6 +523,12 @@ def main(args: list[str] | None = None) -> int:
         executor.add_node(node)
         while not (node.finished.is_set() and node.config.exit_when_done):
             executor.spin_once(timeout_sec=0.1)
+        # a run can end before a monitor (the mission runner) or the recorder has discovered
+        # this process: linger until both outputs are matched (latched: a late match delivers
+        # the history), then until every matched subscriber acknowledged them
+        linger_end = time.monotonic() + node.config.output_match_timeout
+        while min(node.output_subscribers()) == 0 and time.monotonic() < linger_end:
+            executor.spin_once(timeout_sec=0.05)
         for _ in range(5):  # let the final status and update reach late subscribers
             executor.spin_once(timeout_sec=0.02)
         node.wait_for_outputs_acked(2.0)  # the last update published just before the exit

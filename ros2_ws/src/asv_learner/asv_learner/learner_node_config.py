@@ -143,12 +143,24 @@ class LearnerNodeConfig:
     exit_when_done: bool = field(
         default=True, metadata=_meta("exit (code 0) when the run is complete")
     )
+    output_match_timeout: float = field(
+        default=5.0,
+        metadata=_meta(
+            "s to wait, before episode 1 and at exit, for subscribers of the update and status "
+            "topics to match: a recorder or monitor that has not discovered this node yet would "
+            "miss what is published (none: the run goes on after this time)",
+            range=(0.0, 60.0),
+        ),
+    )
 
     def __post_init__(self) -> None:
         for name in ("startup_timeout", "service_timeout", "episode_start_timeout"):
             require(getattr(self, name) > 0.0, name, "must be > 0 s")
         require(self.episode_timeout > 0.0, "episode_timeout", "must be > 0 s")
         require(self.discovery_settle >= 0.0, "discovery_settle", "must be >= 0 s")
+        require(
+            0.0 <= self.output_match_timeout <= 60.0, "output_match_timeout", "must be in [0, 60] s"
+        )
         require(self.service_retries >= 1, "service_retries", "must be >= 1")
         require(self.qos_depth >= 1000, "qos_depth", "must be >= 1000 (lockstep must not drop)")
         require(0 <= self.seed < 2**31, "seed", "must be in [0, 2^31)")
