@@ -64,7 +64,7 @@ def main() -> None:
         for _ in range(args.steps):
             projection = scenario.path.project(state, projection, scenario_cfg.projection_window)
             ref = scenario.reference_horizon(projection, cfg.horizon)
-            guess = chain.shifted(chain._previous) if chain._previous is not None else None
+            guess = chain.warm_start()
             step = chain.solve(state, THETA_0, ref)
             if guess is not None:
                 reference.reset()

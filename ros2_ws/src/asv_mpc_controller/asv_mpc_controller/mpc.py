@@ -92,10 +92,7 @@ class MpcSolver:
         self._opts_warm = self._ipopt_options(warm=True)
         self._solver_cold = ca.nlpsol("mpc_cold", "ipopt", problem, self._opts_cold)
         self._solver_warm = ca.nlpsol("mpc_warm", "ipopt", problem, self._opts_warm)
-        self._previous: MpcSolution | None = None
-        # after a failed step the next solve starts from the last good solution, shifted once
-        # per step since (as the failure ladder's plan), not cold (measured: with a learned
-        # theta near an obstacle one failure otherwise led to 33 failed cold starts in a row)
+        # the warm start: the last good solution and the steps since it (see `warm_start`)
         self._last_good: MpcSolution | None = None
         self._steps_since_good = 0
 
@@ -152,9 +149,22 @@ class MpcSolver:
     # --- warm start -----------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the warm start (new episode)."""
-        self._previous = None
         self._last_good = None
         self._steps_since_good = 0
+
+    def warm_start(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The primal-dual guess of the next solve: the last good solution shifted once per step
+        since it, i.e. the previous solution shifted, or after failed steps the failure
+        ladder's plan (measured: with a learned theta near an obstacle, cold starts after one
+        failure failed 33 times in a row); None (cold start) at an episode's start or when
+        that plan is half a horizon old."""
+        plan = self._last_good
+        if plan is None or self._steps_since_good >= self.nlp.layout.horizon // 2:
+            return None
+        guess = plan.w, plan.lam_g, plan.lam_w
+        for _ in range(self._steps_since_good + 1):
+            guess = self.shifted(_Plan(*guess, plan.p))
+        return guess
 
     def rollout_guess(self, state: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """Initial guess: roll the model out with the configured forces and alpha = 0."""
@@ -218,13 +228,8 @@ class MpcSolver:
             "lbg": self.nlp.lbg,
             "ubg": self.nlp.ubg,
         }
-        if guess is None and self._previous is not None and self._previous.success:
-            guess = self.shifted(self._previous)
-        elif guess is None and self._last_good is not None:
-            if self._steps_since_good < lay.horizon // 2:
-                guess = self._last_good.w, self._last_good.lam_g, self._last_good.lam_w
-                for _ in range(self._steps_since_good + 1):
-                    guess = self.shifted(_Plan(*guess, self._last_good.p))
+        if guess is None:
+            guess = self.warm_start()
         if guess is not None:
             w0, lam_g0, lam_w0 = guess
             w0 = w0.copy()
@@ -295,8 +300,8 @@ class MpcSolver:
         action = self.variables_to_action(w[lay.control(0)])
         finite = bool(np.all(np.isfinite(w)))
         success = converged and finite
-        prev_alpha = self._previous.alpha if self._previous is not None else None
-        force, alpha = self.action_to_polar(action, prev_alpha)
+        previous = self._last_good if self._steps_since_good == 0 else None
+        force, alpha = self.action_to_polar(action, None if previous is None else previous.alpha)
         sol = MpcSolution(
             success=success,
             status=status,
@@ -313,7 +318,6 @@ class MpcSolver:
             finite=finite,
             stats=stats,
         )
-        self._previous = sol if success else None
         if success:
             self._last_good, self._steps_since_good = sol, 0
         else:
@@ -325,7 +329,6 @@ class MpcSolver:
     ) -> MpcSolution:
         """A failed solve's result (all NaN); the warm start falls back to the last good plan."""
         lay, n_thr = self.nlp.layout, self.vessel.n_thrusters
-        self._previous = None
         self._steps_since_good += 1
         return MpcSolution(
             success=False,

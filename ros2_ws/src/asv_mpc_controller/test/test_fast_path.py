@@ -100,7 +100,7 @@ def _closed_loop_guesses(vessel, scenario, config, steps: int):  # noqa: ANN001,
     for _ in range(steps):
         projection = scenario.path.project(state, projection, scenario.config.projection_window)
         ref = scenario.reference_horizon(projection, config.horizon)
-        guess = chain.shifted(chain._previous) if chain._previous is not None else None
+        guess = chain.warm_start()
         sol = chain.solve(state, THETA_0, ref)
         assert sol.success, sol.status
         if guess is not None:
