@@ -81,7 +81,7 @@ class InteriorPoint:
         self, p: np.ndarray, w0: np.ndarray, lam_g0: np.ndarray, lam_w0: np.ndarray
     ) -> InteriorPointResult | None:
         o = self.options
-        lo, up, eq, ineq = self._lower, self._upper, self._eq, self._ineq
+        lo, up, ineq = self._lower, self._upper, self._ineq
         lb, ub, ubg = self._lb, self._ub, self._ubg
         push = o.bound_push
         # --- warm start, pushed inside the bounds (IPOPT's warm_start_bound_push) ----------
@@ -101,14 +101,12 @@ class InteriorPoint:
         theta0 = None
         delta_last = 0.0
         short_steps = 0
+        d_l, d_u = self._bound_distances(w)
+        c = self._residual(g, s)
+        jac_t = self.oracle.jacobian_transpose_product
         for it in range(o.max_iter + 1):
             self.last_iterations = it
-            d_l = np.where(lo, w - lb, 1.0)
-            d_u = np.where(up, ub - w, 1.0)
             j_nz = self.oracle.jacobian_nonzeros(w, p)
-            jac_t = self.oracle.jacobian_transpose_product
-            c = np.where(eq, g - ubg, 0.0)
-            c[ineq] = g[ineq] + s - ubg[ineq]
             r_w = grad_f + jac_t(j_nz, y) - z_l + z_u
             r_s = y[ineq] - zs
             compl_l, compl_u, compl_s = d_l * z_l, d_u * z_u, s * zs
@@ -152,9 +150,7 @@ class InteriorPoint:
             dz_l = np.where(lo, mu / d_l - z_l - z_l / d_l * dw, 0.0)
             dz_u = np.where(up, mu / d_u - z_u + z_u / d_u * dw, 0.0)
             dzs = mu / s - zs - sigma_s * ds
-            alpha_max = _max_step(
-                np.concatenate([d_l[lo], d_u[up], s]), np.concatenate([dw[lo], -dw[up], ds]), tau
-            )
+            alpha_max = self._primal_max_step(w, s, dw, ds, tau)
             alpha_z = _max_step(
                 np.concatenate([z_l[lo], z_u[up], zs]),
                 np.concatenate([dz_l[lo], dz_u[up], dzs]),
@@ -179,7 +175,7 @@ class InteriorPoint:
                     if ok:
                         accepted = (trial, alpha, f_type, dw, ds, dy)
                         break
-                    if alpha == alpha_max and trial[3] >= theta:  # second-order corrections
+                    if alpha == alpha_max and trial.theta >= theta:  # second-order corrections
                         accepted = self._second_order(ls, trial, alpha)
                         if accepted is not None:
                             break
@@ -187,26 +183,24 @@ class InteriorPoint:
             if accepted is None:
                 self.failure = f"line search failed at iteration {it}"
                 return None
-            (w_t, s_t, f_t, theta_t, phi_t, g_t), alpha, f_type, dw, ds, dy = accepted
+            trial, alpha, f_type, dw, ds, dy = accepted
             short_steps = short_steps + 1 if alpha < o.short_step else 0
             if short_steps >= o.max_short_steps:
                 self.failure = f"stalled line search (alpha {alpha:.1e}) at iteration {it}"
                 return None
             if not f_type:
                 filt.append(((1 - 1e-5) * theta, phi - 1e-8 * theta))
-            w, s, f, g = w_t, s_t, f_t, g_t
+            w, s, f, grad_f, c = trial.w, trial.s, trial.f, trial.grad_f, trial.c
             y = y + alpha * dy
             z_l = z_l + alpha_z * dz_l
             z_u = z_u + alpha_z * dz_u
             zs = zs + alpha_z * dzs
             # kappa_sigma safeguard of the bound multipliers (IPOPT eq. 16)
-            d_l = np.where(lo, w - lb, 1.0)
-            d_u = np.where(up, ub - w, 1.0)
+            d_l, d_u = self._bound_distances(w)
             ks = o.kappa_sigma
             z_l = np.where(lo, np.clip(z_l, mu / (ks * d_l), ks * mu / d_l), 0.0)
             z_u = np.where(up, np.clip(z_u, mu / (ks * d_u), ks * mu / d_u), 0.0)
             zs = np.clip(zs, mu / (ks * s), ks * mu / s)
-            _, _, grad_f = self.oracle.objective_constraints_gradient(w, p)
         self.failure = f"no convergence in {o.max_iter} iterations"
         return None
 
@@ -292,27 +286,48 @@ class InteriorPoint:
         alpha: float,
         p: np.ndarray,
         mu: float,
-    ) -> tuple | None:
-        lo, up, ineq = self._lower, self._upper, self._ineq
+    ) -> _Trial | None:
+        """The trial point w + alpha dw, s + alpha ds, evaluated (None if outside the bounds or
+        not finite); f, g and grad f in one call, so an accepted trial needs no other."""
         w_t = w + alpha * dw
         s_t = s + alpha * ds
+        lo, up = self._lower, self._upper
         d_l, d_u = w_t[lo] - self._lb[lo], self._ub[up] - w_t[up]
         if np.any(d_l <= 0) or np.any(d_u <= 0) or np.any(s_t <= 0):
             return None
-        f_t = self.oracle.objective(w_t, p)
-        g_t = self.oracle.constraints(w_t, p)
-        c = np.where(self._eq, g_t - self._ubg, 0.0)
-        c[ineq] = g_t[ineq] + s_t - self._ubg[ineq]
+        f_t, g_t, grad_t = self.oracle.objective_constraints_gradient(w_t, p)
+        c = self._residual(g_t, s_t)
         theta_t = float(np.abs(c).sum())
         phi_t = f_t - mu * (np.log(d_l).sum() + np.log(d_u).sum() + np.log(s_t).sum())
         if not (np.isfinite(theta_t) and np.isfinite(phi_t)):
             return None
-        return w_t, s_t, f_t, theta_t, phi_t, g_t
+        return _Trial(w_t, s_t, f_t, grad_t, c, theta_t, phi_t)
+
+    def _residual(self, g: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Constraint residual of the slack form: g - ub (equalities), g + s - ub (inequalities)."""
+        c = np.where(self._eq, g - self._ubg, 0.0)
+        c[self._ineq] = g[self._ineq] + s - self._ubg[self._ineq]
+        return c
+
+    def _bound_distances(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """w - lb and ub - w (1 where there is no bound)."""
+        return np.where(self._lower, w - self._lb, 1.0), np.where(self._upper, self._ub - w, 1.0)
+
+    def _primal_max_step(
+        self, w: np.ndarray, s: np.ndarray, dw: np.ndarray, ds: np.ndarray, tau: float
+    ) -> float:
+        """Fraction to the boundary of the bounds on w and of s >= 0."""
+        lo, up = self._lower, self._upper
+        return _max_step(
+            np.concatenate([w[lo] - self._lb[lo], self._ub[up] - w[up], s]),
+            np.concatenate([dw[lo], -dw[up], ds]),
+            tau,
+        )
 
     @staticmethod
-    def _acceptable(trial: tuple, ls: _LineSearch, alpha: float) -> tuple[bool, bool]:
+    def _acceptable(trial: _Trial, ls: _LineSearch, alpha: float) -> tuple[bool, bool]:
         """IPOPT's filter acceptance: (accepted, f-type step)."""
-        theta_t, phi_t = trial[3], trial[4]
+        theta_t, phi_t = trial.theta, trial.phi
         if theta_t > ls.theta_max:
             return False, False
         if any(theta_t >= tf and phi_t >= pf for tf, pf in ls.filt):
@@ -322,36 +337,42 @@ class InteriorPoint:
             return phi_t <= ls.phi + 1e-8 * alpha * ls.dphi, True
         return theta_t <= (1 - 1e-5) * ls.theta or phi_t <= ls.phi - 1e-8 * ls.theta, False
 
-    def _second_order(self, ls: _LineSearch, trial: tuple, alpha: float) -> tuple | None:
+    def _second_order(self, ls: _LineSearch, trial: _Trial, alpha: float) -> tuple | None:
         """IPOPT's second-order correction: re-solve with c_soc = alpha c + c(trial)."""
-        ineq, lo, up = self._ineq, self._lower, self._upper
+        ineq = self._ineq
         c_soc = alpha * ls.c
         theta_prev = ls.theta
         for _ in range(self.options.max_soc):
-            g_t, s_t = trial[5], trial[1]
-            c_t = np.where(self._eq, g_t - self._ubg, 0.0)
-            c_t[ineq] = g_t[ineq] + s_t - self._ubg[ineq]
-            c_soc = c_soc + c_t
+            c_soc = c_soc + trial.c
             rhs_g = -c_soc.copy()
             rhs_g[ineq] -= (ls.mu / ls.s - ls.y[ineq]) / ls.sigma_s
             y_step = self._kkt.solve(np.concatenate([ls.rhs_w, rhs_g]), refine=False)
             dw, dy = y_step[: self.n_w], y_step[self.n_w :]
             ds = -c_soc[ineq] - self.oracle.jacobian_product(ls.j_nz, dw)[ineq]
-            alpha_soc = _max_step(
-                np.concatenate([ls.w[lo] - self._lb[lo], self._ub[up] - ls.w[up], ls.s]),
-                np.concatenate([dw[lo], -dw[up], ds]),
-                ls.tau,
-            )
+            alpha_soc = self._primal_max_step(ls.w, ls.s, dw, ds, ls.tau)
             trial = self._trial(ls.w, ls.s, dw, ds, alpha_soc, ls.p, ls.mu)
             if trial is None:
                 return None
             ok, f_type = self._acceptable(trial, ls, alpha)
             if ok:
                 return trial, alpha_soc, f_type, dw, ds, dy
-            if trial[3] > 0.99 * theta_prev:
+            if trial.theta > 0.99 * theta_prev:
                 return None
-            theta_prev = trial[3]
+            theta_prev = trial.theta
         return None
+
+
+@dataclass
+class _Trial:
+    """An evaluated trial point of the line search."""
+
+    w: np.ndarray
+    s: np.ndarray
+    f: float
+    grad_f: np.ndarray
+    c: np.ndarray  # constraint residual of the slack form
+    theta: float  # ||c||_1
+    phi: float  # barrier objective
 
 
 @dataclass
