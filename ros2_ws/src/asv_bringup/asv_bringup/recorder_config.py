@@ -7,9 +7,10 @@ Field ``metadata`` becomes the ROS parameter descriptor (``asv_sim.ros_params``)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Literal
 
 from asv_bringup.msg_definitions import MessageDefinitionError, split_type
+from asv_sim.config_io import parameter_meta as _meta
 from asv_sim.config_io import require
 
 DEFAULT_TOPICS = ("vessel_state", "thruster_command", "policy_sensitivity", "learning_update")
@@ -19,10 +20,6 @@ DEFAULT_TYPES = (
     "asv_msgs/msg/PolicySensitivity",
     "asv_msgs/msg/LearningUpdate",
 )
-
-
-def _meta(description: str, read_only: bool = True, **extra: Any) -> dict[str, Any]:
-    return {"description": description, "read_only": read_only, **extra}
 
 
 @dataclass(frozen=True)

@@ -21,13 +21,10 @@ from asv_learner.config import ConfigError as CoreConfigError
 from asv_learner.config import LearnerConfig
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 from asv_sim.config_io import ConfigError, from_mapping, read_yaml_mapping, require
+from asv_sim.config_io import parameter_meta as _meta
 
 _CORE = LearnerConfig()
 NODE_NAME = "asv_learner"
-
-
-def _meta(description: str, read_only: bool = True, **extra: Any) -> dict[str, Any]:
-    return {"description": description, "read_only": read_only, **extra}
 
 
 @dataclass(frozen=True)

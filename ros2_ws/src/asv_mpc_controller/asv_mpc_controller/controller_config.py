@@ -6,11 +6,8 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from asv_mpc_controller.exploration import ExplorationConfig
+from asv_sim.config_io import parameter_meta as _meta
 from asv_sim.config_io import require
-
-
-def _meta(description: str, read_only: bool = True, **extra: object) -> dict[str, object]:
-    return {"description": description, "read_only": read_only, **extra}
 
 
 @dataclass(frozen=True)

@@ -134,6 +134,12 @@ def to_mapping(obj: Any) -> Any:
     return obj
 
 
+def parameter_meta(description: str, read_only: bool = True, **extra: Any) -> dict[str, Any]:
+    """Metadata of a config field for its ROS parameter (`ros_params.ConfigParameters`):
+    description, read-only (the default), and extras such as ``range=(lo, hi)``."""
+    return {"description": description, "read_only": read_only, **extra}
+
+
 def require(condition: bool, field: str, message: str) -> None:
     """Validation helper for ``__post_init__``: raise ConfigError naming ``field``."""
     if not condition:

@@ -9,13 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 from asv_sim.config_io import load_yaml, require
-
-
-def _meta(description: str, read_only: bool = True, **extra: Any) -> dict[str, Any]:
-    return {"description": description, "read_only": read_only, **extra}
+from asv_sim.config_io import parameter_meta as _meta
 
 
 @dataclass(frozen=True)
