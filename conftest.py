@@ -39,13 +39,11 @@ Fixtures (use them; do not call ``rclpy.init()`` on the global context in tests)
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import itertools
 import os
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -54,6 +52,8 @@ from typing import IO, Any
 
 import pytest
 
+from asv_bringup.process_group import claim_domain_id
+
 REPO_ROOT = Path(__file__).resolve().parent
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -61,26 +61,13 @@ os.environ.setdefault("ROS_LOG_DIR", str(REPO_ROOT / ".cache" / "ros_log"))
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 Path(os.environ["ROS_LOG_DIR"]).mkdir(parents=True, exist_ok=True)
 
-_DOMAIN_MIN, _DOMAIN_MAX = 1, 100
-_LOCK_DIR = Path(tempfile.gettempdir()) / "asv-ros-domain-locks"
 _domain_counter = itertools.count()
 
 
 def _claim_domain_id() -> tuple[int, IO[str]]:
-    """Claim a domain id no other process holds; the id is held while the file stays open."""
-    _LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    span = _DOMAIN_MAX - _DOMAIN_MIN + 1
-    start = os.getpid() * 7 + next(_domain_counter)
-    for offset in range(span):
-        domain_id = _DOMAIN_MIN + (start + offset) % span
-        lock = open(_LOCK_DIR / f"{domain_id}.lock", "w")  # stays open while the id is held
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            lock.close()
-            continue
-        return domain_id, lock
-    raise RuntimeError(f"all ROS domain ids {_DOMAIN_MIN}-{_DOMAIN_MAX} are in use")
+    """Claim a domain id no other process holds (the runner's lock files); the search start
+    rotates so that consecutive tests do not reuse an id at once."""
+    return claim_domain_id(start=os.getpid() * 7 + next(_domain_counter))
 
 
 # Session-wide default for code that does not use the fixtures (held until the process exits).

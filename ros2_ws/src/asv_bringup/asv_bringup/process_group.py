@@ -27,10 +27,11 @@ DOMAIN_RANGE = (1, 100)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
 
 
-def claim_domain_id(preferred: int | None = None) -> tuple[int, IO[str]]:
+def claim_domain_id(preferred: int | None = None, start: int | None = None) -> tuple[int, IO[str]]:
     """A ROS domain id and the open lock file that holds it (close it to release).
 
-    ``preferred``: take that id (even if locked elsewhere: the caller chose it)."""
+    ``preferred``: take that id (even if locked elsewhere: the caller chose it). ``start``:
+    where the search for a free id begins (default: from the process id)."""
     DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
     lo, hi = DOMAIN_RANGE
     if preferred is not None:
@@ -40,7 +41,8 @@ def claim_domain_id(preferred: int | None = None) -> tuple[int, IO[str]]:
         with contextlib.suppress(OSError):
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         return preferred, lock
-    start = os.getpid() % (hi - lo + 1)
+    if start is None:
+        start = os.getpid()
     for offset in range(hi - lo + 1):
         domain_id = lo + (start + offset) % (hi - lo + 1)
         lock = open(DOMAIN_LOCK_DIR / f"{domain_id}.lock", "w")
