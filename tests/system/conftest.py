@@ -55,18 +55,20 @@ class Probe(Node):
             qos_profile_parameter_events,
         )
         self.set_client = self.create_client(SetParameters, f"{self.CONTROLLER}/set_parameters")
-        self.create_subscription(
-            VesselState, "vessel_state", self._add(self.states), reliable_qos(1000)
-        )
-        self.create_subscription(
-            ThrusterCommand, "thruster_command", self._add(self.commands), reliable_qos(1000)
-        )
-        self.create_subscription(
-            PolicySensitivity,
-            "policy_sensitivity",
-            self._add(self.sensitivities),
-            reliable_qos(1000),
-        )
+        self._stream_subs = {
+            "vessel_state": self.create_subscription(
+                VesselState, "vessel_state", self._add(self.states), reliable_qos(1000)
+            ),
+            "thruster_command": self.create_subscription(
+                ThrusterCommand, "thruster_command", self._add(self.commands), reliable_qos(1000)
+            ),
+            "policy_sensitivity": self.create_subscription(
+                PolicySensitivity,
+                "policy_sensitivity",
+                self._add(self.sensitivities),
+                reliable_qos(1000),
+            ),
+        }
         self.reset_client = self.create_client(ResetEpisode, "reset_episode")
 
     def _add(self, store: list) -> Callable[[Any], None]:
@@ -96,6 +98,11 @@ class Probe(Node):
         future = self.set_client.call_async(request)
         assert wait_until(future.done, timeout=10.0), "no set_parameters response"
         return list(future.result().results)
+
+    def matched_publishers(self, topic: str) -> int:
+        """Publishers matched with the probe's own subscription of ``topic`` (a publisher seen
+        in the graph may not be matched yet; only a matched one delivers)."""
+        return self._stream_subs[topic].get_publisher_count()
 
     def snapshot(self) -> tuple[list, list, list]:
         with self.lock:

@@ -37,7 +37,8 @@ def test_full_episode_across_processes__docks_with_no_drop_or_duplicate(
     # resend_period 0: a resend (a first solve slower than the period under load) would be a
     # legitimate duplicate state; this test asserts that nothing is ever duplicated
     procs, _ = _start_stack(tmp_path, ros_process, sim={"resend_period": 0.0})
-    assert wait_until(lambda: probe.count_publishers("policy_sensitivity") >= 1, timeout=60.0)
+    for topic in ("vessel_state", "thruster_command", "policy_sensitivity"):
+        assert wait_until(lambda t=topic: probe.matched_publishers(t) >= 1, timeout=60.0), topic
     assert wait_until(lambda: probe.count_subscribers("vessel_state") >= 2, timeout=30.0)
     response = probe.reset(wait_until, seed=3)
     assert response.success
@@ -50,7 +51,7 @@ def test_full_episode_across_processes__docks_with_no_drop_or_duplicate(
     assert wait_until(
         lambda: len(steps(probe.snapshot()[2], episode)) == len(probe.episode_states(episode)) - 1,
         timeout=10.0,
-    )
+    ), [steps(m, episode)[:5] + [len(steps(m, episode))] for m in probe.snapshot()]
     states, commands, sens = probe.snapshot()
     k_states = steps(states, episode)
     final = [m for m in states if m.episode == episode][-1]
