@@ -3,12 +3,16 @@ acceptance check and the benchmark report (SPEC section 4, "Acceptance at theta_
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from asv_mpc_controller.policy import SOURCE_MPC, MpcPolicy
-from asv_sim.simulator import Simulator
+from asv_mpc_controller.policy import SOURCE_MPC, MpcPolicy, PolicyOutput
+from asv_sim.simulator import SimState, Simulator, StepResult
+
+#: Called with (state s_k, the policy output at s_k, the step's result) after every step.
+StepObserver = Callable[[SimState, PolicyOutput, StepResult], None]
 
 
 @dataclass
@@ -51,9 +55,14 @@ def run_episode(
     max_steps: int | None = None,
     eta0: np.ndarray | None = None,
     nu0: np.ndarray | None = None,
+    *,
+    exploration_seed: int | None = None,
+    observer: StepObserver | None = None,
 ) -> EpisodeReport:
+    """One episode from ``sim.reset(seed)``; ``exploration_seed`` reseeds the policy's
+    exploration noise (when enabled), ``observer`` sees every step."""
     state = sim.reset(seed=seed, eta0=eta0, nu0=nu0)
-    policy.reset_episode()
+    policy.reset_episode(seed=exploration_seed)
     scenario = sim.scenario
     traj = [state.s.copy()]
     clearance = scenario.clearance_ratios(state.s)
@@ -72,6 +81,8 @@ def run_episode(
         failures += int(out.status != 0)
         fallbacks += int(out.source != SOURCE_MPC)
         result = sim.step(out.force, out.alpha)
+        if observer is not None:
+            observer(state, out, result)
         state = result.state
         cost += result.stage_cost
         traj.append(state.s.copy())

@@ -4,23 +4,44 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from asv_sim.config_io import require
+from asv_sim.dynamics import cartesian_to_polar, polar_to_cartesian
 from asv_sim.vessel import VesselConfig
 
 
 @dataclass(frozen=True)
 class ExplorationConfig:
     enabled: bool = False  # off outside learning
-    std_fraction: float = 0.05  # std of e as a fraction of each input's range
+    # "physical" (default): noise on each thruster's thrust magnitude and on each azimuth's
+    # angle, kept off the singular configurations; "action": Gaussian on every action coordinate
+    # (the paper's literal a = pi + e; in Cartesian coordinates it randomises an azimuth's angle
+    # at low thrust: measured sum of xi per episode 69-519 at 5 % against ~4 without noise)
+    space: Literal["physical", "action"] = "physical"
+    # std of the thrust noise as a fraction of each thruster's force range ("physical"), or of
+    # each action coordinate's range ("action")
+    std_fraction: float = 0.05
+    angle_std: float = 0.05  # std of an azimuth's angle noise (rad), "physical" only
+    # correlation time of the noise in steps: AR(1) e_k = c e_(k-1) + sqrt(1 - c^2) n_k with
+    # c = exp(-1 / correlation_time); 0 = white (independent per step)
+    correlation_time: float = 0.0
     decay: float = 1.0  # std multiplied by decay**episode_index
     seed: int = 0
 
     def __post_init__(self) -> None:
+        require(self.space in ("physical", "action"), "exploration.space", "physical or action")
         require(self.std_fraction >= 0.0, "exploration.std_fraction", "must be >= 0")
+        require(self.angle_std >= 0.0, "exploration.angle_std", "must be >= 0")
+        require(self.correlation_time >= 0.0, "exploration.correlation_time", "must be >= 0")
         require(0.0 < self.decay <= 1.0, "exploration.decay", "must be in (0, 1]")
+
+    @property
+    def correlation(self) -> float:
+        """c of the AR(1) noise (0 for white noise)."""
+        return math.exp(-1.0 / self.correlation_time) if self.correlation_time > 0 else 0.0
 
 
 def input_ranges(vessel: VesselConfig, coordinates: str) -> np.ndarray:
@@ -68,27 +89,97 @@ def project_action(vessel: VesselConfig, coordinates: str, a: np.ndarray) -> np.
     return a
 
 
+def _singularity(vessel: VesselConfig, alpha: np.ndarray) -> float:
+    """1 / det(T T^T) of the thruster directions (xi up to its constants: larger is closer to
+    the singular configuration)."""
+    cols = [
+        [math.cos(a), math.sin(a), t.lx * math.sin(a) - t.ly * math.cos(a)]
+        for t, a in zip(vessel.thrusters, alpha, strict=True)
+    ]
+    thr = np.array(cols).T
+    return 1.0 / max(float(np.linalg.det(thr @ thr.T)), 1e-12)
+
+
 class Exploration:
-    """Seeded Gaussian exploration noise with optional per-episode decay."""
+    """Seeded exploration noise (white or AR(1)-correlated) with optional per-episode decay.
+
+    "physical" space: the tunnel's thrust, each azimuth's thrust magnitude (clipped to
+    [0, f_max]) and its angle; an angle perturbation that would bring the thrusters closer to
+    the singular configuration than twice the policy's own distance is halved (at most three
+    times, then dropped), and the result is projected onto the admissible set (forbidden
+    sectors). The action keeps its coordinates: a - pi is what the compatible features use.
+    """
 
     def __init__(self, vessel: VesselConfig, coordinates: str, config: ExplorationConfig) -> None:
         self.vessel, self.coordinates, self.config = vessel, coordinates, config
         self._ranges = input_ranges(vessel, coordinates)
+        self._force_ranges = np.array([t.f_max - t.f_min for t in vessel.thrusters])
         self._rng = np.random.default_rng(config.seed)
         self._episode_index = 0
+        self._noise: np.ndarray | None = None  # the AR(1) state, unit variance
 
     def start_episode(self, episode_index: int, seed: int | None = None) -> None:
         self._episode_index = episode_index
+        self._noise = None
         if seed is not None:
             self._rng = np.random.default_rng(seed)
 
     @property
+    def _scale(self) -> float:
+        return self.config.decay**self._episode_index
+
+    @property
     def std(self) -> np.ndarray:
-        c = self.config
-        return c.std_fraction * c.decay**self._episode_index * self._ranges
+        """Std of each action coordinate's noise ("action" space)."""
+        return self.config.std_fraction * self._scale * self._ranges
+
+    def _unit_noise(self, n: int) -> np.ndarray:
+        fresh = self._rng.normal(0.0, 1.0, n)
+        c = self.config.correlation
+        if self._noise is None or self._noise.size != n or c == 0.0:
+            self._noise = fresh
+        else:
+            self._noise = c * self._noise + math.sqrt(1.0 - c * c) * fresh
+        return self._noise
 
     def apply(self, policy_action: np.ndarray) -> np.ndarray:
+        policy_action = np.array(policy_action, dtype=float)
         if not self.config.enabled:
-            return np.array(policy_action, dtype=float)
-        noisy = policy_action + self._rng.normal(0.0, 1.0, policy_action.size) * self.std
-        return project_action(self.vessel, self.coordinates, noisy)
+            return policy_action
+        if self.config.space == "action":
+            noisy = policy_action + self._unit_noise(policy_action.size) * self.std
+            return project_action(self.vessel, self.coordinates, noisy)
+        return self._apply_physical(policy_action)
+
+    def _apply_physical(self, a: np.ndarray) -> np.ndarray:
+        v, cfg = self.vessel, self.config
+        n_az = len(v.azimuth_indices)
+        noise = self._unit_noise(v.n_thrusters + n_az)
+        f_std = cfg.std_fraction * self._scale * self._force_ranges
+        a_std = cfg.angle_std * self._scale
+        force, alpha = self._polar(a)
+        force = np.clip(force + f_std * noise[: v.n_thrusters], v.f_min, v.f_max)
+        d_alpha = np.zeros(v.n_thrusters)
+        d_alpha[list(v.azimuth_indices)] = a_std * noise[v.n_thrusters :]
+        limit = 2.0 * _singularity(v, alpha)
+        for _ in range(3):
+            if _singularity(v, alpha + d_alpha) <= limit:
+                break
+            d_alpha *= 0.5
+        else:
+            d_alpha[:] = 0.0
+        return project_action(v, self.coordinates, self._action(force, alpha + d_alpha))
+
+    def _polar(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        v = self.vessel
+        if self.coordinates == "cartesian":
+            return cartesian_to_polar(v, a)
+        alpha = np.array([t.alpha for t in v.thrusters], dtype=float)
+        alpha[list(v.azimuth_indices)] = a[v.n_thrusters :]
+        return a[: v.n_thrusters].copy(), alpha
+
+    def _action(self, force: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+        v = self.vessel
+        if self.coordinates == "cartesian":
+            return polar_to_cartesian(v, force, alpha)
+        return np.concatenate([force, alpha[list(v.azimuth_indices)]])

@@ -6,16 +6,33 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# (name, size, theta_0 entry, lower bound, upper bound) in the order of the paper:
-# theta = {theta_l, theta_eta, theta_nu, theta_a, theta_kappa, theta_d, theta_g}
-THETA_BLOCKS: tuple[tuple[str, int, float, float, float], ...] = (
-    ("theta_l", 2, 0.55, 0.0, 1e3),  # path-following weight, Theta_l = diag(theta_l)^2
-    ("theta_eta", 3, 3.0, 0.0, 1e3),  # terminal pose weight, Theta_eta = diag(theta_eta)^2
-    ("theta_nu", 3, 3.0, 0.0, 1e3),  # terminal velocity weight, Theta_nu = diag(theta_nu)^2
-    ("theta_a", 3, 1e-7, -1e3, 1e3),  # additive model force (N, N, Nm)
-    ("theta_kappa", 1, 60.0, 0.0, 1e5),  # docking-region penalty weight
-    ("theta_d", 1, 35.0, 1e-6, 1e5),  # terminal-cost weight (> 0)
-    ("theta_g", 1, 0.5, 0.0, 0.99),  # obstacle-constraint tightening (g_n <= 1 always)
+# (name, size, theta_0 entry, lower bound, upper bound, scale) in the order of the paper:
+# theta = {theta_l, theta_eta, theta_nu, theta_a, theta_kappa, theta_d, theta_g}.
+#
+# Bounds, each from the physics of its term (docs/learning.md, "theta bounds"):
+# - theta_l, theta_eta, theta_nu, theta_kappa >= 0: weights (Theta = diag(theta)^2 is the same
+#   for -theta; >= 0 removes the mirror image); upper 1e3 (1e5 for theta_kappa, a penalty on
+#   squared metres) only keeps a step from making the cost's scale meaningless.
+# - theta_a: an additive model force (N, N, N m); |theta_a| <= 1e3 is 2.5x the default
+#   vessel's total thrust (400 N surge): a larger "model correction" could not be countered.
+# - theta_d > 0: the terminal weight divides nothing but must not vanish (no terminal cost).
+# - theta_g >= 0: a negative tightening would let the plan enter r_n + r0 (collision). No cap
+#   at 1: the slacks keep the MPC feasible for any theta_g; the plan keeps
+#   sqrt(1 + theta_g) (r_n + r0), and 3 (= 2 (r_n + r0)) lies far past the RL safe distance
+#   sqrt(2) (r_n + r0) beyond which the obstacle term O costs nothing.
+#
+# Scale: the unit of theta's normalised coordinates z = (theta - theta_0) / scale, in which
+# the learner steps and finite differences are taken: theta_0 itself where it is a natural
+# magnitude, and a force of a few newtons (a torque of 3.5 m times that) for theta_a, whose
+# theta_0 (1e-7) is no magnitude at all.
+THETA_BLOCKS: tuple[tuple[str, int, float, float, float, float], ...] = (
+    ("theta_l", 2, 0.55, 0.0, 1e3, 0.55),  # path-following weight, Theta_l = diag(theta_l)^2
+    ("theta_eta", 3, 3.0, 0.0, 1e3, 3.0),  # terminal pose weight, Theta_eta = diag(theta_eta)^2
+    ("theta_nu", 3, 3.0, 0.0, 1e3, 3.0),  # terminal velocity weight, Theta_nu = diag(theta_nu)^2
+    ("theta_a", 3, 1e-7, -1e3, 1e3, 5.0),  # additive model force (N, N, N m)
+    ("theta_kappa", 1, 60.0, 0.0, 1e5, 60.0),  # docking-region penalty weight
+    ("theta_d", 1, 35.0, 1e-6, 1e5, 35.0),  # terminal-cost weight (> 0)
+    ("theta_g", 1, 0.5, 0.0, 3.0, 0.5),  # obstacle-constraint tightening (eq. mpc_4)
 )
 
 
@@ -58,6 +75,18 @@ def _expand(column: int) -> np.ndarray:
 THETA_0 = _expand(2)
 THETA_LOWER = _expand(3)
 THETA_UPPER = _expand(4)
+THETA_SCALE = _expand(5)
+THETA_SCALE[THETA.slices()["theta_a"].stop - 1] = 3.5 * 5.0  # yaw: the lever arm x the force
+
+
+def to_normalized(theta: np.ndarray) -> np.ndarray:
+    """z = (theta - theta_0) / scale: the coordinates the learner steps in."""
+    return (np.asarray(theta, dtype=float) - THETA_0) / THETA_SCALE
+
+
+def from_normalized(z: np.ndarray) -> np.ndarray:
+    """theta = theta_0 + scale * z (inverse of :func:`to_normalized`)."""
+    return THETA_0 + THETA_SCALE * np.asarray(z, dtype=float)
 
 
 def validate_theta(theta: object) -> np.ndarray:

@@ -1,0 +1,109 @@
+"""Gradient estimators against the finite-difference truth (ROS-free, the learner's own core).
+
+Reads a truth computed by ``python -m asv_learner.gradient_truth --json FD.json`` at the same
+theta, runs B independent batches of an estimator (each its own base seed, so its episodes'
+disturbance seeds are disjoint from the truth's and from the other batches'), and prints per
+batch the cosine with the truth, the sign agreement on the truth's significant entries, the
+norm ratio and the batch's mean J, then the cosine between the batches' estimates.
+
+    .venv/bin/python benchmarks/gradient_estimators.py --truth fd.json parameter_space --pairs 6
+    .venv/bin/python benchmarks/gradient_estimators.py --truth fd.json lstd_dpg --episodes 10 \
+        --space physical --correlation-time 10
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy/casadi load
+
+import argparse  # noqa: E402
+import itertools  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator  # noqa: E402
+from asv_learner.gradient_truth import FiniteDifferenceGradient, agreement, cosine  # noqa: E402
+from asv_learner.rollout import ParallelRunner, RolloutSetup  # noqa: E402
+from asv_mpc_controller.exploration import ExplorationConfig  # noqa: E402
+
+
+def build(args: argparse.Namespace) -> ParameterSpaceEstimator | LstdDpgEstimator:
+    if args.estimator == "parameter_space":
+        return ParameterSpaceEstimator(
+            pairs=args.pairs, sigma=args.sigma, orthogonal=not args.gaussian
+        )
+    exploration = ExplorationConfig(
+        enabled=True,
+        space=args.space,
+        std_fraction=args.std_fraction,
+        angle_std=args.angle_std,
+        correlation_time=args.correlation_time,
+    )
+    return LstdDpgEstimator(episodes=args.episodes, exploration=exploration)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--truth", required=True, help="JSON of asv_learner.gradient_truth")
+    ap.add_argument("--batches", type=int, default=3)
+    ap.add_argument("--base-seed", type=int, default=1000, help="batch b uses base seed + b")
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--json", default=None)
+    sub = ap.add_subparsers(dest="estimator", required=True)
+    ps = sub.add_parser("parameter_space")
+    ps.add_argument("--pairs", type=int, default=6)
+    ps.add_argument("--sigma", type=float, default=0.2)
+    ps.add_argument("--gaussian", action="store_true", help="iid directions, not orthogonal")
+    ld = sub.add_parser("lstd_dpg")
+    ld.add_argument("--episodes", type=int, default=10)
+    ld.add_argument("--space", choices=("physical", "action"), default="physical")
+    ld.add_argument("--std-fraction", type=float, default=0.05)
+    ld.add_argument("--angle-std", type=float, default=0.05)
+    ld.add_argument("--correlation-time", type=float, default=0.0)
+    args = ap.parse_args()
+
+    with open(args.truth) as fh:
+        truth = FiniteDifferenceGradient.from_dict(json.load(fh))
+    estimator = build(args)
+    print(f"estimator {estimator}")
+    estimates, rows = [], []
+    with ParallelRunner(RolloutSetup(), args.workers) as runner:
+        for b in range(args.batches):
+            base = args.base_seed + b
+            specs = estimator.plan(truth.theta, 1, base)
+            overlap = {s.seed for s in specs} & set(truth.seeds)
+            if overlap:
+                raise SystemExit(f"batch {b}: seeds {sorted(overlap)} are also the truth's")
+            started = time.perf_counter()
+            outcomes = runner.run_many(specs)
+            est = estimator.estimate(truth.theta, specs, outcomes)
+            agr = agreement(est.gradient, truth)
+            estimates.append(est.gradient)
+            unsafe = sum(not o.safe for o in outcomes)
+            xi = np.mean([o.singularity_cost for o in outcomes])
+            rows.append({"batch": b, "base_seed": base, **agr.to_dict(), "J": est.batch_cost})
+            print(
+                f"batch {b} (base seed {base}, {len(specs)} episodes, "
+                f"{time.perf_counter() - started:.0f} s): cosine {agr.cosine:+.2f}, signs "
+                f"{agr.sign_agreement:.0%} of {len(agr.significant)} significant "
+                f"(wrong: {', '.join(agr.wrong_sign) or '-'}), norm ratio {agr.norm_ratio:.2f}, "
+                f"batch J {est.batch_cost:.1f}, mean sum xi {xi:.1f}, unsafe {unsafe}"
+            )
+    pairs = [cosine(a, b) for a, b in itertools.combinations(estimates, 2)]
+    mean_cos = np.mean([r["cosine"] for r in rows])
+    print(
+        f"cosine with the truth: {[round(r['cosine'], 2) for r in rows]} (mean {mean_cos:.2f}); "
+        f"between batches: {[round(c, 2) for c in pairs]}"
+    )
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(
+                {"estimator": str(estimator), "batches": rows, "between": pairs}, fh, indent=1
+            )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,198 @@
+"""Gradient estimators of J(theta) from a batch of closed-loop episodes, ROS-free.
+
+Both return dJ/dz in theta's normalised coordinates z = (theta - theta_0) / scale
+(``asv_mpc_controller.theta``), the coordinates the step rule works in and the
+finite-difference truth (:mod:`asv_learner.gradient_truth`) is measured in.
+
+- :class:`LstdDpgEstimator`: the paper's MPC-LSTD-based compatible DPG (Algorithm 1, eqs.
+  ``lstdq_1``, ``lstdq_2``, ``new_theta``): m episodes with action exploration, LSTD critic
+  and advantage weights w, gradient E_m sum_k grad_theta pi grad_theta pi^T w.
+- :class:`ParameterSpaceEstimator`: theta perturbed per episode, no action noise.
+  P antithetic pairs theta +- sigma delta_p share a disturbance seed (common random numbers:
+  the pair's difference is free of the seed's own cost level); the directions delta_p are
+  orthogonal (rows of a random orthogonal matrix times sqrt(n), so E[delta delta^T] = I)
+  and the estimate is the mean over pairs of (J+ - J-) / (2 sigma) delta_p: an unbiased
+  estimate of the gradient of J smoothed over a Gaussian of width sigma, the scale at which
+  the finite-difference truth is taken (J jumps between closed-loop branches at finer ones).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from asv_learner.config import LearnerConfig
+from asv_learner.dpg import compatible_dpg_gradient, feature_map_from_config
+from asv_learner.learning_loop import episode_seed
+from asv_learner.lstd import lstd_advantage, lstd_critic
+from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
+from asv_mpc_controller.exploration import ExplorationConfig
+from asv_mpc_controller.theta import THETA_LOWER, THETA_SCALE, THETA_UPPER
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class GradientEstimate:
+    """dJ/dz with its standard error where the estimator has one, and what it used."""
+
+    gradient: FloatArray  # dJ/dz (normalised coordinates)
+    standard_error: FloatArray | None
+    batch_cost: float  # mean J of the batch's episodes (with their perturbation/exploration)
+    details: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def gradient_theta(self) -> FloatArray:
+        """dJ/dtheta (theta's own units)."""
+        return self.gradient / THETA_SCALE
+
+
+class GradientEstimator(Protocol):
+    name: str
+
+    def plan(self, theta: FloatArray, update_index: int, base_seed: int) -> list[EpisodeSpec]:
+        """The batch's episodes for an update at ``theta``."""
+        ...
+
+    def estimate(
+        self, theta: FloatArray, specs: Sequence[EpisodeSpec], outcomes: Sequence[EpisodeOutcome]
+    ) -> GradientEstimate:
+        """dJ/dz from the planned episodes' outcomes (same order)."""
+        ...
+
+
+# -- parameter space ------------------------------------------------------------------------
+def orthogonal_directions(count: int, dim: int, rng: np.random.Generator) -> FloatArray:
+    """``count`` directions with E[delta delta^T] = I: blocks of ``dim`` orthonormal rows of
+    random orthogonal matrices, scaled by sqrt(dim)."""
+    rows = []
+    while len(rows) < count:
+        q, r = np.linalg.qr(rng.normal(size=(dim, dim)))
+        q = q * np.sign(np.diag(r))  # Haar-distributed
+        rows.extend(q.T[: count - len(rows)])
+    return np.sqrt(dim) * np.array(rows)
+
+
+def perturbed_theta(theta: FloatArray, z_offset: FloatArray) -> FloatArray:
+    """theta + scale * z_offset, kept inside theta's box."""
+    return np.clip(theta + THETA_SCALE * z_offset, THETA_LOWER, THETA_UPPER)
+
+
+@dataclass(frozen=True)
+class ParameterSpaceEstimator:
+    """Antithetic, orthogonal parameter perturbations on shared seeds (module docstring)."""
+
+    pairs: int = 6
+    sigma: float = 0.2  # perturbation size in normalised units
+    orthogonal: bool = True
+    name: str = "parameter_space"
+
+    def __post_init__(self) -> None:
+        if self.pairs < 1:
+            raise ValueError("pairs: must be >= 1")
+        if not self.sigma > 0:
+            raise ValueError("sigma: must be > 0")
+
+    def directions(self, update_index: int, base_seed: int, dim: int) -> FloatArray:
+        rng = np.random.default_rng(episode_seed(base_seed, update_index, 0, "exploration"))
+        if self.orthogonal:
+            return orthogonal_directions(self.pairs, dim, rng)
+        return rng.normal(size=(self.pairs, dim))
+
+    def plan(self, theta: FloatArray, update_index: int, base_seed: int) -> list[EpisodeSpec]:
+        theta = np.asarray(theta, dtype=float)
+        deltas = self.directions(update_index, base_seed, theta.size)
+        specs = []
+        for p, delta in enumerate(deltas):
+            seed = episode_seed(base_seed, update_index, p)
+            for sign, mark in ((1.0, "+"), (-1.0, "-")):
+                t = perturbed_theta(theta, sign * self.sigma * delta)
+                specs.append(EpisodeSpec(tuple(t), seed, tag=f"u{update_index} pair {p} {mark}"))
+        return specs
+
+    def estimate(
+        self, theta: FloatArray, specs: Sequence[EpisodeSpec], outcomes: Sequence[EpisodeOutcome]
+    ) -> GradientEstimate:
+        theta = np.asarray(theta, dtype=float)
+        if len(outcomes) != 2 * self.pairs or len(specs) != len(outcomes):
+            raise ValueError(f"expected {2 * self.pairs} outcomes, got {len(outcomes)}")
+        contributions = []
+        for p in range(self.pairs):
+            plus, minus = outcomes[2 * p], outcomes[2 * p + 1]
+            # the actual offset between the two sides (the box may have clipped one)
+            dz = (np.asarray(plus.spec.theta) - np.asarray(minus.spec.theta)) / THETA_SCALE
+            span = float(dz @ dz)
+            if span == 0.0:
+                continue
+            # (J+ - J-) projected on the pair's own direction: (J+ - J-) dz / ||dz||^2 * n / P
+            contributions.append((plus.cost - minus.cost) * dz / span * theta.size)
+        if not contributions:
+            raise ValueError("every perturbation pair collapsed onto theta's bounds")
+        c = np.array(contributions)
+        se = c.std(axis=0, ddof=1) / np.sqrt(len(c)) if len(c) > 1 else None
+        costs = [o.cost for o in outcomes]
+        return GradientEstimate(
+            gradient=c.mean(axis=0),
+            standard_error=se,
+            batch_cost=float(np.mean(costs)),
+            details={
+                "pair_differences": [
+                    float(a - b) for a, b in zip(costs[::2], costs[1::2], strict=True)
+                ]
+            },
+        )
+
+
+# -- LSTD-DPG -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LstdDpgEstimator:
+    """The paper's compatible DPG with an LSTD critic (module docstring)."""
+
+    episodes: int = 10
+    exploration: ExplorationConfig = field(default_factory=lambda: ExplorationConfig(enabled=True))
+    config: LearnerConfig = field(default_factory=LearnerConfig)
+    name: str = "lstd_dpg"
+
+    def plan(self, theta: FloatArray, update_index: int, base_seed: int) -> list[EpisodeSpec]:
+        t = tuple(float(v) for v in np.asarray(theta, dtype=float))
+        return [
+            EpisodeSpec(
+                t,
+                episode_seed(base_seed, update_index, i),
+                exploration=self.exploration,
+                exploration_seed=episode_seed(base_seed, update_index, i, "exploration"),
+                transitions=True,
+                tag=f"u{update_index} episode {i}",
+            )
+            for i in range(self.episodes)
+        ]
+
+    def estimate(
+        self, theta: FloatArray, specs: Sequence[EpisodeSpec], outcomes: Sequence[EpisodeOutcome]
+    ) -> GradientEstimate:
+        episodes = [o.episode for o in outcomes if o.episode is not None and o.episode.transitions]
+        if not episodes:
+            raise ValueError("no episode with transitions")
+        cfg = self.config
+        phi = feature_map_from_config(cfg)
+        critic = lstd_critic(
+            episodes, phi, gamma=cfg.gamma, ridge=cfg.ridge, averaging=cfg.averaging
+        )
+        advantage = lstd_advantage(
+            episodes, critic, phi, gamma=cfg.gamma, ridge=cfg.ridge, averaging=cfg.averaging
+        )
+        grad_theta = compatible_dpg_gradient(episodes, advantage.solution)
+        return GradientEstimate(
+            gradient=grad_theta * THETA_SCALE,
+            standard_error=None,
+            batch_cost=float(np.mean([o.cost for o in outcomes])),
+            details={
+                "critic_condition": critic.condition_number,
+                "advantage_condition": advantage.condition_number,
+                "xi_sum": [o.singularity_cost for o in outcomes],
+            },
+        )
