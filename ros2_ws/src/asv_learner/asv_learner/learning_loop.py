@@ -37,7 +37,7 @@ from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER, validate_theta
 
 FloatArray = NDArray[np.float64]
 
-_STREAMS = {"training": 0, "evaluation": 1, "exploration": 2}
+_STREAMS = {"training": 0, "evaluation": 1, "exploration": 2, "heldout": 3}
 
 
 class LearningError(RuntimeError):

@@ -1,0 +1,137 @@
+"""A whole learning run ROS-free (the learner's own experiment driver), judged on held-out seeds.
+
+Runs ``asv_learner.experiment.run_experiment`` with the chosen estimator and step rule on the
+ROS-free closed loop, prints the learning curve (exploration-free J on the evaluation seeds
+after every update, beside the noisy batch J), then evaluates theta_0 and the final theta on
+held-out seeds that neither the training nor the per-update evaluation used.
+
+    .venv/bin/python benchmarks/learning_run.py --updates 13 parameter_space --pairs 6
+    .venv/bin/python benchmarks/learning_run.py --updates 13 lstd_dpg --episodes 10
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy/casadi load
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator  # noqa: E402
+from asv_learner.experiment import (  # noqa: E402
+    ExperimentConfig,
+    StepRule,
+    evaluate,
+    evaluation_seeds,
+    heldout_seeds,
+    run_experiment,
+)
+from asv_learner.rollout import ParallelRunner, RolloutSetup  # noqa: E402
+from asv_mpc_controller.exploration import ExplorationConfig  # noqa: E402
+from asv_mpc_controller.theta import THETA, THETA_0  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--updates", type=int, default=13)
+    ap.add_argument("--base-seed", type=int, default=0)
+    ap.add_argument("--evaluation-episodes", type=int, default=4)
+    ap.add_argument("--heldout", type=int, default=8, help="held-out seeds (0: skip)")
+    ap.add_argument("--learning-rate", type=float, default=0.01)
+    ap.add_argument("--trust-region", type=float, default=0.15)
+    ap.add_argument("--momentum", type=float, default=0.0)
+    ap.add_argument("--backtracks", type=int, default=2)
+    ap.add_argument("--no-safety", action="store_true")
+    ap.add_argument("--scenario", default=None)
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--json", default=None)
+    sub = ap.add_subparsers(dest="estimator", required=True)
+    ps = sub.add_parser("parameter_space")
+    ps.add_argument("--pairs", type=int, default=6)
+    ps.add_argument("--sigma", type=float, default=0.2)
+    ld = sub.add_parser("lstd_dpg")
+    ld.add_argument("--episodes", type=int, default=10)
+    ld.add_argument("--space", choices=("physical", "action"), default="physical")
+    ld.add_argument("--std-fraction", type=float, default=0.05)
+    ld.add_argument("--angle-std", type=float, default=0.05)
+    ld.add_argument("--correlation-time", type=float, default=0.0)
+    args = ap.parse_args()
+
+    if args.estimator == "parameter_space":
+        estimator = ParameterSpaceEstimator(pairs=args.pairs, sigma=args.sigma)
+    else:
+        estimator = LstdDpgEstimator(
+            episodes=args.episodes,
+            exploration=ExplorationConfig(
+                enabled=True,
+                space=args.space,
+                std_fraction=args.std_fraction,
+                angle_std=args.angle_std,
+                correlation_time=args.correlation_time,
+            ),
+        )
+    config = ExperimentConfig(
+        updates=args.updates,
+        base_seed=args.base_seed,
+        evaluation_episodes=args.evaluation_episodes,
+        safety_check=not args.no_safety,
+        step=StepRule(args.learning_rate, args.trust_region, args.momentum, args.backtracks),
+    )
+    print(f"{estimator}\n{config}")
+    started = time.perf_counter()
+
+    def show(rec) -> None:  # noqa: ANN001
+        ev = rec.evaluation
+        ev_text = "-" if ev is None else f"{ev.mean_cost:.1f} (clearance {ev.min_clearance:.3f})"
+        print(
+            f"update {rec.update_index}: batch J {rec.batch_cost:.1f}, |g_z| "
+            f"{np.linalg.norm(rec.gradient_z):.1f}, step x{rec.step_scale:g} "
+            f"({rec.safety[:60]}), evaluation J {ev_text}; "
+            f"{time.perf_counter() - started:.0f} s",
+            flush=True,
+        )
+
+    setup = RolloutSetup(scenario_file=args.scenario)
+    with ParallelRunner(setup, args.workers) as runner:
+        result = run_experiment(runner, estimator, THETA_0, config, on_update=show)
+        print(f"curve (evaluation J): {np.round(result.curve(), 1).tolist()}")
+        theta = result.theta
+        print(
+            "theta: "
+            + ", ".join(f"{n}={v:.4g}" for n, v in zip(THETA.labels(), theta, strict=True))
+        )
+        report = {"result": result.to_dict(), "wall_s": time.perf_counter() - started}
+        if args.heldout:
+            seeds = heldout_seeds(args.base_seed, args.heldout)
+            overlap = set(seeds) & set(evaluation_seeds(args.base_seed, args.evaluation_episodes))
+            assert not overlap, overlap
+            before = evaluate(runner, THETA_0, seeds, "held-out theta_0")
+            after = evaluate(runner, theta, seeds, "held-out final")
+            ratio = after.mean_cost / before.mean_cost
+            print(
+                f"held-out seeds {list(seeds)}:\n  theta_0 J {np.round(before.costs, 1).tolist()}"
+                f" mean {before.mean_cost:.1f}, safe {before.safe}, clearance "
+                f"{before.min_clearance:.3f}\n  final   J {np.round(after.costs, 1).tolist()} "
+                f"mean {after.mean_cost:.1f}, safe {after.safe}, clearance "
+                f"{after.min_clearance:.3f}, docked {sum(o.docked for o in after.outcomes)}/"
+                f"{len(seeds)}, docking steps outside S "
+                f"{sum(o.docking_steps_outside_s for o in after.outcomes)}\n  ratio {ratio:.3f}"
+            )
+            report["heldout"] = {
+                "seeds": list(seeds),
+                "theta_0": before.to_dict(),
+                "final": after.to_dict(),
+                "ratio": ratio,
+            }
+    print(f"wall time {time.perf_counter() - started:.0f} s")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(report, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,312 @@
+"""The learning experiment, ROS-free: estimate, step, check safety, evaluate -- per update.
+
+One update at theta (1-based index u):
+
+1. the estimator plans its batch (:mod:`asv_learner.estimators`); the runner runs it;
+2. the gradient estimate dJ/dz in normalised coordinates; the step rule
+   dz = -learning_rate * g (optionally averaged with the previous updates' estimates,
+   ``momentum``), its norm capped at ``trust_region``;
+3. safe update: the candidate theta + scale * dz is evaluated without exploration on the fixed
+   evaluation seeds; it is taken only if every one of those episodes docks, never comes
+   within r_n + r0 of an obstacle and never leaves S while docking. Otherwise the step is
+   halved (``backtracks`` times) and then rejected (theta kept); the record says which;
+4. the accepted candidate's evaluation is the learning curve's point for update u (the same
+   seeds for every update, disjoint from the training seeds, so J there is comparable across
+   updates and never the noisy batch J of perturbed or exploring episodes).
+
+The runner is anything with ``run_many(specs) -> outcomes`` in the same order: the ROS-free
+:class:`~asv_learner.rollout.ParallelRunner` or the learner node's episodes over ROS.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from asv_learner.estimators import GradientEstimator
+from asv_learner.learning_loop import episode_seed
+from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
+from asv_mpc_controller.theta import THETA_LOWER, THETA_SCALE, THETA_UPPER, validate_theta
+
+FloatArray = NDArray[np.float64]
+
+
+class EpisodeRunner(Protocol):
+    def run_many(self, specs: Sequence[EpisodeSpec]) -> list[EpisodeOutcome]: ...
+
+
+@dataclass(frozen=True)
+class StepRule:
+    """dz = -learning_rate * g (normalised coordinates), ||dz|| <= trust_region."""
+
+    learning_rate: float = 0.01
+    trust_region: float = 0.15
+    momentum: float = 0.0  # g used = momentum * previous + (1 - momentum) * estimate
+    backtracks: int = 2  # halvings of a step whose candidate fails the safety evaluation
+
+    def __post_init__(self) -> None:
+        if not self.learning_rate > 0:
+            raise ValueError("learning_rate: must be > 0")
+        if not self.trust_region > 0:
+            raise ValueError("trust_region: must be > 0")
+        if not 0.0 <= self.momentum < 1.0:
+            raise ValueError("momentum: must be in [0, 1)")
+        if self.backtracks < 0:
+            raise ValueError("backtracks: must be >= 0")
+
+    def step(self, gradient_z: FloatArray) -> tuple[FloatArray, bool]:
+        """The step in z and whether the trust region shortened it."""
+        dz = -self.learning_rate * np.asarray(gradient_z, dtype=float)
+        norm = float(np.linalg.norm(dz))
+        if norm > self.trust_region:
+            return dz * (self.trust_region / norm), True
+        return dz, False
+
+
+def apply_step(theta: FloatArray, dz: FloatArray) -> FloatArray:
+    """theta + scale * dz, projected onto theta's box."""
+    return np.clip(theta + THETA_SCALE * dz, THETA_LOWER, THETA_UPPER)
+
+
+def evaluation_seeds(base_seed: int, count: int) -> tuple[int, ...]:
+    """The fixed seeds of the per-update evaluation (a stream of their own)."""
+    return tuple(episode_seed(base_seed, 0, i, "evaluation") for i in range(count))
+
+
+def heldout_seeds(base_seed: int, count: int) -> tuple[int, ...]:
+    """Seeds for a final judgement that neither training nor the per-update evaluation uses."""
+    return tuple(episode_seed(base_seed, 0, i, "heldout") for i in range(count))
+
+
+def evaluation_specs(theta: FloatArray, seeds: Sequence[int], tag: str) -> list[EpisodeSpec]:
+    t = tuple(float(v) for v in theta)
+    return [EpisodeSpec(t, int(s), tag=f"{tag} seed {s}") for s in seeds]
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """Exploration-free episodes of one theta on fixed seeds."""
+
+    theta: FloatArray
+    outcomes: tuple[EpisodeOutcome, ...]
+
+    @property
+    def costs(self) -> list[float]:
+        return [o.cost for o in self.outcomes]
+
+    @property
+    def mean_cost(self) -> float:
+        return float(np.mean(self.costs))
+
+    @property
+    def safe(self) -> bool:
+        return all(o.safe for o in self.outcomes)
+
+    @property
+    def min_clearance(self) -> float:
+        return float(min(o.min_clearance for o in self.outcomes))
+
+    def violations(self) -> str:
+        """Why it is not safe ('' when it is)."""
+        parts = []
+        for o in self.outcomes:
+            bad = []
+            if not o.docked:
+                bad.append("not docked")
+            if o.collided:
+                bad.append(f"clearance {o.min_clearance:.3f} x (r_n + r0)")
+            if o.docking_steps_outside_s:
+                bad.append(f"{o.docking_steps_outside_s} docking steps outside S")
+            if bad:
+                parts.append(f"seed {o.spec.seed}: {', '.join(bad)}")
+        return "; ".join(parts)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "J": self.costs,
+            "J_mean": self.mean_cost,
+            "safe": self.safe,
+            "min_clearance": self.min_clearance,
+            "docking_steps_outside_S": sum(o.docking_steps_outside_s for o in self.outcomes),
+            "docked": sum(o.docked for o in self.outcomes),
+            "episodes": [o.summary() for o in self.outcomes],
+        }
+
+
+def evaluate(
+    runner: EpisodeRunner, theta: FloatArray, seeds: Sequence[int], tag: str
+) -> Evaluation:
+    outcomes = runner.run_many(evaluation_specs(theta, seeds, tag))
+    return Evaluation(np.asarray(theta, dtype=float), tuple(outcomes))
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    updates: int = 13
+    base_seed: int = 0
+    evaluation_episodes: int = 4
+    safety_check: bool = True
+    step: StepRule = StepRule()
+
+
+@dataclass
+class UpdateRecord:
+    update_index: int
+    estimator: str
+    theta_before: FloatArray
+    theta_after: FloatArray
+    gradient_z: FloatArray
+    standard_error: FloatArray | None
+    batch_cost: float  # mean J of the batch's (perturbed / exploring) episodes
+    batch_episodes: int
+    proposed_step_z: FloatArray
+    step_scale: float  # share of the proposed step taken: 1, 0.5, 0.25, ... or 0 (rejected)
+    trust_region_active: bool
+    safety: str  # "passed", "shortened: <why>", "rejected: <why>" or "off"
+    evaluation: Evaluation | None  # of theta_after
+    estimator_details: dict[str, Any]
+
+    @property
+    def accepted(self) -> bool:
+        return self.step_scale > 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "update_index": self.update_index,
+            "estimator": self.estimator,
+            "theta_before": self.theta_before.tolist(),
+            "theta_after": self.theta_after.tolist(),
+            "gradient_z": self.gradient_z.tolist(),
+            "gradient_z_norm": float(np.linalg.norm(self.gradient_z)),
+            "standard_error": None if self.standard_error is None else self.standard_error.tolist(),
+            "J_batch": self.batch_cost,
+            "batch_episodes": self.batch_episodes,
+            "proposed_step_z": self.proposed_step_z.tolist(),
+            "step_scale": self.step_scale,
+            "trust_region_active": self.trust_region_active,
+            "accepted": self.accepted,
+            "safety": self.safety,
+            "evaluation": None if self.evaluation is None else self.evaluation.to_dict(),
+            "estimator_details": self.estimator_details,
+        }
+
+
+def safe_step(
+    runner: EpisodeRunner,
+    theta: FloatArray,
+    dz: FloatArray,
+    seeds: Sequence[int],
+    backtracks: int,
+    tag: str,
+) -> tuple[FloatArray, float, str, Evaluation | None]:
+    """theta after the largest safe fraction of the step (1, 1/2, ... 1/2^backtracks), that
+    fraction (0: none was safe) and the safety verdict, with the taken theta's evaluation
+    (None if rejected)."""
+    reasons = []
+    scale = 1.0
+    for _ in range(backtracks + 1):
+        candidate = apply_step(theta, scale * dz)
+        ev = evaluate(runner, candidate, seeds, f"{tag} candidate x{scale:g}")
+        if ev.safe:
+            verdict = "passed" if not reasons else "shortened: " + " | ".join(reasons)
+            return candidate, scale, verdict, ev
+        reasons.append(f"x{scale:g}: {ev.violations()}")
+        scale /= 2
+    return theta.copy(), 0.0, "rejected: " + " | ".join(reasons), None
+
+
+def run_update(
+    runner: EpisodeRunner,
+    estimator: GradientEstimator,
+    theta: FloatArray,
+    update_index: int,
+    config: ExperimentConfig,
+    eval_seeds: Sequence[int],
+    previous_gradient: FloatArray | None = None,
+) -> UpdateRecord:
+    theta = validate_theta(theta)
+    specs = estimator.plan(theta, update_index, config.base_seed)
+    outcomes = runner.run_many(specs)
+    est = estimator.estimate(theta, specs, outcomes)
+    g = est.gradient
+    if previous_gradient is not None and config.step.momentum > 0:
+        g = config.step.momentum * previous_gradient + (1 - config.step.momentum) * g
+    dz, clipped = config.step.step(g)
+    tag = f"u{update_index}"
+    if config.safety_check:
+        after, scale, verdict, ev = safe_step(
+            runner, theta, dz, eval_seeds, config.step.backtracks, tag
+        )
+    else:
+        after, scale, verdict = apply_step(theta, dz), 1.0, "off"
+        ev = evaluate(runner, after, eval_seeds, f"{tag} evaluation")
+    return UpdateRecord(
+        update_index=update_index,
+        estimator=estimator.name,
+        theta_before=theta,
+        theta_after=after,
+        gradient_z=g,
+        standard_error=est.standard_error,
+        batch_cost=est.batch_cost,
+        batch_episodes=len(specs),
+        proposed_step_z=dz,
+        step_scale=scale,
+        trust_region_active=clipped,
+        safety=verdict,
+        evaluation=ev,
+        estimator_details=est.details,
+    )
+
+
+@dataclass
+class ExperimentResult:
+    theta_0: FloatArray
+    initial_evaluation: Evaluation
+    updates: list[UpdateRecord]
+
+    @property
+    def theta(self) -> FloatArray:
+        return self.updates[-1].theta_after if self.updates else self.theta_0
+
+    def curve(self) -> list[float]:
+        """Evaluation J of theta after each update (update 0 = theta_0)."""
+        out = [self.initial_evaluation.mean_cost]
+        for u in self.updates:
+            out.append(u.evaluation.mean_cost if u.evaluation is not None else out[-1])
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "theta_0": self.theta_0.tolist(),
+            "theta": self.theta.tolist(),
+            "initial_evaluation": self.initial_evaluation.to_dict(),
+            "curve": self.curve(),
+            "updates": [u.to_dict() for u in self.updates],
+        }
+
+
+def run_experiment(
+    runner: EpisodeRunner,
+    estimator: GradientEstimator,
+    theta_0: FloatArray,
+    config: ExperimentConfig,
+    on_update: Callable[[UpdateRecord], None] | None = None,
+) -> ExperimentResult:
+    """Evaluate theta_0, then ``config.updates`` updates (see the module docstring)."""
+    seeds = evaluation_seeds(config.base_seed, config.evaluation_episodes)
+    theta = validate_theta(theta_0)
+    initial = evaluate(runner, theta, seeds, "u0 evaluation")
+    result = ExperimentResult(theta, initial, [])
+    previous: FloatArray | None = None
+    for u in range(1, config.updates + 1):
+        rec = run_update(runner, estimator, theta, u, config, seeds, previous)
+        result.updates.append(rec)
+        previous = rec.gradient_z
+        theta = rec.theta_after
+        if on_update is not None:
+            on_update(rec)
+    return result

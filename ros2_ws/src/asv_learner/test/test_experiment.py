@@ -1,0 +1,109 @@
+"""The experiment driver on an analytic J: steps go downhill, unsafe candidates are shortened
+or rejected, the learning curve is the exploration-free evaluation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from asv_learner.estimators import ParameterSpaceEstimator
+from asv_learner.experiment import (
+    ExperimentConfig,
+    StepRule,
+    evaluation_seeds,
+    heldout_seeds,
+    run_experiment,
+)
+from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
+from asv_mpc_controller.theta import THETA, THETA_0, to_normalized
+
+N = THETA.size
+G = THETA.labels().index("theta_g")
+
+
+class BowlRunner:
+    """J = 500 + 50 ||z - z*||^2 (+ a seed level); a theta with z_g above ``unsafe_above``
+    brings the vessel inside an obstacle's r_n + r0."""
+
+    def __init__(self, target: np.ndarray, unsafe_above: float = np.inf) -> None:
+        self.target, self.unsafe_above = target, unsafe_above
+        self.specs: list[EpisodeSpec] = []
+
+    def run_many(self, specs: list[EpisodeSpec]) -> list[EpisodeOutcome]:
+        self.specs += specs
+        out = []
+        for s in specs:
+            z = to_normalized(np.asarray(s.theta))
+            clearance = 0.9 if z[G] > self.unsafe_above else 1.2
+            out.append(
+                EpisodeOutcome(
+                    spec=s,
+                    cost=500.0 + 50.0 * float(np.sum((z - self.target) ** 2)) + s.seed % 7,
+                    steps=200,
+                    docked=True,
+                    truncated=False,
+                    min_clearance=clearance,
+                    docking_steps_outside_s=0,
+                    solver_failures=0,
+                    cost_terms={"singularity": 0.0},
+                    docking_steps=50,
+                    wall_time=0.0,
+                )
+            )
+        return out
+
+
+def _config(**step) -> ExperimentConfig:  # noqa: ANN003
+    rule = {"learning_rate": 0.01, "trust_region": 0.2, "backtracks": 2, **step}
+    return ExperimentConfig(updates=6, base_seed=3, evaluation_episodes=3, step=StepRule(**rule))
+
+
+def test_experiment__descends_and_the_curve_is_the_evaluation() -> None:
+    target = np.zeros(N)
+    target[G] = 1.0
+    runner = BowlRunner(target)
+    res = run_experiment(runner, ParameterSpaceEstimator(pairs=N, sigma=0.2), THETA_0, _config())
+    curve = res.curve()
+    assert len(curve) == 7 and curve[-1] < curve[0] - 40
+    assert all(u.accepted and u.safety == "passed" for u in res.updates)
+    assert to_normalized(res.theta)[G] > 0.8
+    eval_seeds = set(evaluation_seeds(3, 3))
+    train = {s.seed for s in runner.specs if "candidate" not in s.tag and "evaluation" not in s.tag}
+    assert train and not train & eval_seeds  # training never runs an evaluation seed
+    assert not set(heldout_seeds(3, 8)) & (train | eval_seeds)
+    rec = res.updates[0].to_dict()
+    assert rec["evaluation"]["J_mean"] == pytest.approx(curve[1])
+    assert np.linalg.norm(rec["proposed_step_z"]) <= 0.2 + 1e-12
+
+
+def test_experiment__an_unsafe_candidate_is_shortened_then_rejected() -> None:
+    target = np.zeros(N)
+    target[G] = 3.0  # downhill is towards the unsafe side
+    runner = BowlRunner(target, unsafe_above=0.3)
+    res = run_experiment(runner, ParameterSpaceEstimator(pairs=N, sigma=0.2), THETA_0, _config())
+    z_g = [to_normalized(u.theta_after)[G] for u in res.updates]
+    assert max(z_g) <= 0.3  # no unsafe theta was ever taken
+    shortened = [u for u in res.updates if u.safety.startswith("shortened")]
+    rejected = [u for u in res.updates if u.safety.startswith("rejected")]
+    assert shortened and rejected
+    for u in rejected:
+        assert u.step_scale == 0.0 and np.array_equal(u.theta_after, u.theta_before)
+        assert "clearance 0.900" in u.safety and u.evaluation is None
+    for u in shortened:
+        assert 0.0 < u.step_scale < 1.0 and u.evaluation is not None and u.evaluation.safe
+
+
+def test_step_rule__trust_region_and_validation() -> None:
+    rule = StepRule(learning_rate=1.0, trust_region=0.1)
+    dz, clipped = rule.step(np.full(N, 5.0))
+    assert clipped and np.linalg.norm(dz) == pytest.approx(0.1) and np.all(dz < 0)
+    dz, clipped = rule.step(np.full(N, 1e-4))
+    assert not clipped and np.allclose(dz, -1e-4)
+    for bad in (
+        {"learning_rate": 0.0},
+        {"trust_region": -1.0},
+        {"momentum": 1.0},
+        {"backtracks": -1},
+    ):
+        with pytest.raises(ValueError):
+            StepRule(**bad)
