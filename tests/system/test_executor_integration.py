@@ -36,7 +36,10 @@ def test_multithreaded_executor__learner_driven_episodes__recorded_mcap_matches_
             Parameter("grace_period", value=0.3),
         ],
     )
-    learner_params = {
+    learner_params = {  # the paper's estimator, no evaluation episodes: m episodes per update
+        "estimator": "lstd_dpg",
+        "evaluation_episodes": 0,
+        "safe_updates": False,
         "episodes_per_update": EPISODES,
         "updates": 1,
         "final_evaluation": False,

@@ -14,7 +14,10 @@ from asv_learner.checkpoint import CheckpointError, load_checkpoint
 from asv_mpc_controller.theta import THETA, THETA_0
 from asv_msgs.msg import ThrusterCommand
 
-LEARNER = {
+LEARNER = {  # the paper's estimator, no evaluation episodes: m episodes per update
+    "estimator": "lstd_dpg",
+    "evaluation_episodes": 0,
+    "safe_updates": False,
     "episodes_per_update": 1,
     "updates": 1,
     "seed": 3,

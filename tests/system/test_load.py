@@ -39,6 +39,9 @@ def test_stack_processes__two_full_episodes__no_drop_duplicate_or_reorder(
     started = time.monotonic()
     learner = stack.start(
         "asv_learner",
+        estimator="lstd_dpg",  # m episodes per update, no evaluation episodes
+        evaluation_episodes=0,
+        safe_updates=False,
         episodes_per_update=EPISODES,
         updates=1,
         final_evaluation=False,

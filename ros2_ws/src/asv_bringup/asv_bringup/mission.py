@@ -47,7 +47,8 @@ from asv_bringup.presets import (
 )
 from asv_bringup.process_group import ProcessGroup, claim_domain_id, log_tail, ros_environment
 from asv_bringup.run_folder import RunFolder, create_run_folder, utc_now
-from asv_sim.config_io import ConfigError
+from asv_learner.learner_node_config import LearnerNodeConfig
+from asv_sim.config_io import ConfigError, from_mapping
 
 DEFAULT_PRESET = "quick"
 EXIT_CODES = {"completed": 0, "failed": 1, "interrupted": 130}
@@ -201,10 +202,12 @@ def _ros_env_for_this_process(folder: RunFolder, domain_id: int) -> None:
 
 
 def _total_episodes(params: dict[str, dict[str, Any]]) -> tuple[int, int]:
-    learner = params["asv_learner"]
-    updates = int(learner["updates"])
-    total = updates * int(learner["episodes_per_update"]) + int(bool(learner["final_evaluation"]))
-    return total, updates
+    """Episodes the learner runs when no step needs shortening (each halving of an unsafe
+    step adds one evaluation), and its updates."""
+    cfg = from_mapping(LearnerNodeConfig, params["asv_learner"])
+    per_update = cfg.batch_episodes() + cfg.evaluation_episodes
+    total = cfg.updates * per_update + cfg.evaluation_episodes + int(cfg.final_evaluation)
+    return total, cfg.updates
 
 
 class Supervisor:

@@ -490,7 +490,18 @@ def _read_json(path: Path) -> dict[str, Any] | None:
 
 def _config_summary(inputs: RunInputs) -> dict[str, Any]:
     learner = inputs.params.get("asv_learner", {})
-    keys = ("episodes_per_update", "updates", "learning_rate", "final_evaluation", "seed")
+    keys = (
+        "estimator",
+        "perturbation_pairs",
+        "episodes_per_update",
+        "evaluation_episodes",
+        "updates",
+        "learning_rate",
+        "trust_region",
+        "safe_updates",
+        "final_evaluation",
+        "seed",
+    )
     cfg = inputs.scenario.config
     return {
         **{k: learner.get(k) for k in keys},

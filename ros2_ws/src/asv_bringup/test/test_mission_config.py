@@ -66,7 +66,7 @@ def test_resolve__fills_every_declared_parameter_with_its_default():
         (("asv_learner", "updatez", 3), "asv_learner: unknown parameter(s) ['updatez']"),
         (("asv_learner", "updates", 0), "asv_learner"),
         (("asv_simulator", "substeps", "four"), "asv_simulator: substeps"),
-        (("asv_mpc_controller", "theta_g", [2.0]), "theta_g = 2.0 outside"),
+        (("asv_mpc_controller", "theta_g", [3.5]), "theta_g = 3.5 outside"),
         (("asv_mpc_controller", "theta_l", [1.0]), "theta"),
         (("asv_simulator", "scenario_file", "no_such.yaml"), "asv_simulator.scenario_file"),
         (("asv_nobody", "x", 1), "unknown node"),

@@ -1,7 +1,8 @@
-"""The mission runner end to end with a tiny preset (step cap 12, 1 update x 2 episodes + the
-final evaluation): in one process, across OS processes, interrupted by SIGINT, with a node
-killed and with a stalled node. Every run's folder is checked against its own MCAP files
-(read independently with the ``rosbags`` library)."""
+"""The mission runner end to end with a tiny preset (step cap 12; an evaluation of theta_0,
+1 update = 1 antithetic pair + the evaluation of its theta, then the final policy's episode):
+in one process, across OS processes, interrupted by SIGINT, with a node killed and with a
+stalled node. Every run's folder is checked against its own MCAP files (read independently
+with the ``rosbags`` library)."""
 
 from __future__ import annotations
 
@@ -24,6 +25,9 @@ from asv_bringup.presets import read_params_file
 from asv_bringup.run_folder import RunFolder
 
 STEP_CAP = 12
+# 12-step episodes never dock, so the safety check (which needs docking) is off
+TINY_LEARNER = {"perturbation_pairs": 1, "evaluation_episodes": 1, "safe_updates": False}
+EPISODES = 1 + 3 + 1  # evaluation of theta_0, (pair + evaluation) per update, final episode
 
 
 def tiny_config(folder: Path, step_cap: int = STEP_CAP, updates: int = 1, **mission_params) -> Path:
@@ -33,7 +37,7 @@ def tiny_config(folder: Path, step_cap: int = STEP_CAP, updates: int = 1, **miss
         "asv_mission": {"ros__parameters": {"preset": "tiny", **mission_params}},
         "asv_simulator": {"ros__parameters": {"scenario_file": "scenario.yaml"}},
         "asv_mpc_controller": {"ros__parameters": {"scenario_file": "scenario.yaml"}},
-        "asv_learner": {"ros__parameters": {"episodes_per_update": 2, "updates": updates}},
+        "asv_learner": {"ros__parameters": TINY_LEARNER | {"updates": updates}},
     }
     path = folder / "tiny.yaml"
     path.write_text(yaml.safe_dump(doc))
@@ -137,11 +141,12 @@ def in_process_run(tmp_path_factory):
 def test_mission__in_process__completes_with_a_consistent_folder(in_process_run):
     code, folder, _ = in_process_run
     assert code == 0
-    summary = check_complete_folder(folder, episodes=3, updates=1)
+    summary = check_complete_folder(folder, episodes=EPISODES, updates=1)
     status = folder.read_status()
     assert status["mode"] == "in_process" and status["consistent"] is True
     assert status["software"]["casadi"] and status["software"]["python"]
-    assert summary["config"]["episodes_per_update"] == 2
+    assert summary["config"]["estimator"] == "parameter_space"
+    assert summary["config"]["perturbation_pairs"] == 1
     assert summary["config"]["step_cap"] == STEP_CAP
 
 
@@ -185,7 +190,7 @@ def test_report__regenerated_from_the_folder_is_identical(in_process_run):
         timeout=120,
     )
     assert out.returncode == 0, out.stderr
-    assert "final policy: episode 3" in out.stdout
+    assert f"final policy: episode {EPISODES}" in out.stdout
     assert json.loads(folder.summary.read_text()) == before
     assert sorted(p.name for p in folder.figures.glob("*.png")) == sorted(FILES.values())
 
@@ -243,7 +248,7 @@ def test_mission__processes__completes_and_leaves_no_process(
     process, log = start_runner(ros_process, tiny_config(tmp_path), runs, ros_domain_id)
     assert process.wait(timeout=240) == 0, log.read_text()
     folder = only_run(runs)
-    check_complete_folder(folder, episodes=3, updates=1)
+    check_complete_folder(folder, episodes=EPISODES, updates=1)
     pids = node_pids(folder)
     cleanup_pids += pids.values()
     assert sorted(pids) == ["asv_learner", "asv_mpc_controller", "asv_recorder", "asv_simulator"]

@@ -18,6 +18,7 @@ finite-difference truth (:mod:`asv_learner.gradient_truth`) is measured in.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -155,15 +156,22 @@ class LstdDpgEstimator:
     episodes: int = 10
     exploration: ExplorationConfig = field(default_factory=lambda: ExplorationConfig(enabled=True))
     config: LearnerConfig = field(default_factory=LearnerConfig)
+    decay: float = 1.0  # exploration std times decay**(update_index - 1)
     name: str = "lstd_dpg"
 
     def plan(self, theta: FloatArray, update_index: int, base_seed: int) -> list[EpisodeSpec]:
         t = tuple(float(v) for v in np.asarray(theta, dtype=float))
+        scale = self.decay ** (update_index - 1)
+        exploration = dataclasses.replace(
+            self.exploration,
+            std_fraction=self.exploration.std_fraction * scale,
+            angle_std=self.exploration.angle_std * scale,
+        )
         return [
             EpisodeSpec(
                 t,
                 episode_seed(base_seed, update_index, i),
-                exploration=self.exploration,
+                exploration=exploration,
                 exploration_seed=episode_seed(base_seed, update_index, i, "exploration"),
                 transitions=True,
                 tag=f"u{update_index} episode {i}",

@@ -82,6 +82,12 @@ def heldout_seeds(base_seed: int, count: int) -> tuple[int, ...]:
     return tuple(episode_seed(base_seed, 0, i, "heldout") for i in range(count))
 
 
+def is_evaluation_tag(tag: str) -> bool:
+    """Whether an episode spec's tag marks an exploration-free evaluation (the initial one, a
+    candidate's or the final policy's), not a batch episode."""
+    return "evaluation" in tag or "candidate" in tag
+
+
 def evaluation_specs(theta: FloatArray, seeds: Sequence[int], tag: str) -> list[EpisodeSpec]:
     t = tuple(float(v) for v in theta)
     return [EpisodeSpec(t, int(s), tag=f"{tag} seed {s}") for s in seeds]
@@ -148,9 +154,15 @@ def evaluate(
 class ExperimentConfig:
     updates: int = 13
     base_seed: int = 0
-    evaluation_episodes: int = 4
+    evaluation_episodes: int = 4  # 0: no evaluation (no learning curve, no safety check)
     safety_check: bool = True
     step: StepRule = StepRule()
+
+    def __post_init__(self) -> None:
+        if self.evaluation_episodes < 0:
+            raise ValueError("evaluation_episodes: must be >= 0")
+        if self.safety_check and self.evaluation_episodes == 0:
+            raise ValueError("safety_check: needs evaluation_episodes >= 1")
 
 
 @dataclass
@@ -238,12 +250,14 @@ def run_update(
     dz, clipped = config.step.step(g)
     tag = f"u{update_index}"
     if config.safety_check:
+        if not eval_seeds:
+            raise ValueError("the safety check needs evaluation seeds")
         after, scale, verdict, ev = safe_step(
             runner, theta, dz, eval_seeds, config.step.backtracks, tag
         )
     else:
         after, scale, verdict = apply_step(theta, dz), 1.0, "off"
-        ev = evaluate(runner, after, eval_seeds, f"{tag} evaluation")
+        ev = evaluate(runner, after, eval_seeds, f"{tag} evaluation") if eval_seeds else None
     return UpdateRecord(
         update_index=update_index,
         estimator=estimator.name,
@@ -265,7 +279,7 @@ def run_update(
 @dataclass
 class ExperimentResult:
     theta_0: FloatArray
-    initial_evaluation: Evaluation
+    initial_evaluation: Evaluation | None
     updates: list[UpdateRecord]
 
     @property
@@ -273,8 +287,9 @@ class ExperimentResult:
         return self.updates[-1].theta_after if self.updates else self.theta_0
 
     def curve(self) -> list[float]:
-        """Evaluation J of theta after each update (update 0 = theta_0)."""
-        out = [self.initial_evaluation.mean_cost]
+        """Evaluation J of theta after each update (update 0 = theta_0; NaN: not evaluated)."""
+        first = self.initial_evaluation
+        out = [first.mean_cost if first is not None else float("nan")]
         for u in self.updates:
             out.append(u.evaluation.mean_cost if u.evaluation is not None else out[-1])
         return out
@@ -283,7 +298,9 @@ class ExperimentResult:
         return {
             "theta_0": self.theta_0.tolist(),
             "theta": self.theta.tolist(),
-            "initial_evaluation": self.initial_evaluation.to_dict(),
+            "initial_evaluation": (
+                None if self.initial_evaluation is None else self.initial_evaluation.to_dict()
+            ),
             "curve": self.curve(),
             "updates": [u.to_dict() for u in self.updates],
         }
@@ -299,7 +316,7 @@ def run_experiment(
     """Evaluate theta_0, then ``config.updates`` updates (see the module docstring)."""
     seeds = evaluation_seeds(config.base_seed, config.evaluation_episodes)
     theta = validate_theta(theta_0)
-    initial = evaluate(runner, theta, seeds, "u0 evaluation")
+    initial = evaluate(runner, theta, seeds, "u0 evaluation") if seeds else None
     result = ExperimentResult(theta, initial, [])
     previous: FloatArray | None = None
     for u in range(1, config.updates + 1):
@@ -310,3 +327,38 @@ def run_experiment(
         if on_update is not None:
             on_update(rec)
     return result
+
+
+def history_record(
+    rec: UpdateRecord, episodes: Sequence[dict[str, Any]], learning_rate: float
+) -> dict[str, Any]:
+    """The learning history's entry of an update (checkpoint, summary, LearningUpdate): the
+    record with the batch's J per episode, the gradient in theta's own units and the per-
+    episode records (``episodes``: every episode the update ran, in order, with ``tag``)."""
+    out = rec.to_dict()
+    batch = [e for e in episodes if not is_evaluation_tag(e["tag"])]
+    used = [e for e in batch if e["used"]]
+    grad = rec.gradient_z / THETA_SCALE
+    details = rec.estimator_details
+    out.update(
+        J=[e["J"] for e in used],
+        J_mean=rec.batch_cost,
+        gradient=grad.tolist(),
+        gradient_norm=float(np.linalg.norm(grad)),
+        step=(rec.theta_after - rec.theta_before).tolist(),
+        step_norm=float(np.linalg.norm(rec.theta_after - rec.theta_before)),
+        learning_rate=float(learning_rate),
+        episodes=batch,
+        evaluation_episodes=[e for e in episodes if is_evaluation_tag(e["tag"])],
+        episodes_used=len(used),
+        episodes_excluded=[
+            {"episode": e["episode"], "reason": e["excluded_reason"]}
+            for e in episodes
+            if not e["used"]
+        ],
+        transitions_used=sum(e["transitions"] for e in used),
+        transitions_excluded=sum(sum(e["slots_excluded"].values()) for e in used),
+        critic_condition=float(details.get("critic_condition", float("nan"))),
+        advantage_condition=float(details.get("advantage_condition", float("nan"))),
+    )
+    return out

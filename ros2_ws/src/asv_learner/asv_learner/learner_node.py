@@ -40,17 +40,26 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from std_msgs.msg import String
 
 from asv_learner.checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
+from asv_learner.experiment import (
+    UpdateRecord,
+    evaluate,
+    evaluation_seeds,
+    history_record,
+    is_evaluation_tag,
+    run_update,
+)
 from asv_learner.learner_node_config import NODE_NAME, LearnerNodeConfig
 from asv_learner.learning_loop import (
     EpisodeCollector,
     LearningError,
-    UpdateOutcome,
-    compute_update,
     episode_record,
     episode_seed,
-    exploration_parameters,
+    outcome_from_episode,
+    screen_episode,
 )
+from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_learner.transitions import Episode
+from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.theta import THETA
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, VesselState
 from asv_msgs.srv import ResetEpisode
@@ -128,12 +137,19 @@ class LearnerNode(Node):
         self.update_index = 0
         self.history: list[dict[str, Any]] = []
         self.evaluation: dict[str, Any] | None = None
+        self.initial_evaluation: dict[str, Any] | None = None
+        self._controller_theta: np.ndarray | None = None
+        self._controller_exploration: dict[str, Any] | None = None
+        self._current_update = 0
+        self._update_episodes = 0
+        self._update_costs: list[float] = []
+        self._update_seeds: dict[str, int] = {}
+        self._update_records: list[dict[str, Any]] = []
         self.exit_code: int | None = None
         self.error: str | None = None
         self.finished = threading.Event()
         self._stop = threading.Event()
         self._status: dict[str, Any] = {"phase": "starting"}
-        self._seeds: dict[str, int] = {}
         self._worker = threading.Thread(target=self._run, name="asv_learner", daemon=True)
         if autostart:
             self.start()
@@ -185,35 +201,129 @@ class LearnerNode(Node):
         self._publish_status(phase="waiting", updates=cfg.updates)
         self._wait_for_peers()
         theta = self._initial_theta()
+        estimator = cfg.make_estimator()
+        experiment = cfg.experiment_config()
+        seeds = evaluation_seeds(cfg.seed, cfg.evaluation_episodes)
+        if self.initial_evaluation is None and seeds:  # the learning curve's point 0: theta_0
+            self._begin_update(0, phase="evaluating")
+            ev = evaluate(self, theta, seeds, "u0 evaluation")
+            self.initial_evaluation = ev.to_dict()
+            self._save(theta)
+            self._push_theta(theta)
+        previous = self._previous_gradient()
         for u in range(self.update_index + 1, cfg.updates + 1):
-            self._ensure_controller_theta(theta)
-            self._set_controller(exploration_parameters(self.learner_config, u, cfg.seed))
-            episodes = self._collect_batch(u, theta)
+            self._begin_update(u, phase="collecting")
+            rec = run_update(self, estimator, theta, u, experiment, seeds, previous)
             self._publish_status(phase="updating", update=u)
-            outcome = compute_update(
-                episodes,
-                theta,
-                self.learner_config,
-                u,
-                seen_thetas={e.episode: self.collector.first_theta(e.episode) for e in episodes},
-                extra={"messages": self.collector.counters, "seeds": self._seeds},
-            )
-            if outcome.skipped:
-                self.get_logger().error(
-                    f"update {u} skipped, theta kept: {outcome.record['skip_reason']}"
-                )
-            else:
-                self._push_theta(outcome.theta_after)
-                theta = outcome.theta_after
-            self._commit(u, theta, outcome)
+            # the controller may hold the last evaluated candidate: it must hold theta_after
+            self._push_theta(rec.theta_after)
+            theta, previous = rec.theta_after, rec.gradient_z
+            self._commit(u, theta, rec)
         if cfg.final_evaluation:
             self._evaluate(theta)
         self._publish_status(
             phase="done",
             update=self.update_index,
             J=[r.get("J_mean") for r in self.history],
+            J_evaluation=self.learning_curve(),
             final_J=None if self.evaluation is None else self.evaluation["J"],
         )
+
+    def _previous_gradient(self) -> np.ndarray | None:
+        """The last update's gradient (momentum across a restart)."""
+        if not self.history or "gradient_z" not in self.history[-1]:
+            return None
+        return np.asarray(self.history[-1]["gradient_z"], dtype=float)
+
+    def learning_curve(self) -> list[float | None]:
+        """Evaluation J of theta_0 and of theta after each update (None where unknown)."""
+        out: list[float | None] = [
+            None if self.initial_evaluation is None else self.initial_evaluation["J_mean"]
+        ]
+        for r in self.history:
+            ev = r.get("evaluation")
+            out.append(out[-1] if not ev else ev["J_mean"])
+        return out
+
+    # --- episodes as the experiment's runner ----------------------------------------------------
+    def _begin_update(self, update: int, phase: str) -> None:
+        self._update_episodes = 0
+        self._update_costs: list[float] = []
+        self._update_seeds: dict[str, int] = {}
+        self._update_records: list[dict[str, Any]] = []
+        self._current_update = update
+        self._publish_status(phase=phase, update=update, updates=self.config.updates)
+
+    def run_many(self, specs: list[EpisodeSpec]) -> list[EpisodeOutcome]:
+        """Run episode specs over ROS (:class:`~asv_learner.experiment.EpisodeRunner`)."""
+        return [self._run_spec(s) for s in specs]
+
+    def _run_spec(self, spec: EpisodeSpec) -> EpisodeOutcome:
+        """One spec: theta and exploration on the controller, reset with its seed, wait for
+        the episode. An episode that cannot be used (cut off, messages missing, another
+        theta) is run again, up to ``service_retries`` times; the record says why."""
+        cfg = self.config
+        theta = np.asarray(spec.theta, dtype=float)
+        evaluating = is_evaluation_tag(spec.tag)
+        self._update_episodes += 1
+        counts = self.collector.counters
+        self._publish_status(
+            phase="evaluating" if evaluating else "collecting",
+            update=self._current_update,
+            episode=self._update_episodes,
+            J=self._update_costs,
+            messages={k: counts[k] for k in ("gaps", "duplicates", "out_of_order", "late")},
+        )
+        for attempt in range(1, cfg.service_retries + 1):
+            self._ensure_controller_theta(theta, force=attempt > 1)
+            self._set_exploration(spec.exploration, spec.exploration_seed)
+            started = time.monotonic()
+            episode, abandoned = self._run_episode(spec.seed)
+            for e in abandoned:
+                self.get_logger().warning(f"episode {e.episode} abandoned: not used")
+            reason = screen_episode(episode, self.collector.first_theta(episode.episode), theta)
+            rec = episode_record(episode, self.learner_config.gamma, reason)
+            rec.update(seed=spec.seed, tag=spec.tag)
+            self._update_records.append(rec)
+            if not reason:
+                break
+            self.get_logger().warning(
+                f"episode {episode.episode} ({spec.tag}) not usable: {reason} "
+                f"(attempt {attempt}/{cfg.service_retries})"
+            )
+        else:
+            raise LearnerError(f"{spec.tag}: no usable episode in {cfg.service_retries} attempts")
+        outcome = outcome_from_episode(
+            spec, episode, self.collector.safety(episode.episode), time.monotonic() - started
+        )
+        if not evaluating:
+            self._update_costs.append(outcome.cost)
+        self._update_seeds[str(episode.episode)] = spec.seed
+        self.get_logger().info(
+            f"update {self._current_update} {spec.tag} (episode {episode.episode}): "
+            f"K={outcome.steps} J={outcome.cost:.4g} docked={outcome.docked} clearance="
+            f"{outcome.min_clearance:.3f} outside S={outcome.docking_steps_outside_s} "
+            f"({outcome.wall_time:.1f} s)"
+        )
+        return outcome
+
+    def _set_exploration(self, exploration: ExplorationConfig, seed: int | None) -> None:
+        """The controller's exploration for the next episode (set only when it changes)."""
+        values: dict[str, Any] = {"exploration.enabled": bool(exploration.enabled)}
+        if exploration.enabled:
+            values.update(
+                {
+                    "exploration.space": exploration.space,
+                    "exploration.std_fraction": float(exploration.std_fraction),
+                    "exploration.angle_std": float(exploration.angle_std),
+                    "exploration.correlation_time": float(exploration.correlation_time),
+                    "exploration.decay": 1.0,
+                    "exploration.seed": int(seed if seed is not None else exploration.seed),
+                }
+            )
+        if values != self._controller_exploration:
+            self._set_controller(values)
+            self._controller_exploration = values
 
     # --- start-up -----------------------------------------------------------------------------
     def _wait_for_peers(self) -> None:
@@ -261,6 +371,7 @@ class LearnerNode(Node):
         ckpt = load_checkpoint(path, expected_theta_size=THETA.size)
         theta = np.array(ckpt.theta, dtype=float)
         self.update_index, self.history = ckpt.update_index, list(ckpt.history)
+        self.initial_evaluation = ckpt.metadata.get("initial_evaluation")
         self.get_logger().info(f"resuming from {path}: {ckpt.update_index} update(s) done")
         self._push_theta(theta)
         self.theta = theta
@@ -332,16 +443,24 @@ class LearnerNode(Node):
         back = self._read_controller_theta()
         if not np.array_equal(back, theta):
             raise LearnerError(f"controller holds theta {back.tolist()} after the update")
+        self._controller_theta = back
 
-    def _ensure_controller_theta(self, theta: np.ndarray) -> None:
-        """Before a batch: the controller must hold theta (e.g. it may have been restarted
-        with theta_0); if not, push it again (a batch with another theta would be refused)."""
-        held = self._read_controller_theta()
-        if not np.array_equal(held, theta):
+    def _ensure_controller_theta(self, theta: np.ndarray, force: bool = False) -> None:
+        """Before an episode: the controller must hold theta. Pushed when it differs from the
+        last theta pushed (or ``force``: read back, e.g. the controller restarted with
+        theta_0 and an episode came back with another theta)."""
+        if not force and self._controller_theta is not None:
+            if np.array_equal(self._controller_theta, theta):
+                return
+        elif force:
+            held = self._read_controller_theta()
+            if np.array_equal(held, theta):
+                self._controller_theta = held
+                return
             self.get_logger().warning(
                 f"controller holds theta {held.tolist()}, expected {theta.tolist()}: pushing it"
             )
-            self._push_theta(theta)
+        self._push_theta(theta)
 
     # --- episodes -----------------------------------------------------------------------------
     def _run_episode(self, seed: int) -> tuple[Episode, list[Episode]]:
@@ -387,66 +506,30 @@ class LearnerNode(Node):
             )
         return episode_id
 
-    def _collect_batch(self, update: int, theta: np.ndarray) -> list[Episode]:
-        cfg = self.config
-        m = cfg.episodes_per_update
-        episodes: list[Episode] = []
-        self._seeds: dict[str, int] = {}
-        costs: list[float] = []
-        for i in range(m):
-            counts = self.collector.counters
-            self._publish_status(
-                phase="collecting",
-                update=update,
-                updates=cfg.updates,
-                episode=i + 1,
-                of=m,
-                J=costs,
-                messages={k: counts[k] for k in ("gaps", "duplicates", "out_of_order", "late")},
-            )
-            seed = episode_seed(cfg.seed, update, i)
-            started = time.monotonic()
-            episode, abandoned = self._run_episode(seed)
-            for e in abandoned:
-                self.get_logger().warning(f"episode {e.episode} abandoned: not used")
-            episodes += abandoned
-            episodes.append(episode)
-            self._seeds[str(episode.episode)] = seed
-            rec = episode_record(episode, self.learner_config.gamma)
-            costs.append(rec["J"])
-            if rec["slots_excluded"] or rec["duplicates"]:
-                self.get_logger().warning(
-                    f"episode {episode.episode}: transition slots excluded "
-                    f"{rec['slots_excluded']}, duplicate messages {rec['duplicates']}"
-                )
-            self.get_logger().info(
-                f"update {update} episode {i + 1}/{m} (id {episode.episode}): K={episode.length}"
-                f" J={rec['J']:.4g} terminated={episode.terminated} "
-                f"({time.monotonic() - started:.1f} s)"
-            )
-        return episodes
-
     def _evaluate(self, theta: np.ndarray) -> None:
         """The final policy's episode: exploration off, its own seed stream."""
         cfg = self.config
-        self._publish_status(phase="evaluating", update=self.update_index)
-        self._set_controller({"exploration.enabled": False})
+        self._begin_update(self.update_index, phase="evaluating")
         seed = episode_seed(cfg.seed, self.update_index, 0, "evaluation")
-        episode, _ = self._run_episode(seed)
-        rec = episode_record(episode, self.learner_config.gamma)
-        rec.update(seed=seed, theta=theta.tolist(), after_update=self.update_index)
+        spec = EpisodeSpec(tuple(float(v) for v in theta), seed, tag="final evaluation")
+        outcome = self._run_spec(spec)
+        rec = dict(self._update_records[-1])
+        rec.update(
+            theta=theta.tolist(),
+            after_update=self.update_index,
+            safe=outcome.safe,
+            min_clearance=outcome.min_clearance,
+            docking_steps_outside_S=outcome.docking_steps_outside_s,
+        )
         self.evaluation = rec
         self._save(theta)
-        self.get_logger().info(
-            f"final policy episode {episode.episode}: K={episode.length} J={rec['J']:.4g} "
-            f"terminated={episode.terminated}"
-        )
 
     # --- outputs ------------------------------------------------------------------------------
     def _save(self, theta: np.ndarray) -> None:
         metadata = {
             "config": to_mapping(self.config),
             "messages": self.collector.counters,
+            "initial_evaluation": self.initial_evaluation,
             "final_evaluation": self.evaluation,
         }
         ckpt = Checkpoint(
@@ -457,31 +540,44 @@ class LearnerNode(Node):
         )
         save_checkpoint(self.config.checkpoint_path, ckpt)
 
-    def _commit(self, update: int, theta: np.ndarray, outcome: UpdateOutcome) -> None:
-        record = outcome.record
+    def _commit(self, update: int, theta: np.ndarray, rec: UpdateRecord) -> None:
+        record = history_record(rec, self._update_records, self.config.learning_rate)
+        record["messages"] = self.collector.counters
+        record["seeds"] = self._update_seeds
         self.history.append(record)
         self.update_index = update
         self.theta = theta
         self._save(theta)
-        if not outcome.skipped:
-            self._update_pub.publish(self._update_msg(record))
+        self._update_pub.publish(self._update_msg(record))
+        ev = record["evaluation"]
         self.get_logger().info(
-            f"update {update}: J_mean={record['J_mean']:.6g} "
-            f"|grad|={record['gradient_norm']:.4g} step={record.get('step_norm', 0.0):.4g}"
+            f"update {update}: batch J={record['J_mean']:.6g} |dJ/dz|="
+            f"{record['gradient_z_norm']:.4g} step x{record['step_scale']:g} "
+            f"({record['safety']}); evaluation J="
+            f"{'-' if ev is None else format(ev['J_mean'], '.6g')}"
         )
 
     def _update_msg(self, record: dict[str, Any]) -> LearningUpdate:
         msg = LearningUpdate()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.update_index = int(record["update_index"])
+        msg.estimator = str(record["estimator"])
         msg.episodes = int(record["episodes_used"])
         msg.episode_costs = [float(j) for j in record["J"]]
         msg.j_estimate = float(record["J_mean"])
         msg.gradient = [float(g) for g in record["gradient"]]
         msg.gradient_norm = float(record["gradient_norm"])
+        msg.gradient_normalized = [float(g) for g in record["gradient_z"]]
         msg.theta_before = [float(v) for v in record["theta_before"]]
         msg.theta_after = [float(v) for v in record["theta_after"]]
         msg.learning_rate = float(record["learning_rate"])
+        msg.step_scale = float(record["step_scale"])
+        msg.safety = str(record["safety"])
+        ev = record["evaluation"] or {}
+        msg.evaluation_costs = [float(j) for j in ev.get("J", [])]
+        msg.evaluation_j = float(ev.get("J_mean", math.nan))
+        msg.evaluation_min_clearance = float(ev.get("min_clearance", math.nan))
+        msg.evaluation_docking_steps_outside_s = int(ev.get("docking_steps_outside_S", 0))
         msg.transitions_used = int(record["transitions_used"])
         msg.transitions_excluded = int(record["transitions_excluded"])
         msg.critic_v_condition = float(record["critic_condition"])

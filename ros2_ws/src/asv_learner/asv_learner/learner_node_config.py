@@ -19,6 +19,9 @@ from typing import Any, Literal
 
 from asv_learner.config import ConfigError as CoreConfigError
 from asv_learner.config import LearnerConfig
+from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
+from asv_learner.experiment import ExperimentConfig, StepRule
+from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 from asv_sim.config_io import ConfigError, from_mapping, read_yaml_mapping, require
 from asv_sim.config_io import parameter_meta as _meta
@@ -31,41 +34,84 @@ NODE_NAME = "asv_learner"
 class LearnerNodeConfig:
     """What the learner node learns with (Algorithm 1) and how it drives the other nodes."""
 
-    # --- learning (mirrors LearnerConfig; see its comments) ------------------------------------
-    learning_rate: float = field(
-        default=_CORE.learning_rate, metadata=_meta("alpha of eq. new_theta (step size)")
+    # --- learning: the gradient estimator ------------------------------------------------------
+    estimator: Literal["parameter_space", "lstd_dpg"] = field(
+        default="parameter_space",
+        metadata=_meta(
+            "gradient estimator: parameter_space (theta perturbed per episode in antithetic "
+            "pairs on shared seeds, no action noise) or lstd_dpg (the paper's compatible DPG "
+            "with an LSTD critic and action exploration)"
+        ),
+    )
+    perturbation_pairs: int = field(
+        default=6,
+        metadata=_meta("parameter_space: antithetic pairs P per update", range=(1, 10000)),
+    )
+    perturbation_sigma: float = field(
+        default=0.2,
+        metadata=_meta("parameter_space: perturbation size per entry (normalised units)"),
     )
     episodes_per_update: int = field(
         default=_CORE.episodes_per_update,
-        metadata=_meta("m, episodes per update (paper: 10)", range=(1, 100000)),
+        metadata=_meta("lstd_dpg: m, exploring episodes per update (paper: 10)", range=(1, 100000)),
     )
     updates: int = field(
         default=_CORE.updates, metadata=_meta("number of updates (paper: 13)", range=(1, 100000))
     )
+    # --- learning: the step rule (normalised coordinates z = (theta - theta_0) / scale) --------
+    learning_rate: float = field(
+        default=0.01, metadata=_meta("dz = -learning_rate * dJ/dz (normalised coordinates)")
+    )
+    trust_region: float = field(
+        default=0.15, metadata=_meta("cap on ||dz||_2 per update (normalised coordinates)")
+    )
+    momentum: float = field(
+        default=0.0,
+        metadata=_meta("gradient used = momentum * previous + (1 - momentum) * estimate"),
+    )
+    # --- learning: safe updates and the learning curve ----------------------------------------
+    safe_updates: bool = field(
+        default=True,
+        metadata=_meta(
+            "take a step only if the exploration-free evaluation of its theta docks on every "
+            "evaluation seed, never within r_n + r0 of an obstacle and never outside S while "
+            "docking; else halve it (backtracks times), then reject it"
+        ),
+    )
+    backtracks: int = field(
+        default=2, metadata=_meta("halvings of an unsafe step before it is rejected", range=(0, 10))
+    )
+    evaluation_episodes: int = field(
+        default=4,
+        metadata=_meta(
+            "fixed evaluation seeds (disjoint from training): the safety check and the "
+            "learning curve; 0: none (needs safe_updates false)",
+            range=(0, 1000),
+        ),
+    )
+    # --- learning: lstd_dpg's critic and exploration -------------------------------------------
     gamma: float = field(default=_CORE.gamma, metadata=_meta("discount of J and of LSTD"))
     ridge: float = field(default=_CORE.ridge, metadata=_meta("ridge of the mean-form LSTD"))
     averaging: Literal["pooled", "per_episode"] = field(
         default=_CORE.averaging.value,  # type: ignore[assignment]
         metadata=_meta("E_m: pooled LSTD sums (default) or the paper's per-episode average"),
     )
-    trust_region: float = field(
-        default=_CORE.trust_region or 0.0,
-        metadata=_meta("cap on ||delta theta||_2 per update; 0 = none (paper)"),
-    )
-    # Node default 0.1 (core/paper: none): measured at theta_0 the gradient spans 1e-3..1e4 over
-    # theta's entries (theta_g dominates), so a plain alpha step would throw theta_g onto its
-    # bound in one update; the per-entry cap keeps every update within 10 % (absolute 0.1 for
-    # entries below relative_change_floor). 0 restores the paper's uncapped step.
-    max_relative_change: float = field(
-        default=0.1,
-        metadata=_meta("cap on |delta theta_i| / max(|theta_i|, floor) per update; 0 = none"),
-    )
-    relative_change_floor: float = field(
-        default=_CORE.relative_change_floor, metadata=_meta("floor of the relative cap")
+    exploration_space: Literal["physical", "action"] = field(
+        default="physical",
+        metadata=_meta(
+            "lstd_dpg: noise on thrust magnitude and azimuth angle (physical) or on every "
+            "action coordinate (action, the paper's literal a = pi + e)"
+        ),
     )
     exploration_std_fraction: float = field(
         default=_CORE.exploration_std_fraction,
-        metadata=_meta("exploration std as a fraction of each input's range"),
+        metadata=_meta("lstd_dpg: thrust noise std as a fraction of each thruster's range"),
+    )
+    exploration_angle_std: float = field(
+        default=0.05, metadata=_meta("lstd_dpg: azimuth angle noise std (rad), physical space")
+    )
+    exploration_correlation_time: float = field(
+        default=0.0, metadata=_meta("lstd_dpg: AR(1) correlation time of the noise (steps)")
     )
     exploration_decay: float = field(
         default=_CORE.exploration_decay,
@@ -163,8 +209,31 @@ class LearnerNodeConfig:
         require(0 <= self.seed < 2**31, "seed", "must be in [0, 2^31)")
         for name in ("controller_node", "reset_service", "state_topic", "sensitivity_topic"):
             require(bool(getattr(self, name).strip()), name, "must not be empty")
-        for name in ("trust_region", "max_relative_change"):
-            require(getattr(self, name) >= 0.0, name, "must be >= 0 (0 = no limit)")
+        require(
+            self.estimator in ("parameter_space", "lstd_dpg"),
+            "estimator",
+            "must be parameter_space or lstd_dpg",
+        )
+        require(
+            self.exploration_space in ("physical", "action"),
+            "exploration_space",
+            "must be physical or action",
+        )
+        require(
+            self.evaluation_episodes >= 1 or not self.safe_updates,
+            "evaluation_episodes",
+            "must be >= 1 with safe_updates (the safety check evaluates on them)",
+        )
+        require(self.learning_rate > 0.0, "learning_rate", "must be > 0")
+        require(self.trust_region > 0.0, "trust_region", "must be > 0")
+        require(0.0 <= self.momentum < 1.0, "momentum", "must be in [0, 1)")
+        require(self.perturbation_sigma > 0.0, "perturbation_sigma", "must be > 0")
+        require(self.exploration_angle_std >= 0.0, "exploration_angle_std", "must be >= 0")
+        require(
+            self.exploration_correlation_time >= 0.0,
+            "exploration_correlation_time",
+            "must be >= 0",
+        )
         try:
             self.learner_config()
         except CoreConfigError as exc:
@@ -173,15 +242,11 @@ class LearnerNodeConfig:
     def learner_config(self) -> LearnerConfig:
         """The core configuration; theta's box is the controller's (THETA_LOWER/UPPER)."""
         return LearnerConfig(
-            learning_rate=self.learning_rate,
             episodes_per_update=self.episodes_per_update,
             updates=self.updates,
             gamma=self.gamma,
             ridge=self.ridge,
             averaging=self.averaging,  # type: ignore[arg-type]
-            trust_region=self.trust_region or None,
-            max_relative_change=self.max_relative_change or None,
-            relative_change_floor=self.relative_change_floor,
             theta_lower=tuple(float(v) for v in THETA_LOWER),
             theta_upper=tuple(float(v) for v in THETA_UPPER),
             exploration_std_fraction=self.exploration_std_fraction,
@@ -193,6 +258,43 @@ class LearnerNodeConfig:
             angle_states=self.angle_states,
             allow_mixed_theta_versions=self.allow_mixed_theta_versions,
         )
+
+    def exploration(self) -> ExplorationConfig:
+        """lstd_dpg's exploration on the controller (the std decays per update in the batch)."""
+        return ExplorationConfig(
+            enabled=True,
+            space=self.exploration_space,
+            std_fraction=self.exploration_std_fraction,
+            angle_std=self.exploration_angle_std,
+            correlation_time=self.exploration_correlation_time,
+        )
+
+    def make_estimator(self) -> ParameterSpaceEstimator | LstdDpgEstimator:
+        if self.estimator == "parameter_space":
+            return ParameterSpaceEstimator(
+                pairs=self.perturbation_pairs, sigma=self.perturbation_sigma
+            )
+        return LstdDpgEstimator(
+            episodes=self.episodes_per_update,
+            exploration=self.exploration(),
+            config=self.learner_config(),
+            decay=self.exploration_decay,
+        )
+
+    def experiment_config(self) -> ExperimentConfig:
+        return ExperimentConfig(
+            updates=self.updates,
+            base_seed=self.seed,
+            evaluation_episodes=self.evaluation_episodes,
+            safety_check=self.safe_updates,
+            step=StepRule(self.learning_rate, self.trust_region, self.momentum, self.backtracks),
+        )
+
+    def batch_episodes(self) -> int:
+        """Episodes of one update's batch (without the evaluation)."""
+        if self.estimator == "parameter_space":
+            return 2 * self.perturbation_pairs
+        return self.episodes_per_update
 
     @property
     def controller_service_prefix(self) -> str:

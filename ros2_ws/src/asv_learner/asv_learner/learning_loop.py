@@ -1,19 +1,14 @@
-"""One pass of the outer loop of Algorithm 1, ROS-free: screen the m episodes, run the core
-update (LSTD critic v, eq. lstdq_1; advantage w, eq. lstdq_2; compatible DPG step, eq.
-new_theta, projected onto the controller's box THETA_LOWER/UPPER) and return the record the
-learning history keeps.
-
-Also here, so the online node and the offline update share them: the adapters from
-VesselState / PolicySensitivity messages (duck-typed: no ROS import) to the core's
-:class:`TransitionAssembler`, the thread-safe :class:`EpisodeCollector` built on it, the
-episode seeds and the controller's exploration settings per update.
+"""What the online learner and the offline update share, ROS-free: the adapters from VesselState
+/ PolicySensitivity messages (duck-typed: no ROS import) to the core's
+:class:`TransitionAssembler`, the thread-safe :class:`EpisodeCollector` built on it (with each
+episode's safety figures), the episode seeds, the screening of an episode and its record.
 
 Episode screening (what "an episode whose transitions are incomplete" means here): an episode
-is left out of the update, with its reason in the record, when it has no done state (cut off
-by a timeout or abandoned), a missing stage cost, a transition slot without its messages
-(gap) or with a malformed message, was collected with a theta other than theta_before, or has
-no usable transition. Failed solves (solver_status != 0 or sensitivity_valid false) exclude
-only their own transition; the episode is used and J still counts their stage costs.
+is not used, with its reason in the record, when it has no done state (cut off by a timeout or
+abandoned), a missing stage cost, a transition slot without its messages (gap) or with a
+malformed message, was collected with a theta other than the one asked for, or has no usable
+transition. Failed solves (solver_status != 0 or sensitivity_valid false) exclude only their
+own transition; the episode is used and J still counts their stage costs.
 """
 
 from __future__ import annotations
@@ -21,19 +16,16 @@ from __future__ import annotations
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asv_learner.config import LearnerConfig
-from asv_learner.dpg import DpgError, DpgResult, dpg_update
-from asv_learner.lstd import LstdError
-from asv_learner.performance import episode_performance, performance_summary
+from asv_learner.performance import episode_performance
+from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_learner.transitions import Episode, ExclusionReason, TransitionAssembler
-from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER, validate_theta
 
 FloatArray = NDArray[np.float64]
 
@@ -53,25 +45,6 @@ def episode_seed(
     for the controller's exploration noise (``stream``)."""
     words = [int(base_seed), int(update_index), int(episode_index), _STREAMS[stream]]
     return int(np.random.SeedSequence(words).generate_state(1)[0] & 0x7FFFFFFF)
-
-
-def exploration_parameters(
-    config: LearnerConfig, update_index: int, base_seed: int
-) -> dict[str, Any]:
-    """Controller parameters for the episodes of update ``update_index`` (1-based).
-
-    The learner owns the schedule: std fraction = exploration_std_fraction *
-    exploration_decay**(update_index - 1) (eq. of LearnerConfig.exploration_std), pushed once
-    per update with the controller's own per-episode decay set to 1, so the noise level does
-    not depend on how many episodes the controller happens to have seen (e.g. after a restart).
-    """
-    fraction = config.exploration_std_fraction * config.exploration_decay ** (update_index - 1)
-    return {
-        "exploration.enabled": True,
-        "exploration.std_fraction": float(fraction),
-        "exploration.decay": 1.0,
-        "exploration.seed": episode_seed(base_seed, update_index, 0, "exploration"),
-    }
 
 
 # -- message adapters ------------------------------------------------------------------------
@@ -118,6 +91,32 @@ def feed_sensitivity(assembler: TransitionAssembler, msg: Any) -> None:
     )
 
 
+@dataclass
+class EpisodeSafety:
+    """Min obstacle clearance and docking steps outside S over an episode's VesselStates
+    (their ``clearance``, ``mode`` and ``in_safe_region`` fields); a repeated step counts once."""
+
+    min_clearance: float = float("inf")
+    docking_steps: int = 0
+    docking_steps_outside_s: int = 0
+    steps: set[int] = field(default_factory=set)
+
+    def add(self, msg: Any) -> None:
+        step = int(msg.step)
+        if step in self.steps:
+            return
+        self.steps.add(step)
+        self.min_clearance = min(self.min_clearance, float(msg.clearance))
+        if int(msg.mode) == 1:  # VesselState.MODE_DOCKING
+            self.docking_steps += 1
+            self.docking_steps_outside_s += int(not bool(msg.in_safe_region))
+
+    def copy(self) -> EpisodeSafety:
+        return EpisodeSafety(
+            self.min_clearance, self.docking_steps, self.docking_steps_outside_s, set(self.steps)
+        )
+
+
 class EpisodeCollector:
     """Thread-safe join of the two message streams into episodes (keyed by episode, step).
 
@@ -134,13 +133,20 @@ class EpisodeCollector:
         self._finished: dict[int, Episode] = {}
         self._theta: dict[int, tuple[int, FloatArray, int]] = {}  # episode -> (step, theta, v)
         self._policy_seen: set[int] = set()
+        self._safety: dict[int, EpisodeSafety] = {}
         self.messages: Counter[str] = Counter()
 
     def on_state(self, msg: Any) -> None:
         with self._cond:
             self.messages["states"] += 1
             feed_state(self._assembler, msg)
+            self._safety.setdefault(int(msg.episode), EpisodeSafety()).add(msg)
             self._collect()
+
+    def safety(self, episode: int) -> EpisodeSafety:
+        """The safety figures of an episode's states received so far."""
+        with self._cond:
+            return self._safety.get(episode, EpisodeSafety()).copy()
 
     def on_sensitivity(self, msg: Any) -> None:
         with self._cond:
@@ -240,6 +246,8 @@ class EpisodeCollector:
                 self._finished[e] = self._assembler.finalize(e)
             for e in [e for e in self._theta if e >= episode]:
                 del self._theta[e]
+            for e in [e for e in self._safety if e >= episode]:
+                del self._safety[e]
             self._policy_seen = {e for e in self._policy_seen if e < episode}
             return self._assembler.forget_from(episode)
 
@@ -255,6 +263,28 @@ class EpisodeCollector:
             out = list(self._finished.values()) + self._assembler.finalize_all()
             self._finished.clear()
             return sorted(out, key=lambda e: e.episode)
+
+
+def outcome_from_episode(
+    spec: EpisodeSpec, episode: Episode, safety: EpisodeSafety, wall_time: float = 0.0
+) -> EpisodeOutcome:
+    """The EpisodeOutcome of an episode joined from messages (what the ROS-free runner returns
+    for the same spec); the transitions are kept when the spec asks for them."""
+    failures = episode.count(ExclusionReason.FAILED_SOLVE)
+    return EpisodeOutcome(
+        spec=spec,
+        cost=episode_performance(episode, 1.0),
+        steps=episode.length,
+        docked=episode.terminated,
+        truncated=episode.truncated,
+        min_clearance=safety.min_clearance,
+        docking_steps_outside_s=safety.docking_steps_outside_s,
+        solver_failures=failures,
+        cost_terms={},
+        docking_steps=safety.docking_steps,
+        wall_time=wall_time,
+        episode=episode if spec.transitions else None,
+    )
 
 
 # -- screening --------------------------------------------------------------------------------
@@ -315,142 +345,15 @@ def episode_record(episode: Episode, gamma: float, excluded_reason: str = "") ->
     }
 
 
-# -- the update ------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class UpdateOutcome:
-    """The record of one update, theta after it and the core result (None if skipped)."""
-
-    record: dict[str, Any]
-    theta_after: FloatArray
-    result: DpgResult | None
-
-    @property
-    def skipped(self) -> bool:
-        return self.result is None
-
-
-def compute_update(
-    episodes: Sequence[Episode],
-    theta: ArrayLike,
-    config: LearnerConfig,
-    update_index: int,
-    *,
-    seen_thetas: Mapping[int, ArrayLike | None] | None = None,
-    extra: Mapping[str, Any] | None = None,
-) -> UpdateOutcome:
-    """Screen ``episodes`` and run one projected DPG update from theta (Algorithm 1).
-
-    ``seen_thetas``: episode -> theta of its first policy output (checked against ``theta``).
-    Episodes are processed in episode-id order, so the online and the offline update sum in
-    the same order. If no episode is usable or the core refuses, the update is skipped: theta
-    stays and the record says why (``skipped``, ``skip_reason``).
-    """
-    try:
-        theta_before = validate_theta(theta)  # inside the controller's box, finite, 14 entries
-    except ValueError as exc:
-        raise LearningError(f"theta_before: {exc}") from None
-    if not (
-        np.array_equal(config.theta_lower, THETA_LOWER)
-        and np.array_equal(config.theta_upper, THETA_UPPER)
-    ):
-        raise LearningError("the projection box must be the controller's THETA_LOWER/UPPER")
-    seen = seen_thetas or {}
-    ordered = sorted(episodes, key=lambda e: e.episode)
-    used: list[Episode] = []
-    records = []
-    slots: Counter[str] = Counter()
-    for e in ordered:
-        reason = screen_episode(e, seen.get(e.episode), theta_before)
-        records.append(episode_record(e, config.gamma, reason))
-        if reason:
-            slots["episode_excluded"] += len(e.transitions)
-            slots.update(_slot_reasons(e))
-        else:
-            used.append(e)
-            slots.update(_slot_reasons(e))
-    summary = performance_summary(used, config.gamma)
-    record: dict[str, Any] = {
-        "update_index": int(update_index),
-        "episodes": records,
-        "episodes_used": len(used),
-        "episodes_excluded": [
-            {"episode": r["episode"], "reason": r["excluded_reason"]}
-            for r in records
-            if not r["used"]
-        ],
-        "J": [r["J"] for r in records if r["used"]],
-        "J_mean": summary.mean,
-        "J_std": summary.std,
-        "transitions_used": sum(len(e.transitions) for e in used),
-        "transitions_excluded": int(sum(slots.values())),
-        "transitions_excluded_by_reason": dict(slots),
-        "theta_before": theta_before.tolist(),
-        "learning_rate": float(config.learning_rate),
-        "theta_versions": sorted(set().union(*(e.theta_versions for e in ordered))),
-        "skipped": False,
-        "skip_reason": "",
-        **dict(extra or {}),
-    }
-    try:
-        if not used:
-            raise LearningError("no usable episode in the batch")
-        result = dpg_update(used, theta_before, config)
-    except (LearningError, DpgError, LstdError) as exc:
-        record.update(
-            skipped=True, skip_reason=str(exc), theta_after=theta_before.tolist(), gradient=[]
-        )
-        record["gradient_norm"] = float("nan")
-        return UpdateOutcome(record, theta_before, None)
-    theta_after = validate_theta(result.theta_after)  # eq. update theta, projected
-    record.update(result.to_dict())
-    record["critic_conditions"] = list(result.critic.condition_numbers)
-    record["advantage_conditions"] = list(result.advantage.condition_numbers)
-    return UpdateOutcome(record, theta_after, result)
-
-
-def update_from_messages(
-    states: Iterable[Any],
-    sensitivities: Iterable[Any],
-    config: LearnerConfig,
-    theta: ArrayLike | None = None,
-    update_index: int = 1,
-) -> UpdateOutcome:
-    """The update from the VesselState and PolicySensitivity messages of a batch of episodes
-    (e.g. recorded): the same joins and the same screening as online. ``theta`` None: the
-    theta of the first policy output (lowest episode, then step)."""
-    collector = EpisodeCollector(bootstrap_truncated=config.bootstrap_truncated, max_pending=10**6)
-    for msg in states:
-        collector.on_state(msg)
-    for msg in sensitivities:
-        collector.on_sensitivity(msg)
-    episodes = collector.finalize_all()
-    seen = {e.episode: collector.first_theta(e.episode) for e in episodes}
-    if theta is None:
-        first = next((seen[e.episode] for e in episodes if seen[e.episode] is not None), None)
-        if first is None:
-            raise LearningError("no PolicySensitivity message: theta unknown")
-        theta = first
-    return compute_update(
-        episodes,
-        theta,
-        config,
-        update_index,
-        seen_thetas=seen,
-        extra={"messages": collector.counters},
-    )
-
-
 __all__ = [
     "EpisodeCollector",
+    "EpisodeSafety",
     "LearningError",
-    "UpdateOutcome",
-    "compute_update",
     "episode_record",
     "episode_seed",
-    "exploration_parameters",
+    "outcome_from_episode",
     "feed_sensitivity",
     "feed_state",
     "policy_ok",
     "screen_episode",
-    "update_from_messages",
 ]

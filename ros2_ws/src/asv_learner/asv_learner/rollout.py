@@ -11,8 +11,10 @@ episodes over ROS.
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import os
+import signal
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -74,8 +76,8 @@ class EpisodeOutcome:
 
     @property
     def singularity_cost(self) -> float:
-        """Sum of xi over the episode."""
-        return self.cost_terms["singularity"]
+        """Sum of xi over the episode (NaN where the terms are unknown, e.g. over ROS)."""
+        return self.cost_terms.get("singularity", float("nan"))
 
     @property
     def safe(self) -> bool:
@@ -227,8 +229,18 @@ class ClosedLoopRunner:
 _WORKER: ClosedLoopRunner | None = None
 
 
+def _die_with_parent() -> None:
+    """Linux: the worker gets SIGTERM when the process that spawned it dies (no orphans)."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def _init_worker(setup: RolloutSetup) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _die_with_parent()
     global _WORKER
     _WORKER = ClosedLoopRunner(setup)
 

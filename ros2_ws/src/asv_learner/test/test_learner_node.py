@@ -77,8 +77,13 @@ def stack(ctx, scenario_file):
 
 
 def learner(ctx, checkpoint, **params) -> LearnerNode:
+    # episodes of 12 steps never dock: the safety evaluation would reject every step, so it
+    # is off here (test_learner__unsafe_steps_are_rejected checks it)
     values = {
+        "perturbation_pairs": 1,
         "episodes_per_update": 2,
+        "evaluation_episodes": 1,
+        "safe_updates": False,
         "updates": 2,
         "checkpoint_path": str(checkpoint),
         "seed": 5,
@@ -92,6 +97,13 @@ def learner(ctx, checkpoint, **params) -> LearnerNode:
 
 def controller_theta(ctrl: MpcControllerNode) -> np.ndarray:
     return np.concatenate([np.asarray(ctrl.get_parameter(n).value) for n in THETA.slices()])
+
+
+def _policies_by_episode(listener: Listener) -> dict[int, list[PolicySensitivity]]:
+    with listener.lock:
+        policies = list(listener.policies)
+    episodes = sorted({m.episode for m in policies})
+    return {e: [m for m in policies if m.episode == e] for e in episodes}
 
 
 def test_learner__two_updates_change_theta_through_the_parameter_service(
@@ -112,48 +124,108 @@ def test_learner__two_updates_change_theta_through_the_parameter_service(
     np.testing.assert_array_equal(ups[0].theta_before, THETA_0)
     np.testing.assert_array_equal(ups[1].theta_before, ups[0].theta_after)
     for m in ups:
-        assert m.episodes == 2 and len(m.episode_costs) == 2
+        assert m.estimator == "parameter_space" and m.safety == "off" and m.step_scale == 1.0
+        assert m.episodes == 2 and len(m.episode_costs) == 2  # one antithetic pair
         assert np.isfinite(m.j_estimate) and m.j_estimate == pytest.approx(np.mean(m.episode_costs))
         assert m.gradient_norm > 0 and m.gradient_norm == pytest.approx(np.linalg.norm(m.gradient))
         assert not np.array_equal(m.theta_after, m.theta_before)
-        assert m.transitions_used + m.transitions_excluded == 2 * STEP_CAP
+        assert len(m.evaluation_costs) == 1 and m.evaluation_j == m.evaluation_costs[0]
+        assert np.isfinite(m.evaluation_min_clearance)
     final = np.asarray(ups[1].theta_after)
     # the controller holds theta_after, as a parameter and in its policy
     np.testing.assert_array_equal(controller_theta(ctrl), final)
     np.testing.assert_array_equal(ctrl.policy.theta, final)
-    # the policy messages show theta and its version change between the batches
-    with listener.lock:
-        policies = list(listener.policies)
-    episodes = sorted({m.episode for m in policies})
-    assert len(episodes) == 5  # 2 x 2 training episodes + the final-policy episode
-    by_episode = {e: [m for m in policies if m.episode == e] for e in episodes}
-    versions = [{m.theta_version for m in by_episode[e]} for e in episodes]
-    assert all(len(v) == 1 for v in versions)
-    v = [next(iter(s)) for s in versions]
-    assert v[0] == v[1] < v[2] == v[3] < v[4]
-    np.testing.assert_array_equal(by_episode[episodes[2]][0].theta, ups[0].theta_after)
-    np.testing.assert_array_equal(by_episode[episodes[4]][0].theta, final)
-    # exploration during learning, none in the final-policy episode
-    assert any(m.policy_action != m.applied_action for m in by_episode[episodes[0]])
-    assert all(np.array_equal(m.policy_action, m.applied_action) for m in by_episode[episodes[4]])
+    # initial evaluation, then per update a pair (theta +- sigma delta) and the evaluation of
+    # theta_after, then the final policy's episode: 1 + 2 x 3 + 1 episodes, one theta each
+    by_episode = _policies_by_episode(listener)
+    episodes = list(by_episode)
+    assert len(episodes) == 8
+    thetas = [np.asarray(by_episode[e][0].theta) for e in episodes]
+    assert all(len({m.theta_version for m in by_episode[e]}) == 1 for e in episodes)
+    np.testing.assert_array_equal(thetas[0], THETA_0)
+    np.testing.assert_allclose((thetas[1] + thetas[2]) / 2, THETA_0, rtol=1e-12, atol=1e-15)
+    assert not np.array_equal(thetas[1], thetas[2])
+    np.testing.assert_array_equal(thetas[3], ups[0].theta_after)
+    np.testing.assert_array_equal(thetas[6], final)
+    np.testing.assert_array_equal(thetas[7], final)
+    # no action noise in any episode (parameter-space exploration)
+    assert all(
+        np.array_equal(m.policy_action, m.applied_action) for e in episodes for m in by_episode[e]
+    )
     # nothing lost or repeated on the way
     counts = node.collector.counters
     assert counts["gaps"] == 0 and counts["duplicates"] == 0 and counts["late"] == 0
-    assert counts["invalid"] == 0 and counts["transitions"] == 5 * STEP_CAP
+    assert counts["invalid"] == 0 and counts["transitions"] == 8 * STEP_CAP
     # checkpoint and progress reports
     ckpt = load_checkpoint(tmp_path / "ckpt.json")
     assert ckpt.update_index == 2 and len(ckpt.history) == 2
     np.testing.assert_array_equal(ckpt.theta, final)
     assert ckpt.metadata["final_evaluation"]["length"] == STEP_CAP
+    assert ckpt.metadata["initial_evaluation"]["J_mean"] == pytest.approx(node.learning_curve()[0])
+    assert node.learning_curve()[1:] == [m.evaluation_j for m in ups]
     with listener.lock:
         phases = [s["phase"] for s in listener.status]
     assert wait_until(lambda: listener.status and listener.status[-1]["phase"] == "done", 5.0)
     assert {"waiting", "collecting", "updating", "evaluating", "done"} <= set(phases)
     print(
-        f"\nlearner run: {wall:.1f} s for 5 episodes of {STEP_CAP} steps; "
+        f"\nlearner run: {wall:.1f} s for 8 episodes of {STEP_CAP} steps; "
         f"|grad| {[round(m.gradient_norm, 3) for m in ups]}; "
         f"|theta - theta_0| {np.linalg.norm(final - THETA_0):.4g}"
     )
+
+
+def test_learner__lstd_dpg_explores_and_updates(
+    ros_context, spin, wait_until, scenario_file, tmp_path
+):
+    sim, ctrl = stack(ros_context, scenario_file)
+    listener = Listener(ros_context)
+    spin(sim, ctrl, listener)
+    node = learner(
+        ros_context,
+        tmp_path / "ckpt.json",
+        estimator="lstd_dpg",
+        updates=1,
+        final_evaluation=False,
+        exploration_correlation_time=5.0,
+    )
+    spin(node)
+    assert wait_until(node.finished.is_set, timeout=RUN_TIMEOUT), node.status
+    assert node.exit_code == 0 and node.error is None, node.error
+    assert wait_until(lambda: len(listener.updates) == 1, timeout=5.0)
+    (m,) = listener.updates
+    assert m.estimator == "lstd_dpg" and m.episodes == 2
+    assert m.transitions_used == 2 * STEP_CAP and np.isfinite(m.critic_w_condition)
+    assert not np.array_equal(m.theta_after, m.theta_before)
+    by_episode = _policies_by_episode(listener)
+    episodes = list(by_episode)
+    assert len(episodes) == 4  # initial evaluation, 2 exploring episodes, evaluation
+    explored = [any(x.policy_action != x.applied_action for x in by_episode[e]) for e in episodes]
+    assert explored == [False, True, True, False]
+    # the controller's exploration noise follows the learner's settings
+    assert ctrl.config.exploration.correlation_time == 5.0
+    assert ctrl.config.exploration.enabled is False  # switched off for the evaluation
+
+
+def test_learner__unsafe_steps_are_rejected_and_theta_kept(
+    ros_context, spin, wait_until, scenario_file, tmp_path
+):
+    """12-step episodes never dock: every candidate fails the safety evaluation."""
+    sim, ctrl = stack(ros_context, scenario_file)
+    listener = Listener(ros_context)
+    spin(sim, ctrl, listener)
+    node = learner(ros_context, tmp_path / "ckpt.json", safe_updates=True, updates=1, backtracks=1)
+    spin(node)
+    assert wait_until(node.finished.is_set, timeout=RUN_TIMEOUT), node.status
+    assert node.exit_code == 0 and node.error is None, node.error
+    assert wait_until(lambda: len(listener.updates) == 1, timeout=5.0)
+    (m,) = listener.updates
+    assert m.step_scale == 0.0 and m.safety.startswith("rejected")
+    assert "not docked" in m.safety and "x0.5" in m.safety  # the halved step was tried too
+    np.testing.assert_array_equal(m.theta_after, THETA_0)
+    np.testing.assert_array_equal(controller_theta(ctrl), THETA_0)
+    assert len(m.evaluation_costs) == 0 and np.isnan(m.evaluation_j)
+    # initial evaluation, the pair, the full and the halved candidate, the final episode
+    assert len(_policies_by_episode(listener)) == 6
 
 
 def test_learner__restart_resumes_from_the_checkpoint_with_the_same_theta(
@@ -190,10 +262,15 @@ def test_learner__restart_resumes_from_the_checkpoint_with_the_same_theta(
     resumed = max(listener.updates, key=lambda m: m.update_index)
     assert resumed.update_index == 2
     np.testing.assert_array_equal(resumed.theta_before, theta_1)
-    with listener.lock:
-        policies = list(listener.policies)
-    assert len({m.episode for m in policies}) == 2
-    assert all(np.array_equal(m.theta, theta_1) for m in policies)  # pushed before episode 1
+    by_episode = _policies_by_episode(listener)
+    assert len(by_episode) == 3  # the pair and the evaluation; no second initial evaluation
+    first = [np.asarray(m.theta) for m in next(iter(by_episode.values()))]
+    np.testing.assert_allclose(  # the pair is centred on theta_1: pushed before episode 1
+        (first[0] + np.asarray(list(by_episode.values())[1][0].theta)) / 2,
+        theta_1,
+        rtol=1e-12,
+        atol=1e-15,
+    )
     done = load_checkpoint(path)
     assert done.update_index == 2 and len(done.history) == 2
     assert done.history[0] == saved.history[0]

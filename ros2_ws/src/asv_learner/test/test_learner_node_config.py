@@ -10,22 +10,32 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from asv_learner.config import LearnerConfig
+from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
 from asv_learner.learner_node_config import LearnerNodeConfig, load_node_config
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 from asv_sim.config_io import ConfigError
 from asv_sim.ros_params import ConfigParameters
 
 
-def test_defaults__mirror_the_core_except_the_documented_relative_cap() -> None:
-    node = LearnerNodeConfig().learner_config()
+def test_defaults__the_critic_mirrors_the_core_and_the_estimators_are_built() -> None:
+    cfg = LearnerNodeConfig()
+    node = cfg.learner_config()
     core = LearnerConfig()
-    assert node.max_relative_change == 0.1 and core.max_relative_change is None
-    assert dataclasses.replace(node, max_relative_change=None) == core
+    assert dataclasses.replace(node, checkpoint_path=core.checkpoint_path) == core
     assert node.theta_lower == tuple(THETA_LOWER) and node.theta_upper == tuple(THETA_UPPER)
-    paper = LearnerNodeConfig(max_relative_change=0.0, trust_region=0.0).learner_config()
-    assert paper.max_relative_change is None and paper.trust_region is None
-    capped = LearnerNodeConfig(trust_region=0.5, averaging="per_episode").learner_config()
-    assert capped.trust_region == 0.5 and capped.averaging.value == "per_episode"
+    est = cfg.make_estimator()
+    assert isinstance(est, ParameterSpaceEstimator)
+    assert (est.pairs, est.sigma) == (cfg.perturbation_pairs, cfg.perturbation_sigma)
+    assert cfg.batch_episodes() == 2 * cfg.perturbation_pairs
+    lstd = LearnerNodeConfig(estimator="lstd_dpg", averaging="per_episode", exploration_decay=0.5)
+    est = lstd.make_estimator()
+    assert isinstance(est, LstdDpgEstimator) and est.episodes == lstd.episodes_per_update
+    assert est.config.averaging.value == "per_episode" and est.decay == 0.5
+    assert est.exploration.enabled and est.exploration.space == "physical"
+    assert lstd.batch_episodes() == lstd.episodes_per_update
+    exp = cfg.experiment_config()
+    assert exp.step.learning_rate == cfg.learning_rate and exp.step.trust_region == cfg.trust_region
+    assert exp.safety_check and exp.evaluation_episodes == cfg.evaluation_episodes
 
 
 @pytest.mark.parametrize(
@@ -33,7 +43,11 @@ def test_defaults__mirror_the_core_except_the_documented_relative_cap() -> None:
     [
         ("learning_rate", 0.0),
         ("exploration_decay", 1.5),
-        ("trust_region", -1.0),
+        ("trust_region", 0.0),
+        ("momentum", 1.0),
+        ("perturbation_sigma", 0.0),
+        ("estimator", "spsa"),
+        ("exploration_space", "polar"),
         ("state_scale", (1.0, 2.0)),
         ("episode_timeout", 0.0),
         ("service_retries", 0),

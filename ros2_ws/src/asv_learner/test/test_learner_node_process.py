@@ -17,8 +17,10 @@ from asv_sim.simulator_node import SimulatorNode
 
 
 def learner_args(checkpoint, updates: int) -> list[str]:
-    params = {
-        "episodes_per_update": 1,
+    params = {  # 12-step episodes never dock: the safety check would reject every step
+        "perturbation_pairs": 1,
+        "evaluation_episodes": 1,
+        "safe_updates": False,
         "updates": updates,
         "checkpoint_path": str(checkpoint),
         "final_evaluation": False,

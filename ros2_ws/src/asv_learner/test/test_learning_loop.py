@@ -1,4 +1,5 @@
-"""learning_loop on real closed-loop transitions (ROS-free MPC + simulator, short episodes)."""
+"""learning_loop on real closed-loop transitions (ROS-free MPC + simulator, short episodes):
+the collector's joins, screening and safety figures, and the LSTD-DPG estimate from them."""
 
 from __future__ import annotations
 
@@ -13,19 +14,20 @@ import pytest  # noqa: E402
 
 from asv_learner.config import LearnerConfig  # noqa: E402
 from asv_learner.dpg import dpg_update  # noqa: E402
-from asv_learner.learner_node_config import LearnerNodeConfig  # noqa: E402
+from asv_learner.estimators import LstdDpgEstimator  # noqa: E402
 from asv_learner.learning_loop import (  # noqa: E402
     EpisodeCollector,
-    compute_update,
+    episode_record,
     episode_seed,
-    exploration_parameters,
-    update_from_messages,
+    outcome_from_episode,
+    screen_episode,
 )
+from asv_learner.rollout import EpisodeSpec  # noqa: E402
 from asv_learner.transitions import EpisodeBuilder, Transition  # noqa: E402
 from asv_mpc_controller.exploration import ExplorationConfig  # noqa: E402
 from asv_mpc_controller.mpc_config import load_mpc_config  # noqa: E402
 from asv_mpc_controller.policy import MpcPolicy  # noqa: E402
-from asv_mpc_controller.theta import THETA, THETA_0, THETA_LOWER, THETA_UPPER  # noqa: E402
+from asv_mpc_controller.theta import THETA_0, THETA_SCALE  # noqa: E402
 from asv_sim.scenario import Scenario, load_scenario_config  # noqa: E402
 from asv_sim.simulator import Simulator  # noqa: E402
 from asv_sim.vessel import load_vessel  # noqa: E402
@@ -75,6 +77,9 @@ def _state(st, cost: float, done: bool, terminated: bool) -> SimpleNamespace:
         done=done,
         terminated=terminated,
         truncated=done and not terminated,
+        mode=int(st.mode),
+        clearance=1.5 - 0.01 * st.step,
+        in_safe_region=True,
     )
 
 
@@ -100,29 +105,33 @@ def loop() -> dict:
     return run_closed_loop(EPISODES, STEP_CAP)
 
 
-def plain_config(**overrides) -> LearnerConfig:
-    """The node's core config with no step limits (the plain projected step)."""
-    node = LearnerNodeConfig(
-        episodes_per_update=EPISODES, updates=1, trust_region=0.0, max_relative_change=0.0
-    )
-    return dataclasses.replace(node.learner_config(), **overrides)
+def collect(states, policies) -> tuple[EpisodeCollector, list]:
+    collector = EpisodeCollector(max_pending=10**6)
+    for msg in states:
+        collector.on_state(msg)
+    for msg in policies:
+        collector.on_sensitivity(msg)
+    return collector, collector.finalize_all()
 
 
-def test_update__moves_theta_by_minus_alpha_gradient_and_records_the_batch(loop) -> None:
-    cfg = plain_config(learning_rate=1e-3)
-    out = update_from_messages(loop["states"], loop["policies"], cfg, update_index=1)
-    rec = out.record
-    assert not out.skipped and rec["skip_reason"] == ""
-    assert np.array_equal(rec["theta_before"], THETA_0)  # theta of the first message
-    gradient = np.array(rec["gradient"])
-    assert gradient.shape == (THETA.size,) and np.all(np.isfinite(gradient))
-    assert rec["gradient_norm"] == pytest.approx(np.linalg.norm(gradient), rel=1e-12)
-    assert rec["gradient_norm"] > 0.0
-    expected = np.clip(THETA_0 - 1e-3 * gradient, THETA_LOWER, THETA_UPPER)  # eq. update theta
-    np.testing.assert_allclose(out.theta_after, expected, rtol=1e-15, atol=0.0)
-    assert rec["theta_after"] == out.theta_after.tolist()
-    assert not np.array_equal(out.theta_after, THETA_0)
-    # the same update straight from the core on episodes built independently
+def test_lstd_dpg__estimate_from_messages_equals_the_core_on_independent_episodes(loop) -> None:
+    collector, episodes = collect(loop["states"], loop["policies"])
+    assert [screen_episode(e, collector.first_theta(e.episode), THETA_0) for e in episodes] == [
+        "",
+        "",
+    ]
+    specs = [EpisodeSpec(tuple(THETA_0), 0, transitions=True) for _ in episodes]
+    outcomes = [
+        outcome_from_episode(s, e, collector.safety(e.episode))
+        for s, e in zip(specs, episodes, strict=True)
+    ]
+    np.testing.assert_allclose([o.cost for o in outcomes], loop["J"], rtol=1e-12)
+    for o in outcomes:
+        assert o.steps == STEP_CAP and o.truncated and not o.docked and not o.safe
+        assert o.min_clearance == pytest.approx(1.5 - 0.01 * STEP_CAP)  # the states' minimum
+    cfg = LearnerConfig(episodes_per_update=EPISODES, updates=1)
+    est = LstdDpgEstimator(episodes=EPISODES, config=cfg).estimate(THETA_0, specs, outcomes)
+    # the same gradient straight from the core on episodes built independently
     builders = {}
     for p in loop["policies"]:
         nxt = next(s for s in loop["states"] if (s.episode, s.step) == (p.episode, p.step + 1))
@@ -143,77 +152,39 @@ def test_update__moves_theta_by_minus_alpha_gradient_and_records_the_batch(loop)
                 theta_version=p.theta_version,
             )
         )
-    episodes = [b.build(terminated=False, truncated=True) for _, b in sorted(builders.items())]
-    core = dpg_update(episodes, THETA_0, cfg)
-    np.testing.assert_array_equal(core.gradient, gradient)
-    # what the record says about the batch
-    assert rec["update_index"] == 1 and rec["learning_rate"] == 1e-3
-    assert rec["episodes_used"] == EPISODES and rec["episodes_excluded"] == []
-    np.testing.assert_allclose(rec["J"], loop["J"], rtol=1e-12)
-    assert rec["J_mean"] == pytest.approx(np.mean(loop["J"]), rel=1e-12)
-    for e in rec["episodes"]:
-        assert e["length"] == STEP_CAP and e["truncated"] and not e["terminated"]
-        assert e["theta_versions"] == [0] and e["used"]
-    n_ok = sum(p.solver_status == 0 and p.sensitivity_valid for p in loop["policies"])
-    assert rec["transitions_used"] == n_ok
-    assert rec["transitions_used"] + rec["transitions_excluded"] == EPISODES * STEP_CAP
-    assert rec["critic_condition"] >= 1.0 and np.isfinite(rec["critic_condition"])
-    assert rec["advantage_condition"] >= 1.0
-    assert rec["theta_versions"] == [0]
-    assert rec["messages"]["gaps"] == 0 and rec["messages"]["duplicates"] == 0
-
-
-def test_update__projection_and_limits_keep_theta_in_the_controller_box(loop) -> None:
-    g = THETA.slices()["theta_g"]
-    theta = THETA_0.copy()
-    theta[g] = THETA_UPPER[g]  # at theta_g's upper bound
-    policies = [SimpleNamespace(**{**vars(p), "theta": list(theta)}) for p in loop["policies"]]
-    big = update_from_messages(loop["states"], policies, plain_config(learning_rate=10.0))
-    after = big.theta_after
-    assert np.all(after >= THETA_LOWER) and np.all(after <= THETA_UPPER)
-    assert big.record["projected"], "a step of alpha = 10 must hit a bound"
-    proposed = theta - 10.0 * np.array(big.record["gradient"])
-    np.testing.assert_array_equal(after, np.clip(proposed, THETA_LOWER, THETA_UPPER))
-    capped = update_from_messages(
-        loop["states"], policies, plain_config(learning_rate=10.0, trust_region=0.05)
+    built = [b.build(terminated=False, truncated=True) for _, b in sorted(builders.items())]
+    core = dpg_update(built, THETA_0, cfg)
+    np.testing.assert_allclose(est.gradient, core.gradient * THETA_SCALE, rtol=1e-12, atol=0)
+    assert np.linalg.norm(est.gradient) > 0
+    assert est.details["critic_condition"] >= 1.0 and est.details["advantage_condition"] >= 1.0
+    rec = episode_record(episodes[0], 1.0)
+    assert rec["used"] and rec["theta_versions"] == [0] and rec["length"] == STEP_CAP
+    n_ok = sum(
+        p.solver_status == 0 and p.sensitivity_valid
+        for p in loop["policies"]
+        if p.episode == episodes[0].episode
     )
-    assert capped.record["trust_region_active"]
-    assert np.linalg.norm(capped.theta_after - theta) <= 0.05 + 1e-12
+    assert rec["transitions"] == n_ok
+    assert collector.counters["gaps"] == 0 and collector.counters["duplicates"] == 0
 
 
-def test_update__failed_solve_gap_and_foreign_theta_are_excluded_and_reported(loop) -> None:
-    cfg = plain_config()
+def test_screening__failed_solve_gap_and_foreign_theta(loop) -> None:
     policies = list(loop["policies"])
     states = list(loop["states"])
     failed = policies[3]  # episode 1: a failed solve excludes only its transition
     policies[3] = SimpleNamespace(**{**vars(failed), "solver_status": 1})
     ep2 = [s for s in states if s.episode == states[-1].episode]
     states.remove(ep2[5])  # episode 2: a lost state -> the episode is incomplete
-    out = update_from_messages(states, policies, cfg)
-    rec = out.record
-    first, second = rec["episodes"]
-    assert first["used"] and first["slots_excluded"] == {"failed_solve": 1}
-    assert not second["used"] and "incomplete" in second["excluded_reason"]
-    assert rec["episodes_excluded"] == [{"episode": second["episode"], "reason": ANY_REASON}]
-    assert rec["transitions_used"] == STEP_CAP - 1
-    by_reason = rec["transitions_excluded_by_reason"]
-    assert by_reason["failed_solve"] == 1 and by_reason["gap"] == 2  # slots 4 and 5 lost s_5
-    assert rec["messages"]["gaps"] == 1
-    assert rec["J"] == [first["J"]]
-    # a batch collected with another theta is refused episode by episode: update skipped
-    foreign = [SimpleNamespace(**{**vars(p), "theta": list(THETA_0 * 1.01)}) for p in policies]
-    skipped = update_from_messages(states, foreign, cfg, theta=THETA_0)
-    assert skipped.skipped and "no usable episode" in skipped.record["skip_reason"]
-    assert all("theta other" in e["reason"] for e in skipped.record["episodes_excluded"][:1])
-    np.testing.assert_array_equal(skipped.theta_after, THETA_0)
-
-
-class _AnyReason:
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, str) and other.startswith("incomplete")
-
-
-ANY_REASON = _AnyReason()
+    collector, (first, second) = collect(states, policies)
+    r1 = episode_record(first, 1.0, screen_episode(first, collector.first_theta(1), THETA_0))
+    assert r1["used"] and r1["slots_excluded"] == {"failed_solve": 1}
+    assert r1["transitions"] == STEP_CAP - 1
+    reason = screen_episode(second, collector.first_theta(second.episode), THETA_0)
+    assert reason.startswith("incomplete")
+    assert collector.counters["gaps"] == 1
+    assert outcome_from_episode(EpisodeSpec((), 0), first, collector.safety(1)).solver_failures == 1
+    # an episode collected with another theta than the one asked for is not used
+    assert "theta other" in screen_episode(first, THETA_0 * 1.01, THETA_0)
 
 
 def test_collector__duplicates_and_out_of_order_are_counted_not_used(loop) -> None:
@@ -222,26 +193,24 @@ def test_collector__duplicates_and_out_of_order_are_counted_not_used(loop) -> No
     policies = [p for p in loop["policies"] if p.episode == states[0].episode]
     for msg in reversed(states):  # out of order
         collector.on_state(msg)
+    collector.on_state(states[4])  # a repeated state counts once in the safety figures
     for msg in policies[:2] + policies:  # two duplicates (before the episode completes)
         collector.on_sensitivity(msg)
     collector.on_sensitivity(policies[0])  # after it completed: late
     (episode,) = collector.finalize_all()
     counts = collector.counters
-    assert counts["duplicates"] == 2 and counts["out_of_order"] == STEP_CAP
+    assert counts["duplicates"] == 3 and counts["out_of_order"] == STEP_CAP
     assert counts["late"] == 1 and counts["gaps"] == 0 and episode.finished
-    same = compute_update([episode], THETA_0, plain_config(), 1)
-    assert same.record["episodes"][0]["duplicates"] == 2
-    assert same.record["transitions_used"] == len(episode.transitions)
+    rec = episode_record(episode, 1.0)
+    assert rec["duplicates"] == 3 and rec["transitions"] == len(episode.transitions)
+    assert len(collector.safety(episode.episode).steps) == STEP_CAP + 1
 
 
-def test_seeds_and_exploration_schedule() -> None:
+def test_seeds__streams_are_distinct_and_reproducible() -> None:
     seeds = {episode_seed(7, u, i) for u in range(1, 4) for i in range(5)}
     assert len(seeds) == 15 and all(0 <= s < 2**31 for s in seeds)
     assert episode_seed(7, 1, 0) == episode_seed(7, 1, 0)
-    assert episode_seed(7, 1, 0, "evaluation") != episode_seed(7, 1, 0)
-    cfg = dataclasses.replace(plain_config(), exploration_std_fraction=0.1, exploration_decay=0.5)
-    first, third = exploration_parameters(cfg, 1, 0), exploration_parameters(cfg, 3, 0)
-    assert first["exploration.enabled"] and first["exploration.decay"] == 1.0
-    assert first["exploration.std_fraction"] == pytest.approx(0.1)
-    assert third["exploration.std_fraction"] == pytest.approx(0.025)
-    assert first["exploration.seed"] != third["exploration.seed"]
+    streams = {
+        episode_seed(7, 1, 0, s) for s in ("training", "evaluation", "exploration", "heldout")
+    }
+    assert len(streams) == 4

@@ -22,8 +22,17 @@ from asv_sim.config_io import ConfigError
 from asv_sim.simulator_node import SimulatorNode
 
 STEP_CAP = 12
-# the learner's parameters of the online run, also given to the offline CLI
-PARAMS = {"episodes_per_update": 2, "updates": 1, "seed": 11, "learning_rate": 2e-3}
+# the learner's parameters of the online run, also given to the offline CLI (12-step episodes
+# never dock: the safety check is off, see test_learner_node)
+PARAMS = {
+    "episodes_per_update": 2,
+    "perturbation_pairs": 2,
+    "evaluation_episodes": 1,
+    "safe_updates": False,
+    "updates": 1,
+    "seed": 11,
+    "learning_rate": 2e-5,
+}
 
 
 def relative_error(a, b) -> float:
@@ -31,9 +40,11 @@ def relative_error(a, b) -> float:
     return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300)))
 
 
+@pytest.mark.parametrize("estimator", ["parameter_space", "lstd_dpg"])
 def test_offline__recorded_episodes_give_the_online_update(
-    ros_context, spin, wait_until, subprocess_env, tmp_path
+    estimator, ros_context, spin, wait_until, subprocess_env, tmp_path
 ):
+    params = {**PARAMS, "estimator": estimator}
     scenario = tmp_path / "scenario.yaml"
     scenario.write_text(yaml.safe_dump({"step_cap": STEP_CAP}))
     files = [Parameter("scenario_file", value=str(scenario))]
@@ -56,7 +67,7 @@ def test_offline__recorded_episodes_give_the_online_update(
             Parameter("checkpoint_path", value=str(ckpt)),
             Parameter("final_evaluation", value=False),
             Parameter("discovery_settle", value=0.5),
-            *(Parameter(k, value=v) for k, v in PARAMS.items()),
+            *(Parameter(k, value=v) for k, v in params.items()),
         ],
     )
     spin(learner)
@@ -65,25 +76,29 @@ def test_offline__recorded_episodes_give_the_online_update(
     online = load_checkpoint(ckpt).history[0]
     time.sleep(0.3)  # the last messages reach the recorder
     recorder.close()
-    episodes = sorted(run_dir.glob("episode_*.mcap"))
-    assert len(episodes) == 2, list(run_dir.iterdir())
+    # the update's batch: its episodes other than the evaluations, in episode order
+    batch = [e["episode"] for e in online["episodes"] if "evaluation" not in e["tag"]]
+    assert len(batch) == 4 if estimator == "parameter_space" else 2
+    episodes = [run_dir / f"episode_{e:04d}.mcap" for e in batch]
+    assert all(f.exists() for f in episodes), list(run_dir.iterdir())
 
-    config = LearnerNodeConfig(**PARAMS)
+    config = LearnerNodeConfig(**params)
     offline = offline_update(episodes, config)
     rec = offline.record
-    assert not offline.skipped and rec["episodes_used"] == 2
-    np.testing.assert_array_equal(rec["theta_before"], THETA_0)
+    assert rec["episodes_used"] == len(batch) and rec["estimator"] == estimator
+    np.testing.assert_allclose(rec["theta_before"], THETA_0, rtol=1e-12, atol=1e-15)
+    assert relative_error(rec["gradient_z"], online["gradient_z"]) <= 1e-9
+    assert relative_error(rec["proposed_step_z"], online["proposed_step_z"]) <= 1e-9
+    # safety off: the online update took the proposed step
     assert relative_error(offline.theta_after, online["theta_after"]) <= 1e-9
-    assert relative_error(rec["gradient"], online["gradient"]) <= 1e-9
     assert rec["J"] == pytest.approx(online["J"], rel=1e-12)
-    assert rec["transitions_used"] == online["transitions_used"]
     assert not np.array_equal(offline.theta_after, THETA_0)
 
     # the CLI on the same files, with the parameters as a ROS params file
-    params = tmp_path / "learner.yaml"
-    params.write_text(yaml.safe_dump({"asv_learner": {"ros__parameters": PARAMS}}))
+    params_file = tmp_path / "learner.yaml"
+    params_file.write_text(yaml.safe_dump({"asv_learner": {"ros__parameters": params}}))
     out = subprocess.run(
-        [sys.executable, "-m", "asv_learner.offline", "--config", str(params)]
+        [sys.executable, "-m", "asv_learner.offline", "--config", str(params_file)]
         + ["--theta-from-first-message", *map(str, episodes)],
         env=subprocess_env(),
         capture_output=True,

@@ -95,6 +95,7 @@ class MpcSolver:
         # the warm start: the last good solution and the steps since it (see `warm_start`)
         self._last_good: MpcSolution | None = None
         self._steps_since_good = 0
+        self.previous_input: np.ndarray | None = None
 
     def _compile(self, problem: dict) -> object:
         from asv_mpc_controller.codegen import compiled_nlp
@@ -148,9 +149,15 @@ class MpcSolver:
 
     # --- warm start -----------------------------------------------------------------------
     def reset(self) -> None:
-        """Forget the warm start (new episode)."""
+        """Forget the warm start and the previous input (new episode)."""
         self._last_good = None
         self._steps_since_good = 0
+        self.previous_input = None
+
+    def note_applied(self, action: np.ndarray) -> None:
+        """The action applied after this step's solve: u_prev of the next solve's
+        input-rate term (scaled NLP units)."""
+        self.previous_input = self.action_to_variables(action)
 
     def warm_start(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """The primal-dual guess of the next solve: the last good solution shifted once per step
@@ -220,7 +227,7 @@ class MpcSolver:
         guess: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> MpcSolution:
         lay = self.nlp.layout
-        p = self.nlp.parameters(theta, state, reference)
+        p = self.nlp.parameters(theta, state, reference, self.previous_input)
         args = {
             "p": p,
             "lbx": self.nlp.lbw,
@@ -341,7 +348,7 @@ class MpcSolver:
             w=np.full(lay.n_w, np.nan),
             lam_g=np.full(lay.n_g, np.nan),
             lam_w=np.full(lay.n_w, np.nan),
-            p=self.nlp.parameters(theta, state, reference),
+            p=self.nlp.parameters(theta, state, reference, self.previous_input),
             cost=np.nan,
             finite=False,
         )

@@ -74,6 +74,9 @@ class MpcConfig:
     # 2-D null space that the paper's cost fixes only through xi; this tiny term makes it
     # well-posed (measured: IPOPT iterations median 35 -> 17 on the same closed loop).
     input_regularization: float = 0.01
+    # weight of sum_i ||(u_i - u_(i-1)) / f_max||^2, u_(-1) the input applied at the previous
+    # step (0 = paper): ties consecutive solves together against switching between local minima
+    input_rate_regularization: float = 0.0
     # initial guess of the first solve of an episode: rollout with these forces (N), alpha = 0
     initial_guess_force: tuple[float, float, float] = (0.0, 50.0, 50.0)
     solver: SolverConfig = field(default_factory=SolverConfig)
@@ -81,6 +84,7 @@ class MpcConfig:
     def __post_init__(self) -> None:
         require(self.horizon >= 2, "horizon", "must be >= 2")
         require(self.input_regularization >= 0.0, "input_regularization", "must be >= 0")
+        require(self.input_rate_regularization >= 0.0, "input_rate_regularization", "must be >= 0")
         require(self.delta > 0.0, "delta", "must be > 0")
         require(self.force_scale > 0.0, "force_scale", "must be > 0")
         require(self.box_factor >= 1.0, "box_factor", "must be >= 1")

@@ -1,7 +1,8 @@
 """The parametrised MPC of paper eqs. ``mpc``/``approx`` as one CasADi SX NLP, built once.
 
 Decision variables in stage order w = (s_0, u_0, sigma_0, s_1, u_1, sigma_1, ..., s_N, sigma_N);
-NLP parameters p = (theta, s_k, P^ref_0..N-1): changing theta never rebuilds anything.
+NLP parameters p = (theta, s_k, P^ref_0..N-1, u_prev): changing theta never rebuilds anything
+(u_prev, the input applied at the previous step, enters only the optional input-rate term).
 Constraints g in stage blocks: [s_0 - s_k], then per stage i < N [dynamics, obstacles, (disc,
 sector)], then [obstacles at N] -- so a solution shifts by whole blocks for warm starts.
 """
@@ -80,8 +81,13 @@ class NlpLayout:
         return slice(k, k + 2 * self.horizon)
 
     @property
+    def p_previous_input(self) -> slice:
+        k = self.n_theta + N_STATE + 2 * self.horizon
+        return slice(k, k + self.n_u)
+
+    @property
     def n_p(self) -> int:
-        return self.n_theta + N_STATE + 2 * self.horizon
+        return self.n_theta + N_STATE + 2 * self.horizon + self.n_u
 
 
 class MpcNlp:
@@ -109,6 +115,7 @@ class MpcNlp:
         th = {name: p[lay.p_theta][sl] for name, sl in THETA.slices().items()}
         s_k = p[lay.p_state]
         p_ref = ca.reshape(p[lay.p_reference], 2, n)
+        u_prev = p[lay.p_previous_input]
 
         dt = scenario.config.dt
         scale = config.force_scale
@@ -203,6 +210,11 @@ class MpcNlp:
             cost += xi + ca.dot(omega, sig_i)
             if config.input_regularization > 0.0:
                 cost += config.input_regularization * ca.sumsqr(u_i * self._input_normaliser())
+            if config.input_rate_regularization > 0.0:
+                u_before = u_prev if i == 0 else w[lay.control(i - 1)]
+                cost += config.input_rate_regularization * ca.sumsqr(
+                    (u_i - u_before) * self._input_normaliser()
+                )
         s_n = w[lay.state(n)]
         sig_n = w[lay.sigma(n)]
         g_list.append(obstacle_g(s_n[:2]) + th["theta_g"] - sig_n)
@@ -288,6 +300,16 @@ class MpcNlp:
             lbw[lay.sigma(i)] = 0.0
         return lbw, ubw
 
-    def parameters(self, theta: np.ndarray, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        """p = (theta, s_k, P^ref) with reference of shape (N, 2)."""
-        return np.concatenate([theta, state, np.asarray(reference, dtype=float).ravel()])
+    def parameters(
+        self,
+        theta: np.ndarray,
+        state: np.ndarray,
+        reference: np.ndarray,
+        previous_input: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """p = (theta, s_k, P^ref, u_prev) with reference of shape (N, 2); ``previous_input``
+        (the decision variables' scaled units) defaults to zero thrust."""
+        u_prev = np.zeros(self.layout.n_u) if previous_input is None else previous_input
+        return np.concatenate(
+            [theta, state, np.asarray(reference, dtype=float).ravel(), np.asarray(u_prev, float)]
+        )

@@ -130,6 +130,7 @@ class MpcPolicy:
         else:
             policy_action, source = self._fallback_action()
             applied = policy_action
+        self.solver.note_applied(applied)
         force, alpha = self.solver.action_to_polar(applied, self._previous_alpha)
         if not (np.all(np.isfinite(force)) and np.all(np.isfinite(alpha))):  # never NaN out
             force, alpha, source = np.zeros_like(force), self._hold_alpha(), SOURCE_ZERO_THRUST

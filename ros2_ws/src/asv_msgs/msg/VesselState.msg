@@ -30,6 +30,11 @@ bool terminated
 # Step cap reached: failed episode
 bool truncated
 
+# Safety of this state, from the scenario's geometry: min over the obstacles of
+# ||p - o_n|| / (r_n + r0) (< 1 is a collision), and whether p lies in the safe docking region S
+float64 clearance
+bool in_safe_region
+
 # Real-time mode only: no fresh command within the watchdog timeout, zero thrust was applied
 bool watchdog_active
 # The command for the last transition was rejected (NaN/inf or wrong step); zero thrust was applied

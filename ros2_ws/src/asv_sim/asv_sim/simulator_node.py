@@ -211,6 +211,8 @@ class SimulatorNode(Node):
         msg.episode, msg.step = state.episode, state.step
         msg.eta, msg.nu = state.eta.tolist(), state.nu.tolist()
         msg.mode = int(state.mode)
+        msg.clearance = float(np.min(self.sim.scenario.clearance_ratios(state.s)))
+        msg.in_safe_region = self.sim.scenario.in_safe_region(state.s)
         msg.watchdog_active = watchdog
         if result is None:
             msg.applied_force = [0.0] * 3
