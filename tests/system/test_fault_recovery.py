@@ -219,8 +219,9 @@ def test_simulator_restarted_mid_run__learner_excludes_the_cut_episode_and_finis
     record = load_checkpoint(ckpt).history[0]
     excluded = {e["episode"]: e["reason"] for e in record["episodes_excluded"]}
     assert "cut off" in excluded.get(cut, ""), record["episodes_excluded"]
-    assert record["episodes_used"] == m - 1 and len(record["J"]) == m - 1
-    assert not record["skipped"]
+    # the cut episode was run again with its seed: the batch is whole
+    assert record["episodes_used"] == m and len(record["J"]) == m
+    assert record["accepted"]
     # the restarted simulator's episodes the learner used ran to their end, every step once
     states = probe.snapshot()[0][n_before:]
     after = sorted({s.episode for s in states})

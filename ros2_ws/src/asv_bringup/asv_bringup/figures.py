@@ -221,12 +221,22 @@ def plot_learning(
     path: Path,
     final_j: float | None,
     episode_costs: Sequence[Sequence[float]] = (),
+    evaluation: Sequence[float] | None = None,
 ) -> Path:
-    """Fig. 4: J (batch mean, and each episode's) and the gradient norm per update."""
+    """Fig. 4: J -- the exploration-free evaluation of theta after u updates (u = 0: theta_0)
+    beside the batch's noisy mean and each batch episode's -- and the gradient norm."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
     for k, (u, costs) in enumerate(zip(updates, episode_costs, strict=False)):
         ax1.plot([u] * len(costs), costs, ".", color="0.5", label="episodes" if k == 0 else None)
-    ax1.plot(updates, j, "o-", label="Ĵ (mean over the batch)")
+    ax1.plot(updates, j, "o-", alpha=0.6, label="Ĵ (batch mean, perturbed θ)")
+    if evaluation is not None and np.isfinite(np.asarray(evaluation, dtype=float)).any():
+        ax1.plot(
+            np.arange(len(evaluation)),
+            np.asarray(evaluation, dtype=float),
+            "D-",
+            color="tab:green",
+            label="J of θ after u updates (evaluation seeds)",
+        )
     if final_j is not None and len(updates):
         ax1.plot(
             [updates[-1] + 1], [final_j], "r*", ms=11, label="final policy (evaluation episode)"
@@ -236,7 +246,7 @@ def plot_learning(
     ax1.legend(fontsize=8)
     ax2.semilogy(updates, np.maximum(grad_norm, 1e-300), "s-", color="tab:orange")
     ax2.set_ylabel("‖∇θ J‖")
-    ax2.set_xlabel("update u (its batch ran theta after u - 1 updates)")
+    ax2.set_xlabel("update u (its batch ran θ after u - 1 updates)")
     ax2.grid(alpha=0.3, which="both")
     ax2.xaxis.get_major_locator().set_params(integer=True)
     fig.suptitle("Closed-loop cost and policy-gradient norm per update")

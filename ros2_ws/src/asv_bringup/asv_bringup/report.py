@@ -277,8 +277,16 @@ def update_entry(
             "transitions_excluded": int(msg.transitions_excluded),
             "critic_v_condition": float(msg.critic_v_condition),
             "critic_w_condition": float(msg.critic_w_condition),
+            "estimator": str(msg.estimator),
+            "step_scale": float(msg.step_scale),
+            "safety": str(msg.safety),
+            "evaluation_j": float(msg.evaluation_j),
+            "evaluation_costs": [float(c) for c in msg.evaluation_costs],
+            "evaluation_min_clearance": float(msg.evaluation_min_clearance),
+            "evaluation_docking_steps_outside_S": int(msg.evaluation_docking_steps_outside_s),
         }
     else:
+        ev = rec.get("evaluation") or {}
         before, after = list(rec.get("theta_before") or []), list(rec.get("theta_after") or [])
         costs = [_num(c) for c in rec.get("J") or []]
         values = {
@@ -290,6 +298,13 @@ def update_entry(
             "transitions_excluded": int(rec.get("transitions_excluded") or 0),
             "critic_v_condition": _num(rec.get("critic_condition")),
             "critic_w_condition": _num(rec.get("advantage_condition")),
+            "estimator": str(rec.get("estimator") or ""),
+            "step_scale": _num(rec.get("step_scale")),
+            "safety": str(rec.get("safety") or ""),
+            "evaluation_j": _num(ev.get("J_mean")),
+            "evaluation_costs": [_num(c) for c in ev.get("J") or []],
+            "evaluation_min_clearance": _num(ev.get("min_clearance")),
+            "evaluation_docking_steps_outside_S": int(ev.get("docking_steps_outside_S") or 0),
         }
     recorded = [e["J"] for e in episodes]
     deviation = (
@@ -342,6 +357,24 @@ def learning_updates(
             batch = [m for m in metrics if m["policy_index"] == index - 1 and m["exploration"]]
         out.append(update_entry(index, messages.get(index), record, batch))
     return out
+
+
+def learning_curve(
+    checkpoint: dict[str, Any] | None, updates: list[dict[str, Any]]
+) -> dict[str, Any]:
+    """Exploration-free J on the fixed evaluation seeds: of theta_0 (the checkpoint's initial
+    evaluation) and of theta after each update (a rejected update keeps the previous value)."""
+    initial = ((checkpoint or {}).get("metadata") or {}).get("initial_evaluation") or {}
+    first = _num(initial.get("J_mean")) if initial else math.nan
+    values = [first]
+    for u in updates:
+        ev = u.get("evaluation_j", math.nan)
+        values.append(values[-1] if not math.isfinite(ev) else ev)
+    return {
+        "initial_J": first if math.isfinite(first) else None,
+        "J": values,
+        "final_over_initial": values[-1] / first if math.isfinite(first) and first else None,
+    }
 
 
 def checkpoint_info(
@@ -455,6 +488,7 @@ def build_report(run_dir: str | Path) -> Report:
         },
         "config": _config_summary(inputs),
         "updates": updates,
+        "learning_curve": learning_curve(checkpoint, updates),
         "episodes": metrics,
         "final_episode": final,
         "totals": {
@@ -575,6 +609,7 @@ def write_figures(report: Report, folder: Path) -> list[Path]:
                 folder / figures.FILES["learning"],
                 final["J"] if final is not None and final["evaluation"] else None,
                 [u["episode_costs"] for u in s["updates"]],
+                evaluation=(s.get("learning_curve") or {}).get("J"),
             )
         )
     if final is not None:
@@ -632,15 +667,24 @@ def format_summary(s: dict[str, Any]) -> str:
         f"  {totals['episodes']} episodes, {totals['updates']} updates, "
         f"wall time {_g(run.get('wall_time_s') or float('nan'), '.1f')} s",
     ]
+    curve = s.get("learning_curve") or {}
+    if curve.get("initial_J") is not None:
+        lines.append(
+            f"  evaluation of theta_0 on the evaluation seeds: J = {_g(curve['initial_J'], '.5g')}"
+        )
     if s["updates"]:
-        lines.append("  update        J_hat    |grad J|   |dtheta|  docked  transitions (excl.)")
+        lines.append(
+            "  update   J_batch  J_evaluation  clearance  |dJ/dtheta|  |dtheta|  step  docked"
+        )
         for u in s["updates"]:
             lines.append(
-                f"  {u['update']:>6}  {_g(u['j_estimate'], '11.5g')}  "
-                f"{_g(u['gradient_norm'], '10.3g')}  {_g(u['theta_change_norm'], '9.3g')}  "
-                f"{sum(u['success'])}/{len(u['success'])}     "
-                f"{u['transitions_used']} ({u['transitions_excluded']})"
+                f"  {u['update']:>6}  {_g(u['j_estimate'], '8.5g')}  "
+                f"{_g(u['evaluation_j'], '12.5g')}  {_g(u['evaluation_min_clearance'], '9.3f')}"
+                f"  {_g(u['gradient_norm'], '10.3g')}  {_g(u['theta_change_norm'], '8.3g')}  "
+                f"x{_g(u['step_scale'], 'g'):<4} {sum(u['success'])}/{len(u['success'])}"
             )
+            if u["safety"] not in ("passed", "off", ""):
+                lines.append(f"          safety: {u['safety'][:150]}")
     final = s["final_episode"]
     if final is not None:
         kind = "final policy" if final["evaluation"] else "last episode (with exploration)"

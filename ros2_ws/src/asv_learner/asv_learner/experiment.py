@@ -20,6 +20,7 @@ The runner is anything with ``run_many(specs) -> outcomes`` in the same order: t
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -340,6 +341,12 @@ def history_record(
     used = [e for e in batch if e["used"]]
     grad = rec.gradient_z / THETA_SCALE
     details = rec.estimator_details
+    by_reason: Counter[str] = Counter()
+    for e in used:
+        by_reason.update(e["slots_excluded"])
+    unused = sum(e["transitions"] for e in batch if not e["used"])
+    if unused:
+        by_reason["episode_excluded"] += unused
     out.update(
         J=[e["J"] for e in used],
         J_mean=rec.batch_cost,
@@ -358,6 +365,7 @@ def history_record(
         ],
         transitions_used=sum(e["transitions"] for e in used),
         transitions_excluded=sum(sum(e["slots_excluded"].values()) for e in used),
+        transitions_excluded_by_reason=dict(by_reason),
         critic_condition=float(details.get("critic_condition", float("nan"))),
         advantage_condition=float(details.get("advantage_condition", float("nan"))),
     )
