@@ -64,7 +64,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     source = parser.add_mutually_exclusive_group()
     source.add_argument(
-        "--preset", help="preset name: quick (default) or paper (m = 10, 13 updates)"
+        "--preset", help="preset name: quick (default), paper (13 updates) or paper_lstd"
     )
     source.add_argument(
         "--config", type=Path, help="a params file to run: a preset or a run's config.yaml"

@@ -34,16 +34,19 @@ def resolved(preset: str, overrides=()):
     )
 
 
-def test_presets__quick_and_paper__episodes_and_updates():
-    quick, paper = resolved("quick"), resolved("paper")
+def test_presets__quick_paper_and_paper_lstd__estimators_and_budgets():
+    quick, paper, lstd = resolved("quick"), resolved("paper"), resolved("paper_lstd")
     assert quick.mission.preset == "quick" and paper.mission.preset == "paper"
-    q, p = quick.params["asv_learner"], paper.params["asv_learner"]
-    assert (q["episodes_per_update"], q["updates"]) == (2, 3)
-    assert (p["episodes_per_update"], p["updates"]) == (10, 13)
+    q, p, pl = (r.params["asv_learner"] for r in (quick, paper, lstd))
+    assert (q["perturbation_pairs"], q["evaluation_episodes"], q["updates"]) == (2, 2, 2)
+    assert q["estimator"] == p["estimator"] == "parameter_space"
+    assert (p["perturbation_pairs"], p["updates"]) == (6, 13)
+    assert (pl["estimator"], pl["episodes_per_update"], pl["updates"]) == ("lstd_dpg", 10, 13)
     # everything else is the learner node's defaults
     defaults = LearnerNodeConfig()
-    assert q["learning_rate"] == p["learning_rate"] == defaults.learning_rate
-    assert q["final_evaluation"] is True
+    assert q["learning_rate"] == p["learning_rate"] == pl["learning_rate"] == defaults.learning_rate
+    assert q["trust_region"] == p["trust_region"] == defaults.trust_region
+    assert q["final_evaluation"] is True and q["safe_updates"] is True
 
 
 def test_resolve__fills_every_declared_parameter_with_its_default():
@@ -126,7 +129,7 @@ def test_parse_override__malformed(text):
 
 
 def test_unknown_preset__lists_the_known_ones():
-    with pytest.raises(ConfigError, match="known: paper, quick"):
+    with pytest.raises(ConfigError, match="known: paper, paper_lstd, quick"):
         preset_path("fast")
 
 

@@ -48,7 +48,7 @@ class LearnerNodeConfig:
         metadata=_meta("parameter_space: antithetic pairs P per update", range=(1, 10000)),
     )
     perturbation_sigma: float = field(
-        default=0.2,
+        default=0.1,
         metadata=_meta("parameter_space: perturbation size per entry (normalised units)"),
     )
     episodes_per_update: int = field(
@@ -63,7 +63,7 @@ class LearnerNodeConfig:
         default=0.01, metadata=_meta("dz = -learning_rate * dJ/dz (normalised coordinates)")
     )
     trust_region: float = field(
-        default=0.15, metadata=_meta("cap on ||dz||_2 per update (normalised coordinates)")
+        default=0.2, metadata=_meta("cap on ||dz||_2 per update (normalised coordinates)")
     )
     momentum: float = field(
         default=0.0,

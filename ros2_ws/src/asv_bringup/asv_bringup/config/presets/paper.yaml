@@ -1,12 +1,13 @@
-# Preset "paper": the paper's learning run (Cai et al., Algorithm 1): m = 10 episodes per
-# update, 13 updates, then one episode of the final policy without exploration.
-# ROS --params-file format (see quick.yaml). 131 episodes: about half an hour on 2 cores.
-# Learning rate, step limits and exploration: the learner node's defaults (the paper gives
-# no alpha; see asv_learner.learner_node_config).
+# Preset "paper": the paper's schedule (Cai et al., Algorithm 1: 13 updates) with the learner's
+# default gradient estimator: per update 6 antithetic pairs of perturbed theta (12 episodes, no
+# action noise), the step (trust region 0.2 in normalised theta) checked for safety and
+# evaluated on 4 fixed evaluation seeds; an evaluation of theta_0 first and one episode of the
+# final policy last: 13 x 16 + 5 = 213 episodes (more when a step is shortened).
+# ROS --params-file format (see quick.yaml). The paper's own estimator (LSTD-DPG, m = 10):
+# preset paper_lstd.
 asv_mission:
   ros__parameters:
     preset: paper
 asv_learner:
   ros__parameters:
-    episodes_per_update: 10
     updates: 13
