@@ -25,9 +25,8 @@ from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator  # 
 from asv_learner.experiment import (  # noqa: E402
     ExperimentConfig,
     StepRule,
-    evaluate,
     evaluation_seeds,
-    heldout_seeds,
+    heldout_comparison,
     run_experiment,
 )
 from asv_learner.rollout import ParallelRunner, RolloutSetup  # noqa: E402
@@ -106,27 +105,12 @@ def main() -> None:
         )
         report = {"result": result.to_dict(), "wall_s": time.perf_counter() - started}
         if args.heldout:
-            seeds = heldout_seeds(args.base_seed, args.heldout)
-            overlap = set(seeds) & set(evaluation_seeds(args.base_seed, args.evaluation_episodes))
-            assert not overlap, overlap
-            before = evaluate(runner, THETA_0, seeds, "held-out theta_0")
-            after = evaluate(runner, theta, seeds, "held-out final")
-            ratio = after.mean_cost / before.mean_cost
-            print(
-                f"held-out seeds {list(seeds)}:\n  theta_0 J {np.round(before.costs, 1).tolist()}"
-                f" mean {before.mean_cost:.1f}, safe {before.safe}, clearance "
-                f"{before.min_clearance:.3f}\n  final   J {np.round(after.costs, 1).tolist()} "
-                f"mean {after.mean_cost:.1f}, safe {after.safe}, clearance "
-                f"{after.min_clearance:.3f}, docked {sum(o.docked for o in after.outcomes)}/"
-                f"{len(seeds)}, docking steps outside S "
-                f"{sum(o.docking_steps_outside_s for o in after.outcomes)}\n  ratio {ratio:.3f}"
+            cmp = heldout_comparison(runner, THETA_0, theta, args.base_seed, args.heldout)
+            assert not set(cmp.seeds) & set(
+                evaluation_seeds(args.base_seed, args.evaluation_episodes)
             )
-            report["heldout"] = {
-                "seeds": list(seeds),
-                "theta_0": before.to_dict(),
-                "final": after.to_dict(),
-                "ratio": ratio,
-            }
+            print(cmp.text())
+            report["heldout"] = cmp.to_dict()
     print(f"wall time {time.perf_counter() - started:.0f} s")
     if args.json:
         with open(args.json, "w") as fh:

@@ -370,3 +370,54 @@ def history_record(
         advantage_condition=float(details.get("advantage_condition", float("nan"))),
     )
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class HeldOutComparison:
+    """theta_0 and a learned theta on the same held-out seeds, exploration off."""
+
+    seeds: tuple[int, ...]
+    before: Evaluation
+    after: Evaluation
+
+    @property
+    def ratio(self) -> float:
+        return self.after.mean_cost / self.before.mean_cost
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "seeds": list(self.seeds),
+            "theta_0": self.before.to_dict(),
+            "final": self.after.to_dict(),
+            "ratio": self.ratio,
+        }
+
+    def text(self) -> str:
+        def line(name: str, ev: Evaluation) -> str:
+            docked = sum(o.docked for o in ev.outcomes)
+            outside = sum(o.docking_steps_outside_s for o in ev.outcomes)
+            return (
+                f"  {name:<8} J {np.round(ev.costs, 1).tolist()} mean {ev.mean_cost:.1f}; "
+                f"docked {docked}/{len(ev.outcomes)}, min clearance {ev.min_clearance:.3f} x "
+                f"(r_n + r0), docking steps outside S {outside}, safe {ev.safe}"
+            )
+
+        return "\n".join(
+            [
+                f"held-out seeds {list(self.seeds)}:",
+                line("theta_0", self.before),
+                line("learned", self.after),
+                f"  J(learned) / J(theta_0) = {self.ratio:.3f}",
+            ]
+        )
+
+
+def heldout_comparison(
+    runner: EpisodeRunner, theta_0: FloatArray, theta: FloatArray, base_seed: int, count: int
+) -> HeldOutComparison:
+    """Evaluate theta_0 and theta on ``count`` held-out seeds of ``base_seed`` (a stream that
+    neither the training batches nor the per-update evaluation draw from)."""
+    seeds = heldout_seeds(base_seed, count)
+    before = evaluate(runner, theta_0, seeds, "held-out theta_0")
+    after = evaluate(runner, theta, seeds, "held-out learned")
+    return HeldOutComparison(seeds, before, after)
