@@ -245,11 +245,11 @@ def plot_learning(
     ax1.grid(alpha=0.3)
     ax1.legend(fontsize=8)
     ax2.semilogy(updates, np.maximum(grad_norm, 1e-300), "s-", color="tab:orange")
-    ax2.set_ylabel("‖∇θ J‖")
+    ax2.set_ylabel("‖dJ/dz‖ (normalised θ)")
     ax2.set_xlabel("update u (its batch ran θ after u - 1 updates)")
     ax2.grid(alpha=0.3, which="both")
     ax2.xaxis.get_major_locator().set_params(integer=True)
-    fig.suptitle("Closed-loop cost and policy-gradient norm per update")
+    fig.suptitle("Closed-loop cost and gradient-estimate norm per update")
     fig.tight_layout()
     return _save(fig, path)
 

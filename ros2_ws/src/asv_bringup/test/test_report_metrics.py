@@ -102,6 +102,14 @@ class FakeUpdate:
     transitions_excluded = 2
     critic_v_condition = float("inf")
     critic_w_condition = 7.0
+    estimator = "parameter_space"
+    gradient_normalized = [0.6, 0.8]
+    step_scale = 0.5
+    safety = "shortened: x1: seed 3: not docked"
+    evaluation_costs = [11.0, 13.0]
+    evaluation_j = 12.0
+    evaluation_min_clearance = 1.3
+    evaluation_docking_steps_outside_s = 0
 
 
 def test_update_entry__consistency_of_recorded_costs():
@@ -113,6 +121,8 @@ def test_update_entry__consistency_of_recorded_costs():
     ]  # fmt: skip
     entry = update_entry(1, FakeUpdate(), None, episodes)
     assert entry["J_consistent"] is True and entry["theta_change_norm"] == 1.0
+    assert entry["gradient_normalized_norm"] == 1.0 and entry["step_scale"] == 0.5
+    assert entry["evaluation_j"] == 12.0 and entry["safety"].startswith("shortened")
     assert entry["collisions"] == 1 and entry["docking_steps_outside_S"] == 3
     episodes[1] = {**episodes[1], "J": 20.5}
     assert update_entry(1, FakeUpdate(), None, episodes)["J_consistent"] is False

@@ -209,7 +209,6 @@ class LearnerNode(Node):
             ev = evaluate(self, theta, seeds, "u0 evaluation")
             self.initial_evaluation = ev.to_dict()
             self._save(theta)
-            self._push_theta(theta)
         previous = self._previous_gradient()
         for u in range(self.update_index + 1, cfg.updates + 1):
             self._begin_update(u, phase="collecting")
