@@ -30,6 +30,8 @@ class UpdateSummary:
     j_estimate: float
     gradient_norm: float
     theta_change: float
+    evaluation_j: float = float("nan")  # J of theta_after on the evaluation seeds
+    safety: str = ""
 
 
 @dataclass(frozen=True)
@@ -121,7 +123,12 @@ class MissionMonitor(Node):
             else math.nan
         )
         summary = UpdateSummary(
-            int(msg.update_index), float(msg.j_estimate), float(msg.gradient_norm), change
+            int(msg.update_index),
+            float(msg.j_estimate),
+            float(msg.gradient_norm),
+            change,
+            float(msg.evaluation_j),
+            str(msg.safety),
         )
         with self._lock:
             s = self._snap
@@ -170,12 +177,13 @@ class ProgressDisplay:
         elif phase == "updating":
             text = f"update {update}/{self.updates}: computing"
         elif phase == "evaluating":
-            text = "final policy episode"
+            text = f"update {update}/{self.updates} evaluation episode {status.get('episode', '?')}"
+            text += f"/{status['of']}" if status.get("of") is not None else ""
         else:
             text = f"[{phase or 'starting'}]"
         text += f" step {snap.step} J {_fmt(snap.episode_cost, '.1f')}"
         if snap.updates:
-            text += f" | last J_hat {_fmt(snap.updates[-1].j_estimate)}"
+            text += f" | last J {_fmt(snap.updates[-1].evaluation_j)}"
         return text
 
     def refresh(self, snap: Snapshot) -> None:
@@ -192,8 +200,9 @@ class ProgressDisplay:
                 )
             for u in snap.updates[self._updates_done :]:
                 self._line(
-                    f"update {u.update}: J_hat = {_fmt(u.j_estimate)}, "
-                    f"|grad J| = {_fmt(u.gradient_norm)}, |dtheta| = {_fmt(u.theta_change)}"
+                    f"update {u.update}: J = {_fmt(u.evaluation_j)} on the evaluation seeds "
+                    f"(batch {_fmt(u.j_estimate)}), |dtheta| = {_fmt(u.theta_change)}, "
+                    f"safety {u.safety[:60] or '-'}"
                 )
         self._episodes_done = snap.episodes_done
         self._updates_done = len(snap.updates)

@@ -220,14 +220,15 @@ def test_progress_display__plain_lines_without_a_terminal():
     done = Snapshot(
         started=0.0, last_activity=1.0, episodes_done=1, last_episode_cost=12.5,
         last_episode_steps=180, last_episode_docked=True,
-        updates=(UpdateSummary(1, 12.5, 3.0, 0.1),),
+        updates=(UpdateSummary(1, 12.5, 3.0, 0.1, 11.0, "passed"),),
     )  # fmt: skip
     display.refresh(done)
     display.refresh(done)  # nothing new: nothing printed twice
     lines = stream.getvalue().splitlines()
     assert lines == [
         "mission: episode 1/3 done: docked, K = 180, J = 12.50",
-        "mission: update 1: J_hat = 12.5, |grad J| = 3, |dtheta| = 0.1",
+        "mission: update 1: J = 11 on the evaluation seeds (batch 12.5), |dtheta| = 0.1, "
+        "safety passed",
     ]
     text = display.describe(Snapshot(0.0, 0.0, step=7, episode_cost=1.25, status=json.loads(
         '{"phase": "collecting", "update": 1, "episode": 2, "of": 2}')))  # fmt: skip

@@ -205,13 +205,13 @@ class LearnerNode(Node):
         experiment = cfg.experiment_config()
         seeds = evaluation_seeds(cfg.seed, cfg.evaluation_episodes)
         if self.initial_evaluation is None and seeds:  # the learning curve's point 0: theta_0
-            self._begin_update(0, phase="evaluating")
+            self._begin_update(0, phase="evaluating", of=len(seeds))
             ev = evaluate(self, theta, seeds, "u0 evaluation")
             self.initial_evaluation = ev.to_dict()
             self._save(theta)
         previous = self._previous_gradient()
         for u in range(self.update_index + 1, cfg.updates + 1):
-            self._begin_update(u, phase="collecting")
+            self._begin_update(u, phase="collecting", of=cfg.batch_episodes() + len(seeds))
             rec = run_update(self, estimator, theta, u, experiment, seeds, previous)
             self._publish_status(phase="updating", update=u)
             # the controller may hold the last evaluated candidate: it must hold theta_after
@@ -245,13 +245,15 @@ class LearnerNode(Node):
         return out
 
     # --- episodes as the experiment's runner ----------------------------------------------------
-    def _begin_update(self, update: int, phase: str) -> None:
+    def _begin_update(self, update: int, phase: str, of: int | None = None) -> None:
+        """Start the episodes of update ``update`` (0: the evaluation of theta_0); ``of``: how
+        many it runs when no step is shortened (progress reports)."""
         self._update_episodes = 0
         self._update_costs: list[float] = []
         self._update_seeds: dict[str, int] = {}
         self._update_records: list[dict[str, Any]] = []
         self._current_update = update
-        self._publish_status(phase=phase, update=update, updates=self.config.updates)
+        self._publish_status(phase=phase, update=update, updates=self.config.updates, of=of)
 
     def run_many(self, specs: list[EpisodeSpec]) -> list[EpisodeOutcome]:
         """Run episode specs over ROS (:class:`~asv_learner.experiment.EpisodeRunner`)."""
@@ -508,7 +510,7 @@ class LearnerNode(Node):
     def _evaluate(self, theta: np.ndarray) -> None:
         """The final policy's episode: exploration off, its own seed stream."""
         cfg = self.config
-        self._begin_update(self.update_index, phase="evaluating")
+        self._begin_update(self.update_index, phase="evaluating", of=1)
         seed = episode_seed(cfg.seed, self.update_index, 0, "evaluation")
         spec = EpisodeSpec(tuple(float(v) for v in theta), seed, tag="final evaluation")
         outcome = self._run_spec(spec)
