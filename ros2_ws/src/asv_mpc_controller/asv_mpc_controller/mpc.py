@@ -45,6 +45,7 @@ class MpcSolution:
     cost: float
     finite: bool = True
     stats: dict = field(default_factory=dict)
+    raised: bool = False  # the solver raised (an evaluation error): no iterate at all
 
 
 @dataclass
@@ -274,7 +275,7 @@ class MpcSolver:
             stats["iter_count"] = int(stats.get("iter_count", 0)) + fast_iterations
         if out is None:
             sol = self.failed_solution(stats["return_status"], state, theta, reference)
-            sol.solve_time, sol.stats = solve_time, stats
+            sol.solve_time, sol.stats, sol.raised = solve_time, stats, True
             return sol
         w = np.array(out["x"]).ravel()
         return self._solution(

@@ -110,7 +110,7 @@ class MpcPolicy:
             sol = self.solver.solve(state, theta, reference)
         if sol.success:
             status = STATUS_SUCCESS
-        elif sol.status.startswith("exception"):
+        elif sol.raised:
             status = STATUS_EXCEPTION
         elif not forced and not sol.finite:
             status = STATUS_NAN

@@ -12,6 +12,7 @@ from asv_mpc_controller.policy import (
     SOURCE_MPC,
     SOURCE_SHIFTED_PLAN,
     SOURCE_ZERO_THRUST,
+    STATUS_EXCEPTION,
     STATUS_NOT_CONVERGED,
     STATUS_SUCCESS,
     MpcPolicy,
@@ -114,3 +115,26 @@ def test_projection__never_leaves_the_admissible_set(vessel) -> None:  # noqa: A
     assert math.isclose(f[1], 100.0) and math.isclose(
         abs(alpha[1] + math.pi / 2), 17 * math.pi / 18
     )
+
+
+def test_status__an_ipopt_exception_on_a_warm_step_is_an_exception(
+    start, vessel, scenario, mpc_config, monkeypatch
+):  # noqa: ANN001
+    """The fast path fails, then IPOPT raises: STATUS_EXCEPTION (not NaN or not converged),
+    with both reasons in the message, and the command comes from the failure ladder."""
+    pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
+    assert pol.act(start.copy()).status == STATUS_SUCCESS  # cold: IPOPT
+
+    def fast_fails(*_args: object) -> None:
+        pol.solver.fast_path.failure = "stalled line search"
+        return None
+
+    def ipopt_raises(**_kwargs: object) -> None:
+        raise RuntimeError("nlp_grad_f failed")
+
+    monkeypatch.setattr(pol.solver.fast_path, "solve", fast_fails)
+    monkeypatch.setattr(pol.solver, "_solver_warm", ipopt_raises)
+    out = pol.act(start.copy())
+    assert out.status == STATUS_EXCEPTION and out.source == SOURCE_SHIFTED_PLAN
+    assert out.solver_message.startswith("interior_point: stalled line search; IPOPT: exception")
+    assert "nlp_grad_f failed" in out.solver_message
