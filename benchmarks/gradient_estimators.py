@@ -42,7 +42,9 @@ def build(args: argparse.Namespace) -> ParameterSpaceEstimator | LstdDpgEstimato
         angle_std=args.angle_std,
         correlation_time=args.correlation_time,
     )
-    return LstdDpgEstimator(episodes=args.episodes, exploration=exploration)
+    return LstdDpgEstimator(
+        episodes=args.episodes, exploration=exploration, relative_ridge=args.relative_ridge
+    )
 
 
 def main() -> None:
@@ -63,6 +65,7 @@ def main() -> None:
     ld.add_argument("--std-fraction", type=float, default=0.05)
     ld.add_argument("--angle-std", type=float, default=0.05)
     ld.add_argument("--correlation-time", type=float, default=0.0)
+    ld.add_argument("--relative-ridge", type=float, default=0.0, help="w in normalised theta")
     args = ap.parse_args()
 
     with open(args.truth) as fh:

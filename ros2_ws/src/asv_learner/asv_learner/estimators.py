@@ -67,6 +67,28 @@ class GradientEstimator(Protocol):
 
 
 # -- parameter space ------------------------------------------------------------------------
+def _normalised_compatible_gradient(
+    episodes: Sequence[Any], v: FloatArray, phi: Any, gamma: float, relative_ridge: float
+) -> FloatArray:
+    """E_m sum_k grad_z pi grad_z pi^T w_z with w_z of eq. lstdq_2 in normalised coordinates,
+    (A + relative_ridge * tr(A)/n I) w_z = b (mean form)."""
+    arrays = [e.arrays for e in episodes if e.transitions]
+    sens = np.concatenate([d.policy_sensitivities for d in arrays]) * THETA_SCALE[None, :, None]
+    noise = np.concatenate([d.actions - d.policy_actions for d in arrays])
+    psi = np.einsum("kij,kj->ki", sens, noise)
+    td = []
+    for d in arrays:
+        nxt = np.where(d.terminal[:, None], 0.0, phi(d.next_states)) @ v
+        td.append(d.stage_costs + gamma * nxt - phi(d.states) @ v)
+    delta = np.concatenate(td)
+    a = psi.T @ psi / len(delta)
+    b = psi.T @ delta / len(delta)
+    lam = relative_ridge * np.trace(a) / a.shape[0]
+    w = np.linalg.solve(a + lam * np.eye(a.shape[0]), b)
+    total = np.einsum("kij,kj->i", sens, np.einsum("kij,i->kj", sens, w))
+    return total / len(arrays)
+
+
 def orthogonal_directions(count: int, dim: int, rng: np.random.Generator) -> FloatArray:
     """``count`` directions with E[delta delta^T] = I: blocks of ``dim`` orthonormal rows of
     random orthogonal matrices, scaled by sqrt(dim)."""
@@ -157,6 +179,9 @@ class LstdDpgEstimator:
     exploration: ExplorationConfig = field(default_factory=lambda: ExplorationConfig(enabled=True))
     config: LearnerConfig = field(default_factory=LearnerConfig)
     decay: float = 1.0  # exploration std times decay**(update_index - 1)
+    # > 0: w is solved in normalised coordinates (grad_z pi = scale * grad_theta pi) with a
+    # ridge of relative_ridge * trace / n (the paper: 0, the absolute config.ridge in theta)
+    relative_ridge: float = 0.0
     name: str = "lstd_dpg"
 
     def plan(self, theta: FloatArray, update_index: int, base_seed: int) -> list[EpisodeSpec]:
@@ -193,9 +218,14 @@ class LstdDpgEstimator:
         advantage = lstd_advantage(
             episodes, critic, phi, gamma=cfg.gamma, ridge=cfg.ridge, averaging=cfg.averaging
         )
-        grad_theta = compatible_dpg_gradient(episodes, advantage.solution)
+        if self.relative_ridge > 0:
+            gradient_z = _normalised_compatible_gradient(
+                episodes, critic.solution, phi, cfg.gamma, self.relative_ridge
+            )
+        else:
+            gradient_z = compatible_dpg_gradient(episodes, advantage.solution) * THETA_SCALE
         return GradientEstimate(
-            gradient=grad_theta * THETA_SCALE,
+            gradient=gradient_z,
             standard_error=None,
             batch_cost=float(np.mean([o.cost for o in outcomes])),
             details={

@@ -157,6 +157,15 @@ def test_lstd_dpg__estimate_from_messages_equals_the_core_on_independent_episode
     np.testing.assert_allclose(est.gradient, core.gradient * THETA_SCALE, rtol=1e-12, atol=0)
     assert np.linalg.norm(est.gradient) > 0
     assert est.details["critic_condition"] >= 1.0 and est.details["advantage_condition"] >= 1.0
+    # w solved in normalised coordinates is the same gradient (a change of variables) when
+    # neither ridge matters (to 2e-3: the 12-step systems are ill-conditioned; a wrong change
+    # of variables would be off by the scales' ratios, up to 60)
+    tiny = LearnerConfig(episodes_per_update=EPISODES, updates=1, ridge=1e-14)
+    plain = LstdDpgEstimator(config=tiny).estimate(THETA_0, specs, outcomes).gradient
+    normalised = LstdDpgEstimator(config=tiny, relative_ridge=1e-14)
+    np.testing.assert_allclose(
+        normalised.estimate(THETA_0, specs, outcomes).gradient, plain, rtol=2e-3
+    )
     rec = episode_record(episodes[0], 1.0)
     assert rec["used"] and rec["theta_versions"] == [0] and rec["length"] == STEP_CAP
     n_ok = sum(
