@@ -54,7 +54,12 @@ def main() -> None:
     ap.add_argument("--base-seed", type=int, default=1000, help="batch b uses base seed + b")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--json", default=None)
-    sub = ap.add_subparsers(dest="estimator", required=True)
+    ap.add_argument(
+        "--rescore",
+        default=None,
+        help="a JSON this script wrote: score its stored estimates against --truth, run nothing",
+    )
+    sub = ap.add_subparsers(dest="estimator")
     ps = sub.add_parser("parameter_space")
     ps.add_argument("--pairs", type=int, default=6)
     ps.add_argument("--sigma", type=float, default=0.2)
@@ -70,6 +75,18 @@ def main() -> None:
 
     with open(args.truth) as fh:
         truth = FiniteDifferenceGradient.from_dict(json.load(fh))
+    if args.rescore:
+        with open(args.rescore) as fh:
+            done = json.load(fh)
+        scores = [agreement(r["estimate"], truth) for r in done["batches"]]
+        print(
+            f"{done['estimator']}\nagainst {args.truth} ({len(truth.seeds)} seeds): cosine "
+            f"{[round(a.cosine, 2) for a in scores]}, signs "
+            f"{[round(a.sign_agreement, 2) for a in scores]} of {len(scores[0].significant)}"
+        )
+        return
+    if args.estimator is None:
+        ap.error("an estimator (parameter_space or lstd_dpg), or --rescore")
     estimator = build(args)
     print(f"estimator {estimator}")
     estimates, rows = [], []
@@ -87,7 +104,15 @@ def main() -> None:
             estimates.append(est.gradient)
             unsafe = sum(not o.safe for o in outcomes)
             xi = np.mean([o.singularity_cost for o in outcomes])
-            rows.append({"batch": b, "base_seed": base, **agr.to_dict(), "J": est.batch_cost})
+            rows.append(
+                {
+                    "batch": b,
+                    "base_seed": base,
+                    **agr.to_dict(),
+                    "J": est.batch_cost,
+                    "estimate": est.gradient.tolist(),
+                }
+            )
             print(
                 f"batch {b} (base seed {base}, {len(specs)} episodes, "
                 f"{time.perf_counter() - started:.0f} s): cosine {agr.cosine:+.2f}, signs "

@@ -144,6 +144,27 @@ def finite_difference_from_outcomes(
     )
 
 
+def merge(parts: Sequence[FiniteDifferenceGradient]) -> FiniteDifferenceGradient:
+    """One truth over the seeds of several (same theta and step, disjoint seeds)."""
+    first = parts[0]
+    seeds = [s for p in parts for s in p.seeds]
+    if len(set(seeds)) != len(seeds):
+        raise ValueError("the parts share seeds")
+    for p in parts[1:]:
+        if p.step != first.step or not np.array_equal(p.theta, first.theta):
+            raise ValueError("the parts differ in theta or step")
+    n = sum(len(p.seeds) for p in parts)
+    safe = sum(p.safe_fraction * len(p.seeds) for p in parts) / n
+    return FiniteDifferenceGradient(
+        first.theta,
+        first.step,
+        tuple(seeds),
+        np.vstack([p.per_seed for p in parts]),
+        np.concatenate([p.center_costs for p in parts]),
+        safe,
+    )
+
+
 def finite_difference_gradient(
     runner: Any, theta: ArrayLike, seeds: Sequence[int], step: float = 0.2
 ) -> FiniteDifferenceGradient:
@@ -220,7 +241,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default=None)
     ap.add_argument("--fast-path", choices=("on", "off"), default=None, help="MPC fast path")
     ap.add_argument("--json", default=None, help="write the result here")
+    ap.add_argument(
+        "--merge", nargs="+", default=None, metavar="JSON", help="merge earlier results, run none"
+    )
     args = ap.parse_args(argv)
+    if args.merge:
+        parts = []
+        for path in args.merge:
+            with open(path) as fh:
+                parts.append(FiniteDifferenceGradient.from_dict(json.load(fh)))
+        fd = merge(parts)
+        print(format_table(fd))
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(fd.to_dict(), fh, indent=1)
+        return 0
     theta = THETA_0 if args.theta is None else np.asarray(args.theta, dtype=float)
     overrides: tuple[tuple[str, Any], ...] = ()
     if args.fast_path is not None:

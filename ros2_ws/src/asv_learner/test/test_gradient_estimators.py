@@ -18,6 +18,7 @@ from asv_learner.gradient_truth import (
     FiniteDifferenceGradient,
     agreement,
     finite_difference_gradient,
+    merge,
 )
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_mpc_controller.theta import (
@@ -181,3 +182,16 @@ def test_lstd_dpg__plans_exploring_episodes_with_transitions() -> None:
     assert len(specs) == 3 and all(s.transitions and s.exploration.enabled for s in specs)
     assert len({s.seed for s in specs}) == 3 and len({s.exploration_seed for s in specs}) == 3
     assert specs == est.plan(THETA_0, 2, 7)  # a function of (update, base seed) only
+
+
+def test_finite_difference__merge_pools_the_seeds(runner) -> None:
+    theta = from_normalized(np.full(N, 0.1))
+    a = finite_difference_gradient(runner, theta, seeds=[0, 1], step=0.2)
+    b = finite_difference_gradient(runner, theta, seeds=[2], step=0.2)
+    both = merge([a, b])
+    assert both.seeds == (0, 1, 2) and both.per_seed.shape == (3, N)
+    np.testing.assert_allclose(both.gradient, runner.grad_z(theta), rtol=1e-9, atol=1e-9)
+    with pytest.raises(ValueError, match="share seeds"):
+        merge([a, a])
+    with pytest.raises(ValueError, match="differ"):
+        merge([a, finite_difference_gradient(runner, theta, seeds=[5], step=0.3)])
