@@ -6,6 +6,12 @@ itself rejects a wrong type): a bad update is rejected with a reason and the old
 an accepted update (set_parameters_atomically sets several at once) is applied at the next
 solve and its version appears in the PolicySensitivity message. A state with NaN/inf, from an
 old episode or with a step not after the last answered one is refused, counted and logged.
+
+Lockstep: the answer (sensitivity, command) to the newest state is current
+(``asv_sim.delivery``): published again, unchanged, to a subscription matched after it was
+published, and when the state it answers arrives again unchanged (the simulator resends a
+state whose command it did not get): the repeat is answered with the same messages, not
+solved again and not refused.
 """
 
 from __future__ import annotations
@@ -37,7 +43,9 @@ from asv_mpc_controller.theta import (  # noqa: E402
 )
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState  # noqa: E402
 from asv_sim.config_io import ConfigError  # noqa: E402
+from asv_sim.delivery import CurrentPublisher  # noqa: E402
 from asv_sim.qos import reliable_qos  # noqa: E402
+from asv_sim.repeats import same_message  # noqa: E402
 from asv_sim.ros_params import (  # noqa: E402
     ConfigParameters,
     declare_checked,
@@ -83,14 +91,17 @@ class MpcControllerNode(Node):
         self._episode: int | None = None
         self._last_step = -1
         self._episodes_seen = 0
+        self._answered: VesselState | None = None  # lockstep: the state the current answer is for
         depth = 1 if cfg.mode == "realtime" else cfg.qos_depth
         qos = reliable_qos(cfg.qos_depth)
-        self._cmd_pub = self.create_publisher(ThrusterCommand, cfg.command_topic, qos)
-        self._sens_pub = self.create_publisher(PolicySensitivity, cfg.sensitivity_topic, qos)
-        self.create_subscription(VesselState, cfg.state_topic, self._on_state, reliable_qos(depth))
+        self._cmd_out = CurrentPublisher(self, ThrusterCommand, cfg.command_topic, qos)
+        self._sens_out = CurrentPublisher(self, PolicySensitivity, cfg.sensitivity_topic, qos)
+        sub = self.create_subscription(
+            VesselState, cfg.state_topic, self._on_state, reliable_qos(depth)
+        )
         self.get_logger().info(
-            f"MPC ready: {self.policy.config.action_coordinates} inputs, "
-            f"N={self.policy.config.horizon}"
+            f"MPC ready ({cfg.mode}): {self.policy.config.action_coordinates} inputs, "
+            f"N={self.policy.config.horizon}; answering {sub.topic_name}"
         )
 
     @property
@@ -161,19 +172,23 @@ class MpcControllerNode(Node):
         )
 
     def _on_state(self, msg: VesselState) -> None:
+        if self._answered is not None and same_message(msg, self._answered):
+            # the state answered last, again: its answer is the same (sent again, unchanged)
+            self.stats["repeats_answered"] += 1
+            self._sens_out.resend("repeated_state")
+            self._cmd_out.resend("repeated_state")
+            return
         state = np.concatenate([np.asarray(msg.eta, dtype=float), np.asarray(msg.nu, dtype=float)])
         if not np.all(np.isfinite(state)):
             self._refuse("non_finite", msg)
             return
-        # The initial state of an episode id that is not after the current one: a restarted
-        # simulator numbers its episodes from 1 again. It starts a new episode.
+        # The initial state of an episode id that is not after the current one, or another
+        # initial state of the current one (not a repeat, see above): a restarted simulator
+        # numbers its episodes from 1 again. It starts a new episode.
         restarted = (
             msg.step == 0
             and self._episode is not None
-            and (
-                msg.episode < self._episode
-                or (msg.episode == self._episode and self._last_step > 0)
-            )
+            and (msg.episode < self._episode or msg.episode == self._episode)
         )
         if restarted:
             self.stats["episode_id_restarts"] += 1
@@ -199,6 +214,7 @@ class MpcControllerNode(Node):
             self._episodes_seen += 1
             self._episode = msg.episode
         self._last_step = msg.step
+        self._clear_answer()
         if msg.done:
             return
         out = self.policy.act(state)
@@ -240,8 +256,17 @@ class MpcControllerNode(Node):
         sens.sensitivity_time = float(out.sensitivity_time)
         sens.command_source = int(out.source)
         # sensitivity first: a learner joining (state, sensitivity) has it before the next state
-        self._sens_pub.publish(sens)
-        self._cmd_pub.publish(cmd)
+        current = self.config.mode == "lockstep"
+        self._sens_out.publish(sens, current=current)
+        self._cmd_out.publish(cmd, current=current)
+        if current:
+            self._answered = state
+
+    def _clear_answer(self) -> None:
+        """No answer is current any more (a newer state arrived)."""
+        self._answered = None
+        self._sens_out.clear()
+        self._cmd_out.clear()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -17,13 +17,18 @@ from asv_mpc_controller.controller_node import MpcControllerNode
 from asv_mpc_controller.theta import THETA, THETA_0
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
 from asv_sim.qos import reliable_qos
+from asv_sim.repeats import RepeatFilter
 from asv_sim.simulator_node import SimulatorNode
 
 
 class Listener(Node):
+    """Records commands, sensitivities and states (an exact repeat once, as every consumer
+    does; ``repeats`` counts them); publishes states; calls the parameter services."""
+
     def __init__(self, ctx) -> None:  # noqa: ANN001
         super().__init__("listener", context=ctx)
         self.lock = threading.Lock()
+        self.repeats = RepeatFilter()
         self.commands: list[ThrusterCommand] = []
         self.sensitivities: list[PolicySensitivity] = []
         self.states: list[VesselState] = []
@@ -37,17 +42,19 @@ class Listener(Node):
         )
         self.set_params = self.create_client(SetParameters, "/asv_mpc_controller/set_parameters")
 
-    def _cmd(self, m: ThrusterCommand) -> None:
+    def _add(self, stream: str, store: list, m) -> None:  # noqa: ANN001
         with self.lock:
-            self.commands.append(m)
+            if not self.repeats.is_repeat(stream, m.episode, m.step, m):
+                store.append(m)
+
+    def _cmd(self, m: ThrusterCommand) -> None:
+        self._add("command", self.commands, m)
 
     def _sens(self, m: PolicySensitivity) -> None:
-        with self.lock:
-            self.sensitivities.append(m)
+        self._add("sensitivity", self.sensitivities, m)
 
     def _state(self, m: VesselState) -> None:
-        with self.lock:
-            self.states.append(m)
+        self._add("state", self.states, m)
 
 
 def _double_array(name: str, values: list) -> ParameterMsg:  # noqa: ANN001
@@ -76,8 +83,9 @@ def test_lockstep__answers_every_state_with_command_and_sensitivity(
     ctrl = MpcControllerNode(context=ros_context)
     listener = Listener(ros_context)
     spin(sim, ctrl, listener)
-    assert wait_until(lambda: sim._state_pub.get_subscription_count() >= 2, timeout=10.0)
-    assert wait_until(lambda: ctrl._cmd_pub.get_subscription_count() >= 2, timeout=10.0)
+    assert wait_until(lambda: sim._state_out.get_subscription_count() >= 2, timeout=10.0)
+    assert wait_until(lambda: ctrl._cmd_out.get_subscription_count() >= 2, timeout=10.0)
+    assert wait_until(lambda: ctrl._sens_out.get_subscription_count() >= 1, timeout=10.0)
     sim.start_episode(seed=0)
     assert wait_until(lambda: listener.states and listener.states[-1].done, timeout=60.0)
     with listener.lock:
@@ -135,8 +143,8 @@ def test_set_parameters__bad_theta_rejected_good_theta_applied_atomically(
     state = VesselState(episode=1, step=0)
     state.eta = [0.0, 0.0, math.pi / 4]
     state.nu = [0.4, 0.0, 0.0]
-    assert wait_until(lambda: ctrl.count_publishers("vessel_state") >= 1, timeout=10.0)
-    assert wait_until(lambda: listener.count_subscribers("policy_sensitivity") >= 1, timeout=10.0)
+    assert wait_until(lambda: listener.state_pub.get_subscription_count() >= 1, timeout=10.0)
+    assert wait_until(lambda: ctrl._sens_out.get_subscription_count() >= 1, timeout=10.0)
     listener.state_pub.publish(state)
     assert wait_until(lambda: len(listener.sensitivities) == 1, timeout=20.0)
     msg = listener.sensitivities[0]
@@ -146,11 +154,12 @@ def test_set_parameters__bad_theta_rejected_good_theta_applied_atomically(
     assert np.allclose(msg.theta, expected) and msg.theta_version == 1
 
 
-def test_states__non_finite_and_stale_are_refused(ros_context, spin, wait_until):  # noqa: ANN001
+def test_states__non_finite_and_stale_refused__repeat_answered_again(ros_context, spin, wait_until):  # noqa: ANN001
     ctrl = MpcControllerNode(context=ros_context)
     listener = Listener(ros_context)
     spin(ctrl, listener)
-    assert wait_until(lambda: listener.count_subscribers("vessel_state") >= 2, timeout=10.0)
+    assert wait_until(lambda: listener.state_pub.get_subscription_count() >= 1, timeout=10.0)
+    assert wait_until(lambda: ctrl._cmd_out.get_subscription_count() >= 1, timeout=10.0)
 
     def state(episode: int, step: int, x: float = 0.0) -> VesselState:
         m = VesselState(episode=episode, step=step)
@@ -161,9 +170,26 @@ def test_states__non_finite_and_stale_are_refused(ros_context, spin, wait_until)
     listener.state_pub.publish(state(1, 0, x=float("nan")))
     listener.state_pub.publish(state(1, 0))
     assert wait_until(lambda: len(listener.commands) == 1, timeout=20.0)
-    listener.state_pub.publish(state(1, 0))  # duplicate step
+    # a subscription matched after the answer was published gets the current answer
+    late = Node("late", context=ros_context)
+    got: list[PolicySensitivity] = []
+    late.create_subscription(PolicySensitivity, "policy_sensitivity", got.append, reliable_qos(10))
+    spin(late)
+    assert wait_until(lambda: len(got) == 1, timeout=10.0)
+    assert got[0].step == 0 and ctrl._sens_out.resends["matched"] >= 1
+    # the same state again (the simulator did not get the command): the same answer again,
+    # not solved anew; the listener counts it as a repeat of the one command
+    listener.state_pub.publish(state(1, 0))
+    assert wait_until(lambda: listener.repeats.repeats["command"] >= 1, timeout=10.0)
+    assert wait_until(lambda: listener.repeats.repeats["sensitivity"] >= 2, timeout=10.0)
+    assert ctrl.stats["repeats_answered"] == 1 and ctrl.stats["answered"] == 1
     listener.state_pub.publish(state(1, 1))
     assert wait_until(lambda: len(listener.commands) == 2, timeout=20.0)
+    listener.state_pub.publish(state(1, 1, x=0.5))  # another state for an answered step
     assert wait_until(lambda: ctrl.stats["refused_stale_step"] == 1, timeout=5.0)
     assert ctrl.stats["refused_non_finite"] == 1
     assert [c.step for c in listener.commands] == [0, 1]
+    # another first state of the current episode id: a restarted simulator's episode
+    listener.state_pub.publish(state(1, 0, x=1.0))
+    assert wait_until(lambda: len(listener.commands) == 3, timeout=20.0)
+    assert ctrl.stats["episode_id_restarts"] == 1 and ctrl.stats["answered"] == 3

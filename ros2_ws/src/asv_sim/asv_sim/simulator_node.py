@@ -4,6 +4,11 @@ lockstep: steps exactly once when the command for the current (episode, step) ar
 command for another episode, a stale or future step, or with NaN/inf is rejected: counted,
 logged, not applied, and nothing is published (the controller may resend for the same step;
 the state never sees NaN). Simulated time is monotonic across episodes and goes on /clock.
+The state waiting for its command is current (``asv_sim.delivery``): it is published again,
+unchanged, to a subscription matched after it was published (a controller whose subscription
+this process matched late would otherwise never get the episode's first state) and after
+``resend_period`` s without a valid command (e.g. a restarted controller). An exact repeat of
+the last applied command (the controller answering such a repeat) is counted, not rejected.
 realtime: a timer steps every dt / time_scale wall seconds with the latest command held
 (zero-order hold); without a fresh command for ``watchdog_timeout`` simulated seconds it
 applies zero thrust and sets ``watchdog_active``. A non-finite command replaces the held one,
@@ -29,7 +34,9 @@ from rosgraph_msgs.msg import Clock
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
 from asv_sim.config_io import ConfigError
+from asv_sim.delivery import CurrentPublisher
 from asv_sim.qos import reliable_qos
+from asv_sim.repeats import same_message
 from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
 from asv_sim.scenario import load_scenario_config
 from asv_sim.sim_config import SimulatorConfig
@@ -65,8 +72,9 @@ class SimulatorNode(Node):
         self._held_time = 0.0
         self._last_accepted_step = -1
         self._watchdog_active = False
+        self._applied_command: Any = None  # lockstep: the last command that stepped
         qos = reliable_qos(cfg.qos_depth)
-        self._state_pub = self.create_publisher(VesselState, cfg.state_topic, qos)
+        self._state_out = CurrentPublisher(self, VesselState, cfg.state_topic, qos)
         self._clock_pub = None
         if cfg.mode == "lockstep" and cfg.publish_clock:
             self._clock_pub = self.create_publisher(Clock, cfg.clock_topic, 10)
@@ -74,10 +82,14 @@ class SimulatorNode(Node):
         self.create_service(ResetEpisode, cfg.reset_service, self._on_reset)
         if cfg.mode == "realtime":
             self.create_timer(self.sim.dt / cfg.time_scale, self._on_timer)
-        self._last_state_msg: VesselState | None = None
         self._last_progress = time.monotonic()
         if cfg.mode == "lockstep":
             self.create_timer(0.25, self._resend_if_stalled)
+        self.get_logger().info(
+            f"simulator ready ({cfg.mode}, dt {self.sim.dt:g} s, scenario "
+            f"{scenario.name!r}): publishing {self._state_out.publisher.topic_name}, "
+            f"episodes start on {self.resolve_service_name(cfg.reset_service)}"
+        )
         if cfg.auto_start:
             self.start_episode()
 
@@ -100,6 +112,7 @@ class SimulatorNode(Node):
         self._held_time = time.monotonic()
         self._last_accepted_step = -1
         self._watchdog_active = False
+        self._applied_command = None
         msg = self._state_msg(state)
         self._publish(msg)
         self.get_logger().info(f"episode {state.episode} started (seed {self.sim.seed})")
@@ -152,10 +165,14 @@ class SimulatorNode(Node):
         k = self.sim.state.step
         if self.config.mode == "lockstep":
             if msg.step != k:
-                self._reject("stale_step", f"step {msg.step}, current {k}")
+                if self._applied_command is not None and same_message(msg, self._applied_command):
+                    self.stats["command_repeats"] += 1  # the controller answered a repeat
+                else:
+                    self._reject("stale_step", f"step {msg.step}, current {k}")
             elif not finite:
                 self._reject("non_finite", f"step {k}: force {force}, azimuth {alpha}")
             else:
+                self._applied_command = msg
                 self._advance(self.sim.step(force, alpha))
             return
         if msg.step < self._last_accepted_step:
@@ -226,24 +243,34 @@ class SimulatorNode(Node):
     def _publish(self, msg: VesselState) -> None:
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=msg.header.stamp))
-        self._state_pub.publish(msg)
-        self._last_state_msg = msg
+        # lockstep: the state stays current (resent unchanged) until its command arrives
+        self._state_out.publish(msg, current=self.config.mode == "lockstep" and not msg.done)
         self._last_progress = time.monotonic()
 
     def _resend_if_stalled(self) -> None:
-        """Lockstep: no valid command for resend_period s -> publish the current state again
-        (same episode and step: a controller that already answered it refuses it as stale)."""
+        """Lockstep: no valid command for resend_period s -> publish the current state again,
+        unchanged (a controller that answered it answers the repeat with the same command)."""
         period = self.config.resend_period
-        msg = self._last_state_msg
-        if period <= 0.0 or msg is None or msg.done or not self.sim.started or self.sim.done:
+        if period <= 0.0 or time.monotonic() - self._last_progress < period:
             return
-        if time.monotonic() - self._last_progress >= period:
-            self.stats["state_resends"] += 1
+        msg = self._state_out.current
+        if msg is not None and self._state_out.resend("no_command"):
+            self._last_progress = time.monotonic()
             self.get_logger().warning(
                 f"no valid command for step {msg.step} within {period:.1f} s: state resent",
                 throttle_duration_sec=5.0,
             )
-            self._publish(msg)
+
+    @property
+    def state_resends(self) -> dict[str, int]:
+        """Repeats of the current state by reason: "matched" (a late subscription),
+        "no_command" (resend_period passed)."""
+        return dict(self._state_out.resends)
+
+    def stats_line(self) -> str:
+        """Steps, resends and rejected commands, for the log."""
+        counts = {**self.stats, **{f"state_resends_{k}": n for k, n in self.state_resends.items()}}
+        return ", ".join(f"{k} {n}" for k, n in sorted(counts.items())) or "nothing"
 
 
 def main(args: list[str] | None = None) -> None:
@@ -263,6 +290,10 @@ def main(args: list[str] | None = None) -> None:
         raise SystemExit(f"asv_simulator: invalid configuration: {exc}") from exc
     finally:
         if node is not None:
+            # not through the node's logger: its /rosout publisher dies with the context
+            rclpy.logging.get_logger(f"{node.get_name()}.exit").info(
+                f"simulator stopped: {node.stats_line()}"
+            )
             node.destroy_node()
         rclpy.try_shutdown()
 

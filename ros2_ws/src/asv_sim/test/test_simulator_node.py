@@ -19,6 +19,7 @@ from rosgraph_msgs.msg import Clock
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
 from asv_sim.qos import reliable_qos
+from asv_sim.repeats import RepeatFilter
 from asv_sim.simulator import derive_seed
 from asv_sim.simulator_node import SimulatorNode
 
@@ -26,12 +27,16 @@ CRUISE_F, CRUISE_A = [0.0, 50.0, 50.0], [math.pi / 2, 0.0, 0.0]
 
 
 class Peer(Node):
-    """Test peer: records states (with receipt time) and /clock, sends commands, resets."""
+    """Test peer: records states (with receipt time; an exact repeat counted once, as every
+    consumer does) and /clock, sends commands (answering each state if ``answer``), resets."""
 
     def __init__(self, ctx, answer: bool) -> None:
         super().__init__("peer", context=ctx)
         self.answer = answer
+        self.force = CRUISE_F
+        self.repeats = RepeatFilter()
         self.states: list[tuple[float, VesselState]] = []
+        self.sent_at: list[float] = []
         self.clock: list[int] = []
         self.sent: list[tuple[int, int]] = []
         self.lock = threading.Lock()
@@ -42,10 +47,12 @@ class Peer(Node):
         self.reset_client = self.create_client(ResetEpisode, "reset_episode")
 
     def _on_state(self, msg: VesselState) -> None:
+        if self.repeats.is_repeat("state", msg.episode, msg.step, msg):
+            return
         with self.lock:
             self.states.append((time.monotonic(), msg))
         if self.answer and not msg.done:
-            self.send(msg.episode, msg.step)
+            self.send(msg.episode, msg.step, force=self.force)
 
     def _on_clock(self, msg: Clock) -> None:
         self.clock.append(msg.clock.sec * 10**9 + msg.clock.nanosec)
@@ -54,6 +61,7 @@ class Peer(Node):
         cmd = ThrusterCommand(episode=episode, step=step)
         cmd.force, cmd.azimuth = [float(f) for f in force], [float(a) for a in azimuth]
         self.sent.append((episode, step))
+        self.sent_at.append(time.monotonic())
         self.pub.publish(cmd)
 
     def steps(self) -> list[int]:
@@ -76,7 +84,7 @@ def _start(ctx, spin, wait_until, answer, **params):
     assert wait_until(
         lambda: (
             peer.pub.get_subscription_count() >= 1
-            and sim._state_pub.get_subscription_count() >= 1
+            and sim._state_out.get_subscription_count() >= 1
             and peer.reset_client.service_is_ready()
         ),
         timeout=10.0,
@@ -109,7 +117,6 @@ def test_lockstep__one_state_per_command_full_episode(ros_context, spin, wait_un
     assert response.success and response.episode == 1 and response.initial_state.step == 0
     assert wait_until(lambda: peer.states and peer.states[-1][1].done, timeout=30.0)
     elapsed = time.monotonic() - t0
-    time.sleep(0.1)  # nothing may follow the done state
     msgs = [m for _, m in peer.states]
     assert [m.step for m in msgs] == list(range(cap + 1))  # no drop, no duplicate
     assert {m.episode for m in msgs} == {1}
@@ -132,6 +139,9 @@ def test_lockstep__one_state_per_command_full_episode(ros_context, spin, wait_un
     assert response.success and response.episode == 2 and sim.sim.seed == 4
     first = response.initial_state.header.stamp
     assert first.sec * 10**9 + first.nanosec == stamps[-1] + 500_000_000
+    # nothing followed the done state: the next state the peer got is episode 2's first
+    assert wait_until(lambda: len(peer.states) == cap + 2, timeout=10.0)
+    assert [(m.episode, m.step) for _, m in peer.states[cap:]] == [(1, cap), (2, 0)]
 
 
 def test_lockstep__bad_commands_rejected_and_do_not_step(ros_context, spin, wait_until):
@@ -148,9 +158,11 @@ def test_lockstep__bad_commands_rejected_and_do_not_step(ros_context, spin, wait
         assert wait_until(lambda r=reason: sim.stats[r] == 1, timeout=5.0), reason
     peer.send(1, 0)
     assert wait_until(lambda: peer.steps() == [0, 1], timeout=5.0)
-    peer.send(1, 0)  # stale: step 0 was already answered
+    peer.send(1, 0)  # the applied command again, unchanged: a repeat, counted, no step
+    assert wait_until(lambda: sim.stats["command_repeats"] == 1, timeout=5.0)
+    peer.send(1, 0, force=[0.0, 10.0, 10.0])  # stale: step 0 was already answered
     assert wait_until(lambda: sim.stats["stale_step"] == 1, timeout=5.0)
-    time.sleep(0.2)
+    # the callbacks that counted them would have stepped (and published) in the same call
     assert peer.steps() == [0, 1] and sim.stats["steps"] == 1 and sim.sim.state.step == 1
     state = peer.states[-1][1]
     assert not state.command_rejected and all(np.isfinite(state.eta)) and not state.done
@@ -158,22 +170,46 @@ def test_lockstep__bad_commands_rejected_and_do_not_step(ros_context, spin, wait
     assert not bad.success and "finite" in bad.message and sim.sim.episode == 1
 
 
+def test_lockstep__state_reaches_a_late_subscription_and_is_resent_without_command(
+    ros_context, spin, wait_until
+):
+    """The current state is published again, unchanged, to a subscription matched after it
+    was published (at once, on the match), and after resend_period (2 s) without a command."""
+    sim = SimulatorNode(context=ros_context)
+    caller = Node("caller", context=ros_context)
+    reset_client = caller.create_client(ResetEpisode, "reset_episode")
+    spin(sim, caller)
+    assert wait_until(reset_client.service_is_ready, timeout=10.0)
+    future = reset_client.call_async(ResetEpisode.Request(use_default_initial_state=True))
+    assert wait_until(future.done, timeout=10.0) and future.result().success
+    assert sim._state_out.get_subscription_count() == 0  # published to nobody
+    peer = Peer(ros_context, False)  # a controller whose subscription matches only now
+    spin(peer)
+    assert wait_until(lambda: peer.steps() == [0], timeout=10.0)
+    assert sim.state_resends.get("matched", 0) >= 1, sim.state_resends
+    assert peer.states[0][1] == future.result().initial_state  # the same message
+    assert wait_until(lambda: sim.state_resends.get("no_command", 0) >= 1, timeout=10.0)
+    assert wait_until(lambda: peer.repeats.repeats["state"] >= 1, timeout=5.0)
+    assert peer.steps() == [0]  # repeats are one state for every consumer
+    peer.send(1, 0)
+    assert wait_until(lambda: peer.steps() == [0, 1], timeout=5.0)
+
+
 def test_realtime__watchdog_zeroes_thrust_when_commands_stop(ros_context, spin, wait_until):
     sim, peer = _start(
         ros_context, spin, wait_until, False, mode="realtime", time_scale=2.0
     )  # period 0.25 s wall; watchdog 0.75 simulated s = 0.375 s wall
-    _reset(peer, wait_until)
     force = [10.0, 100.0, 100.0]
-    deadline = time.monotonic() + 1.2
-    while time.monotonic() < deadline:
-        steps = peer.steps()
-        peer.send(1, steps[-1] if steps else 0, force=force)
-        time.sleep(0.05)
-    stopped = time.monotonic()
+    peer.force, peer.answer = force, True  # a command for every state
+    _reset(peer, wait_until)
+    assert wait_until(lambda: len(peer.sent) >= 5, timeout=10.0)
+    peer.answer = False  # the commands stop
     assert wait_until(lambda: any(m.watchdog_active for _, m in peer.states), timeout=3.0), (
         "watchdog never tripped"
     )
-    time.sleep(0.6)
+    stopped = peer.sent_at[-1]  # the last command (one may have been in flight above)
+    tripped = len(peer.states)
+    assert wait_until(lambda: len(peer.states) >= tripped + 3, timeout=5.0)
     with peer.lock:
         states = list(peer.states)
     steps = [m.step for _, m in states]
