@@ -100,15 +100,17 @@ class LearnerNode(Node):
         self.collector = EpisodeCollector(bootstrap_truncated=cfg.bootstrap_truncated)
         group = ReentrantCallbackGroup()
         inputs = reliable_qos(cfg.qos_depth)
-        self.create_subscription(
-            VesselState, cfg.state_topic, self.collector.on_state, inputs, callback_group=group
-        )
-        self.create_subscription(
-            PolicySensitivity,
-            cfg.sensitivity_topic,
-            self.collector.on_sensitivity,
-            inputs,
-            callback_group=group,
+        self._inputs = (
+            self.create_subscription(
+                VesselState, cfg.state_topic, self.collector.on_state, inputs, callback_group=group
+            ),
+            self.create_subscription(
+                PolicySensitivity,
+                cfg.sensitivity_topic,
+                self.collector.on_sensitivity,
+                inputs,
+                callback_group=group,
+            ),
         )
         self._update_pub = self.create_publisher(
             LearningUpdate, cfg.update_topic, reliable_qos(100, latched=True)
@@ -135,6 +137,11 @@ class LearnerNode(Node):
         self._status: dict[str, Any] = {"phase": "starting"}
         self._seeds: dict[str, int] = {}
         self._worker = threading.Thread(target=self._run, name="asv_learner", daemon=True)
+        self.get_logger().info(
+            f"learner ready: {cfg.updates} update(s) of {cfg.episodes_per_update} episode(s); "
+            f"waiting for {self.resolve_service_name(self._reset.srv_name)} and "
+            f"{self.resolve_service_name(self._set_theta.srv_name)}"
+        )
         if autostart:
             self.start()
 
@@ -232,11 +239,13 @@ class LearnerNode(Node):
                         f" is the {who} running (same ROS_DOMAIN_ID, parameter controller_node)?"
                     )
                 time.sleep(0.05)
-        for topic in (cfg.state_topic, cfg.sensitivity_topic):
-            while self.count_publishers(topic) < 1:
+        for sub in self._inputs:  # matched with a publisher, not only seen in the graph
+            while sub.get_publisher_count() < 1:
                 self._check_stop()
                 if time.monotonic() > deadline:
-                    raise LearnerError(f"no publisher on {topic} after {cfg.startup_timeout} s")
+                    raise LearnerError(
+                        f"no publisher of {sub.topic_name} matched after {cfg.startup_timeout} s"
+                    )
                 time.sleep(0.05)
         # the updates and the status are volatile for the recorder: it must be matched before
         # the first one is published (the nodes started before this one may discover it late)

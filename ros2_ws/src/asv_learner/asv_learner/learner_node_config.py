@@ -131,7 +131,11 @@ class LearnerNodeConfig:
         default=600.0, metadata=_meta("s an episode may take; then it is cut off and excluded")
     )
     discovery_settle: float = field(
-        default=0.5, metadata=_meta("s to wait after the topics are discovered, before episode 1")
+        default=0.0,
+        metadata=_meta(
+            "extra s to wait before episode 1 once the inputs are matched and the services "
+            "ready (not needed: the stack resends what a late-matched subscriber missed)"
+        ),
     )
     final_evaluation: bool = field(
         default=True,

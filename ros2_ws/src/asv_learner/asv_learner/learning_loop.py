@@ -34,6 +34,7 @@ from asv_learner.lstd import LstdError
 from asv_learner.performance import episode_performance, performance_summary
 from asv_learner.transitions import Episode, ExclusionReason, TransitionAssembler
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER, validate_theta
+from asv_sim.repeats import RepeatFilter
 
 FloatArray = NDArray[np.float64]
 
@@ -123,7 +124,9 @@ class EpisodeCollector:
 
     Callbacks call :meth:`on_state` / :meth:`on_sensitivity`; a worker waits for an episode
     with :meth:`wait_episode`. The theta of each episode's first policy output is kept, so a
-    batch can be checked against the theta it was meant to be collected with.
+    batch can be checked against the theta it was meant to be collected with. An exact repeat
+    of a stream's last message (``asv_sim.repeats``: the stack resends a message a subscriber
+    may have missed) is one message: counted in ``repeats``, not given to the assembler.
     """
 
     def __init__(self, *, bootstrap_truncated: bool = False, max_pending: int = 8) -> None:
@@ -134,16 +137,27 @@ class EpisodeCollector:
         self._finished: dict[int, Episode] = {}
         self._theta: dict[int, tuple[int, FloatArray, int]] = {}  # episode -> (step, theta, v)
         self._policy_seen: set[int] = set()
-        self.messages: Counter[str] = Counter()
+        self._repeats = RepeatFilter()
+        self.messages: Counter[str] = Counter({"repeats": 0})
+
+    def _repeat(self, stream: str, msg: Any) -> bool:
+        if self._repeats.is_repeat(stream, int(msg.episode), int(msg.step), msg):
+            self.messages["repeats"] += 1
+            return True
+        return False
 
     def on_state(self, msg: Any) -> None:
         with self._cond:
+            if self._repeat("state", msg):
+                return
             self.messages["states"] += 1
             feed_state(self._assembler, msg)
             self._collect()
 
     def on_sensitivity(self, msg: Any) -> None:
         with self._cond:
+            if self._repeat("policy", msg):
+                return
             self.messages["policy_outputs"] += 1
             episode, step = int(msg.episode), int(msg.step)
             self._policy_seen.add(episode)

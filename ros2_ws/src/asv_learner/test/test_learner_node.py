@@ -82,7 +82,6 @@ def learner(ctx, checkpoint, **params) -> LearnerNode:
         "updates": 2,
         "checkpoint_path": str(checkpoint),
         "seed": 5,
-        "discovery_settle": 0.3,
         "service_timeout": 10.0,
         **params,
     }
@@ -145,9 +144,9 @@ def test_learner__two_updates_change_theta_through_the_parameter_service(
     assert ckpt.update_index == 2 and len(ckpt.history) == 2
     np.testing.assert_array_equal(ckpt.theta, final)
     assert ckpt.metadata["final_evaluation"]["length"] == STEP_CAP
+    assert wait_until(lambda: listener.status and listener.status[-1]["phase"] == "done", 5.0)
     with listener.lock:
         phases = [s["phase"] for s in listener.status]
-    assert wait_until(lambda: listener.status and listener.status[-1]["phase"] == "done", 5.0)
     assert {"waiting", "collecting", "updating", "evaluating", "done"} <= set(phases)
     print(
         f"\nlearner run: {wall:.1f} s for 5 episodes of {STEP_CAP} steps; "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import os
 from types import SimpleNamespace
@@ -232,6 +233,37 @@ def test_collector__duplicates_and_out_of_order_are_counted_not_used(loop) -> No
     same = compute_update([episode], THETA_0, plain_config(), 1)
     assert same.record["episodes"][0]["duplicates"] == 2
     assert same.record["transitions_used"] == len(episode.transitions)
+
+
+def test_collector__exact_repeats_are_one_message_not_duplicates(loop) -> None:
+    states = loop["states"][: STEP_CAP + 1]
+    policies = [p for p in loop["policies"] if p.episode == states[0].episode]
+    once = EpisodeCollector()
+    for msg in states:
+        once.on_state(msg)
+    for msg in policies:
+        once.on_sensitivity(msg)
+    (reference,) = once.finalize_all()
+    collector = EpisodeCollector()
+    for state, policy in zip(states, [*policies, None], strict=True):
+        collector.on_state(state)
+        collector.on_state(copy.deepcopy(state))  # the simulator resent it, unchanged
+        if policy is not None:
+            collector.on_sensitivity(policy)
+            collector.on_sensitivity(copy.deepcopy(policy))  # ... and the controller its answer
+    (episode,) = collector.finalize_all()
+    counts = collector.counters
+    assert counts["repeats"] == len(states) + len(policies)
+    assert counts["duplicates"] == counts["gaps"] == counts["late"] == counts["invalid"] == 0
+    assert counts["states"] == len(states) and counts["policy_outputs"] == len(policies)
+    assert [t.step for t in episode.transitions] == [t.step for t in reference.transitions]
+    assert episode.J == reference.J and episode.finished
+    # the same step with another content is no repeat: a duplicate, the first one kept
+    other = SimpleNamespace(**{**vars(states[3]), "stage_cost": states[3].stage_cost + 1.0})
+    conflict = EpisodeCollector()
+    for msg in [*states[:4], other]:
+        conflict.on_state(msg)
+    assert conflict.counters["duplicates"] == 1 and conflict.counters["repeats"] == 0
 
 
 def test_seeds_and_exploration_schedule() -> None:

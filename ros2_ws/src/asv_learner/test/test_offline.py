@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -48,14 +47,21 @@ def test_offline__recorded_episodes_give_the_online_update(
         ],
     )
     spin(sim, ctrl, recorder)
-    assert wait_until(lambda: recorder.count_publishers("vessel_state") >= 1, timeout=10.0)
+    # the recorder's subscriptions matched with the publishers of what it records
+    assert wait_until(
+        lambda: (
+            sim._state_out.get_subscription_count() >= 2
+            and ctrl._sens_out.get_subscription_count() >= 1
+            and ctrl._cmd_out.get_subscription_count() >= 2
+        ),
+        timeout=10.0,
+    )
     ckpt = tmp_path / "ckpt.json"
     learner = LearnerNode(
         context=ros_context,
         parameter_overrides=[
             Parameter("checkpoint_path", value=str(ckpt)),
             Parameter("final_evaluation", value=False),
-            Parameter("discovery_settle", value=0.5),
             *(Parameter(k, value=v) for k, v in PARAMS.items()),
         ],
     )
@@ -63,7 +69,14 @@ def test_offline__recorded_episodes_give_the_online_update(
     assert wait_until(learner.finished.is_set, timeout=60.0), learner.status
     assert learner.exit_code == 0, learner.error
     online = load_checkpoint(ckpt).history[0]
-    time.sleep(0.3)  # the last messages reach the recorder
+
+    def recorded() -> bool:  # both episodes to their done state and last sensitivity
+        episodes = recorder.stats["episodes"].values()
+        return len(episodes) == 2 and all(
+            e["done_recorded"] and e["counts"]["/policy_sensitivity"] == STEP_CAP for e in episodes
+        )
+
+    assert wait_until(recorded, timeout=10.0), recorder.summary()
     recorder.close()
     episodes = sorted(run_dir.glob("episode_*.mcap"))
     assert len(episodes) == 2, list(run_dir.iterdir())
