@@ -12,7 +12,14 @@ run folder (messages without an episode go to ``learning.mcap``), closes an epis
 once it has ended (its ``done`` state was recorded, or a later episode started) and
 ``grace_period`` seconds passed without a message of it, flushes open chunks at least every
 ``flush_period`` seconds (so a crash loses at most that much of a slow episode), counts
-everything and writes ``recording.json``. ROS-free: the caller extracts episode, step and done.
+everything and writes ``recording.json``. An exact repeat of a topic's last message (same
+episode, step and content: the stack resends what a subscriber may have missed, see
+``asv_sim.repeats``) is counted (``repeats_not_written``), not written again. A second,
+different start of an episode id (its first state, step 0, again: a restarted simulator
+numbers its episodes from 1 again: a step-0 message of a ``start_topics`` topic, or any
+step-0 message of an id whose file is closed) closes the file of the earlier episode with that
+id and records the new one in a file of its own (``episode_NNNN-1.mcap``, ``recording.json``
+key ``"N-1"``), so nothing of it is lost. ROS-free: the caller extracts episode, step and done.
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import os
 import sys
 import time
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -30,6 +37,7 @@ from typing import Any, BinaryIO
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from asv_bringup.msg_definitions import full_definition
+from asv_sim.repeats import RepeatFilter
 
 COMPRESSIONS = {
     "none": CompressionType.NONE,
@@ -132,12 +140,14 @@ class EpisodeFile:
     episode: int
     writer: McapEpisodeWriter
     last_message: float
+    key: str = ""  # in recording.json: the id, or "<id>-<n>" for the n-th reuse of the id
     ended_at: float | None = None
     done: bool = False
     close_reason: str = ""
     last_step: dict[str, int] = field(default_factory=dict)
     step_gaps: Counter[str] = field(default_factory=Counter)
     step_repeats: Counter[str] = field(default_factory=Counter)
+    repeats: Counter[str] = field(default_factory=Counter)
     late: Counter[str] = field(default_factory=Counter)
     first_log_ns: int | None = None
     last_log_ns: int | None = None
@@ -152,6 +162,7 @@ class EpisodeFile:
             "close_reason": self.close_reason,
             "step_gaps": dict(self.step_gaps),
             "step_repeats": dict(self.step_repeats),
+            "repeats_not_written": dict(self.repeats),
             "late_not_written": dict(self.late),
             "first_log_time_ns": self.first_log_ns,
             "last_log_time_ns": self.last_log_ns,
@@ -174,7 +185,13 @@ class EpisodeRecorder:
         other_file: str = "learning.mcap",
         clock: Callable[[], float] = time.monotonic,
         definitions: Callable[[str], str] = full_definition,
+        same_message: Callable[[str, bytes, bytes], bool] | None = None,
+        start_topics: Collection[str] = (),
     ) -> None:
+        """``same_message(topic, a, b)``: whether two serialized messages of ``topic`` carry
+        the same content (default: the same bytes; the node compares them deserialized, since
+        padding bytes of the wire format need not be equal). ``start_topics``: the topics whose
+        step-0 message is an episode's start (the states)."""
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.episode_topics = dict(episode_topics)
@@ -182,16 +199,21 @@ class EpisodeRecorder:
         self.chunk_size, self.compression = chunk_size, compression
         self.grace_period, self.flush_period = grace_period, flush_period
         self.other_file = other_file
+        self.start_topics = frozenset(start_topics)
         self.clock = clock
         self._definitions = definitions
-        self.episodes: dict[int, EpisodeFile] = {}
+        self.episodes: dict[int, EpisodeFile] = {}  # the newest recording of each id
+        self.files: list[EpisodeFile] = []  # every episode recording, in opening order
         self.other: McapEpisodeWriter | None = None
         self.received: Counter[str] = Counter()
+        self.repeats: Counter[str] = Counter()
         self.late: Counter[str] = Counter()
         self.lost: Counter[str] = Counter()
         self.errors: Counter[str] = Counter()
         self.closed = False
         self._last_flush = clock()
+        same = same_message or (lambda topic, a, b: a == b)
+        self._repeat_filter = RepeatFilter(lambda a, b: a[0] == b[0] and same(a[0], a[1], b[1]))
 
     # --- recording -----------------------------------------------------------------------
     def record(
@@ -205,16 +227,36 @@ class EpisodeRecorder:
         step: int | None = None,
         done: bool = False,
     ) -> str:
-        """Record one message; returns "written", "late" (its episode's file is closed) or
-        "error" (the write failed; counted in ``errors``)."""
+        """Record one message; returns "written", "repeat" (an exact repeat of the topic's
+        last message: counted, not written), "late" (its episode's file is closed) or "error"
+        (the write failed; counted in ``errors``). A step-0 message (not a repeat) of a topic
+        whose step 0 the episode id's recording already holds starts a new recording of
+        the id if the topic is a start topic or the id's file is closed: the simulator
+        restarted and numbers its episodes anew."""
         self.received[topic] += 1
         now = self.clock()
+        if (
+            episode is not None
+            and step is not None
+            and self._repeat_filter.is_repeat(topic, episode, step, (topic, bytes(data)))
+        ):
+            self.repeats[topic] += 1
+            ep = self.episodes.get(episode)
+            if ep is not None:
+                ep.repeats[topic] += 1
+            return "repeat"
         try:
             if episode is None:
                 self._other_writer().write(topic, data, log_time_ns, publish_time_ns)
                 self._other_writer().flush()  # rare messages (one per batch): each one on disk
                 return "written"
-            ep = self.episodes.get(episode) or self._open(episode, now)
+            ep = self.episodes.get(episode)
+            if ep is None or (
+                step == 0
+                and topic in ep.last_step
+                and (topic in self.start_topics or ep.writer.closed)
+            ):
+                ep = self._open(episode, now, reused=ep)
             if ep.writer.closed:
                 ep.late[topic] += 1
                 self.late[topic] += 1
@@ -247,9 +289,17 @@ class EpisodeRecorder:
                 ep.step_repeats[topic] += 1
         ep.last_step[topic] = max(step, last if last is not None else step)
 
-    def _open(self, episode: int, now: float) -> EpisodeFile:
-        for other in self.episodes.values():  # a later episode started: earlier ones ended
-            if other.episode < episode and other.ended_at is None:
+    def _open(self, episode: int, now: float, reused: EpisodeFile | None = None) -> EpisodeFile:
+        """A new file for ``episode``; ``reused``: the earlier recording of that id (closed
+        now, unless already closed: its episode is over, a new one has the id)."""
+        key = str(episode)
+        if reused is not None:
+            if not reused.writer.closed:
+                self._close(reused, "episode id reused (the simulator restarted)")
+            key = f"{episode}-{sum(1 for f in self.files if f.episode == episode)}"
+        for other in self.files:  # a later episode started: earlier ones ended
+            restarted = reused is not None  # every episode of the earlier simulator ended
+            if (restarted or other.episode < episode) and other.ended_at is None:
                 other.ended_at = now
         path = self._free_path(f"episode_{episode:04d}")
         writer = McapEpisodeWriter(
@@ -259,8 +309,9 @@ class EpisodeRecorder:
             compression=self.compression,
             definitions=self._definitions,
         )
-        ep = EpisodeFile(episode=episode, writer=writer, last_message=now)
+        ep = EpisodeFile(episode=episode, writer=writer, last_message=now, key=key)
         self.episodes[episode] = ep
+        self.files.append(ep)
         return ep
 
     def _other_writer(self) -> McapEpisodeWriter:
@@ -284,22 +335,23 @@ class EpisodeRecorder:
         return path
 
     # --- closing -------------------------------------------------------------------------
-    def poll(self) -> list[int]:
-        """Close every ended episode whose grace period passed (returns their ids); flush
-        the open chunks when ``flush_period`` passed since the last time (0: never)."""
+    def poll(self) -> list[str]:
+        """Close every ended episode whose grace period passed (returns their keys in
+        ``stats["episodes"]``); flush the open chunks when ``flush_period`` passed since the
+        last time (0: never)."""
         now = self.clock()
         if self.flush_period > 0 and now - self._last_flush >= self.flush_period:
             self._last_flush = now
-            for ep in self.episodes.values():
+            for ep in self.files:
                 if not ep.writer.closed:
                     self._flush(ep)
         closed = []
-        for ep in self.episodes.values():
+        for ep in self.files:
             if ep.writer.closed or ep.ended_at is None:
                 continue
             if now - max(ep.ended_at, ep.last_message) >= self.grace_period:
                 self._close(ep, "done" if ep.done else "later episode started")
-                closed.append(ep.episode)
+                closed.append(ep.key)
         if closed:
             self.write_summary()
         return closed
@@ -324,7 +376,7 @@ class EpisodeRecorder:
         """Close every open file (reason "shutdown") and write ``recording.json``."""
         if self.closed:
             return
-        for ep in self.episodes.values():
+        for ep in self.files:
             if not ep.writer.closed:
                 self._close(ep, "shutdown")
         if self.other is not None:
@@ -339,7 +391,7 @@ class EpisodeRecorder:
         return {
             "run_dir": str(self.run_dir),
             "topics": {**self.episode_topics, **self.other_topics},
-            "episodes": {str(k): ep.summary() for k, ep in sorted(self.episodes.items())},
+            "episodes": {ep.key: ep.summary() for ep in self.files},
             "learning": None
             if self.other is None
             else {
@@ -348,6 +400,7 @@ class EpisodeRecorder:
                 "closed": self.other.closed,
             },
             "received": dict(self.received),
+            "repeats_not_written": dict(self.repeats),
             "late_not_written": dict(self.late),
             "lost_in_middleware": dict(self.lost),
             "errors": dict(self.errors),
@@ -357,15 +410,16 @@ class EpisodeRecorder:
     def summary(self) -> str:
         """One line per episode plus the totals, for logs."""
         lines = []
-        for k, ep in sorted(self.episodes.items()):
+        for ep in self.files:
             counts = ", ".join(f"{t} {n}" for t, n in ep.writer.counts.items())
             state = f"closed ({ep.close_reason})" if ep.writer.closed else "open"
-            lines.append(f"episode {k}: {ep.writer.path.name} {state}: {counts}")
+            lines.append(f"episode {ep.key}: {ep.writer.path.name} {state}: {counts}")
         if self.other is not None:
             counts = ", ".join(f"{t} {n}" for t, n in self.other.counts.items())
             lines.append(f"{self.other.path.name}: {counts}")
         lines.append(
-            f"received {sum(self.received.values())}, late {sum(self.late.values())}, "
+            f"received {sum(self.received.values())}, repeats {sum(self.repeats.values())}, "
+            f"late {sum(self.late.values())}, "
             f"lost {sum(self.lost.values())}, errors {sum(self.errors.values())}"
         )
         return "\n".join(lines)

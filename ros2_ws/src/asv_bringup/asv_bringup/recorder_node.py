@@ -6,9 +6,14 @@ straight from the CDR bytes when the type starts with ``Header header, uint32 ep
 uint32 step``; types with a ``done`` field (VesselState) are deserialized to read it. An
 episode's file closes ``grace_period`` s after the episode ended (its ``done`` state, or a
 later episode's first message) and its last message; messages arriving later are counted
-as late, not written. ``recording.json`` in the run folder is rewritten at every close and
-at shutdown. SIGINT/SIGTERM: ``main`` stops spinning, drains the messages already delivered
-to the subscriptions (until quiet for 0.2 s, at most 3 s), then closes every open file.
+as late, not written. An exact repeat of a topic's last message (the stack resends what a
+subscriber may have missed) is counted, not written twice; a restarted simulator's episode
+with an id recorded before gets a file of its own (``asv_bringup.mcap_episode_writer``).
+``recording.json`` in the run folder is rewritten at every close and at shutdown.
+SIGINT/SIGTERM: ``main`` stops spinning, drains the messages already delivered to the
+subscriptions (until quiet for 0.2 s, at most 3 s), then closes every open file; a second
+signal more than ``SIGNAL_REPEAT_WINDOW`` s later exits at once (repeats within it are the
+same request: a dying parent's death signal comes once per thread it had).
 """
 
 from __future__ import annotations
@@ -37,9 +42,11 @@ from asv_bringup.msg_definitions import MessageDefinitionError, full_definition,
 from asv_bringup.recorder_config import RecorderConfig
 from asv_sim.config_io import ConfigError
 from asv_sim.qos import reliable_qos
+from asv_sim.repeats import same_message
 from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
 
 Extractor = Callable[[bytes], tuple[int | None, int | None, bool]]
+SIGNAL_REPEAT_WINDOW = 1.0  # s: a second SIGINT/SIGTERM later than this forces the exit
 _HEADER_EPISODE_STEP = [("header", "std_msgs/Header"), ("episode", "uint32"), ("step", "uint32")]
 
 
@@ -98,17 +105,23 @@ class RecorderNode(Node):
         self._last_log: dict[str, float] = {}
         self._extractors: dict[str, Extractor] = {}
         self._names: dict[str, str] = {}  # configured topic -> resolved name (the MCAP's)
+        self._types: dict[str, type] = {}  # resolved name -> message class
         episode_topics: dict[str, str] = {}
         other_topics: dict[str, str] = {}
+        start_topics: list[str] = []  # with a done field: the states, whose step 0 starts one
         qos = reliable_qos(cfg.qos_depth)
         for topic, type_name in cfg.topic_types.items():
             msg_type = import_type(type_name)
             full_definition(type_name)  # fail now, not at the first message
             sub = self._subscribe(msg_type, topic, qos)
             name = self._names[topic] = sub.topic_name
+            self._types[name] = msg_type
             self._extractors[topic] = make_extractor(msg_type)
-            has_episode = msg_type.get_fields_and_field_types().get("episode") == "uint32"
+            fields = msg_type.get_fields_and_field_types()
+            has_episode = fields.get("episode") == "uint32"
             (episode_topics if has_episode else other_topics)[name] = type_name
+            if has_episode and fields.get("done") == "boolean":
+                start_topics.append(name)
         self.run_dir = Path(time.strftime(cfg.run_dir))
         self.recorder = EpisodeRecorder(
             self.run_dir,
@@ -119,13 +132,18 @@ class RecorderNode(Node):
             grace_period=cfg.grace_period,
             flush_period=cfg.flush_period,
             other_file=cfg.learning_file,
+            same_message=self._same_message,
+            start_topics=start_topics,
         )
         self.create_timer(0.1, self._poll)
         self.get_logger().info(f"recording {sorted(self._names.values())} to {self.run_dir}")
 
     def _subscribe(self, msg_type: type, topic: str, qos: QoSProfile) -> Any:
-        """Raw subscription; counts middleware-reported losses where the RMW supports it."""
-        events = SubscriptionEventCallbacks(message_lost=self._lost_cb(topic))
+        """Raw subscription; counts middleware-reported losses where the RMW supports it and
+        logs every publisher matched with it (``matched <topic>: N publisher(s)``)."""
+        events = SubscriptionEventCallbacks(
+            message_lost=self._lost_cb(topic), matched=self._matched_cb(topic)
+        )
         try:
             return self.create_subscription(
                 msg_type, topic, self._callback(topic), qos, raw=True, event_callbacks=events
@@ -133,6 +151,16 @@ class RecorderNode(Node):
         except UnsupportedEventTypeError:
             self.get_logger().warning(f"{topic}: this RMW reports no lost messages")
             return self.create_subscription(msg_type, topic, self._callback(topic), qos, raw=True)
+
+    def _same_message(self, topic: str, a: bytes, b: bytes) -> bool:
+        """Same content (deserialized: the wire format's padding bytes need not be equal)."""
+        if a == b:
+            return True
+        msg_type = self._types[topic]
+        try:
+            return same_message(deserialize_message(a, msg_type), deserialize_message(b, msg_type))
+        except Exception:  # an undecodable message is no repeat (and fails on its own later)
+            return False
 
     @property
     def config(self) -> RecorderConfig:
@@ -148,6 +176,14 @@ class RecorderNode(Node):
 
     def _lost_cb(self, topic: str) -> Callable[[Any], None]:
         return lambda event: self._on_lost(topic, event)
+
+    def _matched_cb(self, topic: str) -> Callable[[Any], None]:
+        def matched(info: Any) -> None:
+            if info.current_count_change > 0:  # from here on its messages reach the recorder
+                name = self._names.get(topic, topic)
+                self.get_logger().info(f"matched {name}: {info.current_count} publisher(s)")
+
+        return matched
 
     def _warn(self, key: str, text: str) -> None:
         """Log at most once a second per key."""
@@ -186,7 +222,8 @@ class RecorderNode(Node):
             if self.recorder.closed:
                 return
             closed = self.recorder.poll()
-            lines = [self.recorder.episodes[k].summary() for k in closed]
+            files = {f.key: f for f in self.recorder.files}
+            lines = [files[k].summary() for k in closed]
         for k, s in zip(closed, lines, strict=True):
             self.get_logger().info(f"episode {k} closed ({s['close_reason']}): {s['counts']}")
 
@@ -229,11 +266,18 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     signals = (signal.SIGINT, signal.SIGTERM)
+    first: list[float] = []
 
     def on_signal(signum: int, frame: Any) -> None:
-        stop.set()
-        for sig, handler in previous.items():  # a second signal is not graceful any more
-            signal.signal(sig, handler)
+        if not first:
+            first.append(time.monotonic())
+            stop.set()
+        elif time.monotonic() - first[0] > SIGNAL_REPEAT_WINDOW:
+            for sig, handler in previous.items():  # a second signal is not graceful any more
+                signal.signal(sig, handler)
+            signal.raise_signal(signum)
+        # else: the same request again (the kernel sends the parent-death signal once per
+        # thread of a dying parent): still graceful
 
     previous = {sig: signal.signal(sig, on_signal) for sig in signals}
     executor = SingleThreadedExecutor()

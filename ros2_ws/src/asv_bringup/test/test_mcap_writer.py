@@ -170,11 +170,11 @@ def test_episode_recorder__routing_grace_late_and_summary(tmp_path):
     rec.record("/vessel_state", raw(state(2, 0)), 10, episode=2, step=0)
     rec.record("/learning_update", b"\x00\x01\x00\x00" + bytes(100), 11)
     clock.t += 0.2
-    assert rec.poll() == [1]
+    assert rec.poll() == ["1"]
     assert rec.record("/cmd", raw(command(1, 6)), 12, episode=1, step=6) == "late"
     rec.record("/vessel_state", raw(state(3, 0)), 13, episode=3, step=0)  # 2 ends: superseded
     clock.t += 1.0
-    assert rec.poll() == [2]
+    assert rec.poll() == ["2"]
     rec.close()
     stats = json.loads((tmp_path / "recording.json").read_text())
     assert stats == rec.stats
@@ -214,3 +214,71 @@ def test_episode_recorder__existing_file__new_name(tmp_path):
     rec.close()
     assert (tmp_path / "episode_0001.mcap").read_bytes() == b"old run"
     assert read_raw(tmp_path / "episode_0001-1.mcap").counts()["/vessel_state"] == 1
+
+
+def test_episode_recorder__exact_repeats_once__other_content_kept_and_counted(tmp_path):
+    rec = EpisodeRecorder(tmp_path, TOPICS, flush_period=0.0)
+    raw = serialize_message
+    assert rec.record("/vessel_state", raw(state(1, 0)), 1, episode=1, step=0) == "written"
+    # the simulator resends a state without a command: the same message, counted once
+    assert rec.record("/vessel_state", raw(state(1, 0)), 2, episode=1, step=0) == "repeat"
+    assert rec.record("/cmd", raw(command(1, 0)), 3, episode=1, step=0) == "written"
+    assert rec.record("/cmd", raw(command(1, 0)), 4, episode=1, step=0) == "repeat"
+    conflicting = command(1, 0)
+    conflicting.force = [9.0, 9.0, 9.0]  # same step, other content: no repeat, kept
+    assert rec.record("/cmd", raw(conflicting), 5, episode=1, step=0) == "written"
+    rec.record("/vessel_state", raw(state(1, 1, done=True)), 6, episode=1, step=1, done=True)
+    rec.close()
+    entry = rec.stats["episodes"]["1"]
+    assert entry["counts"] == {"/vessel_state": 2, "/cmd": 2}
+    assert entry["repeats_not_written"] == {"/vessel_state": 1, "/cmd": 1}
+    assert entry["step_repeats"] == {"/cmd": 1}  # the conflicting message
+    assert rec.stats["repeats_not_written"] == {"/vessel_state": 1, "/cmd": 1}
+    assert read_raw(tmp_path / "episode_0001.mcap").counts() == {"/vessel_state": 2, "/cmd": 2}
+
+
+def test_episode_recorder__simulator_restart__reused_ids_recorded_in_files_of_their_own(tmp_path):
+    clock = FakeClock()
+    rec = EpisodeRecorder(
+        tmp_path,
+        TOPICS,
+        grace_period=1.0,
+        flush_period=0.0,
+        clock=clock,
+        start_topics=["/vessel_state"],
+    )
+    raw = serialize_message
+
+    def run(episode: int, steps: int, first_x: float, done: bool) -> None:
+        for k in range(steps + 1):
+            msg = state(episode, k, done=done and k == steps)
+            msg.eta[0] += first_x  # another simulator: other states
+            assert rec.record("/vessel_state", raw(msg), k, episode=episode, step=k, done=msg.done)
+            if k < steps:
+                rec.record("/cmd", raw(command(episode, k)), k, episode=episode, step=k)
+
+    run(1, 3, 0.0, done=True)
+    run(2, 2, 0.0, done=False)  # the simulator dies in episode 2
+    clock.t += 5.0
+    assert rec.poll() == ["1"]  # episode 2 is open: no later episode, no done state
+    # the restarted simulator's episode 1 (its first command may overtake its first state:
+    # a step 0 of an id whose file is closed is a new episode too, not a late message), then 2
+    assert rec.record("/cmd", raw(command(1, 0)), 0, episode=1, step=0) == "written"
+    run(1, 2, 100.0, done=True)
+    run(2, 3, 100.0, done=True)
+    clock.t += 5.0
+    rec.poll()
+    rec.close()
+    stats = rec.stats
+    assert list(stats["episodes"]) == ["1", "2", "1-1", "2-1"]
+    assert stats["late_not_written"] == {} and stats["repeats_not_written"] == {"/cmd": 1}
+    expected = {"1": (4, 3), "2": (3, 2), "1-1": (3, 2), "2-1": (4, 3)}
+    for key, (states, commands) in expected.items():
+        entry = stats["episodes"][key]
+        assert entry["counts"] == {"/vessel_state": states, "/cmd": commands}, key
+        assert entry["step_repeats"] == entry["step_gaps"] == {}, key
+        steps = [m.step for _, m in read_episode(tmp_path / entry["file"])["/vessel_state"]]
+        assert steps == list(range(states)), key
+    assert stats["episodes"]["2"]["close_reason"] == "episode id reused (the simulator restarted)"
+    assert stats["episodes"]["1-1"]["file"] == "episode_0001-1.mcap"
+    assert stats["episodes"]["2-1"]["close_reason"] == "done"

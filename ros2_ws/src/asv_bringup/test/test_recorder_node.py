@@ -210,3 +210,25 @@ def test_header_episode_step__matches_deserialization(frame_id):
     data = serialize_message(msg)
     assert header_episode_step(data) == (123456, 4242)
     assert deserialize_message(data, ThrusterCommand).episode == 123456
+
+
+def test_recorder__same_message__compares_content_not_padding(ros_context, tmp_path):
+    """Two wire copies of one message may differ in their CDR padding bytes: still the same
+    message (an exact repeat), while another content is not."""
+    recorder = RecorderNode(
+        context=ros_context, parameter_overrides=[Parameter("run_dir", value=str(tmp_path))]
+    )
+    try:
+        cmd = ThrusterCommand(episode=3, step=7)
+        cmd.header.frame_id = "body"  # 4 + 5 bytes: 3 padding bytes before the episode id
+        cmd.force = [1.0, 2.0, 3.0]
+        data = serialize_message(cmd)
+        padded = bytearray(data)
+        padded[4 + 12 + 5] = 0xFF  # encapsulation, stamp + string length, "body\0"
+        assert bytes(padded) != data and header_episode_step(bytes(padded)) == (3, 7)
+        assert recorder._same_message("/thruster_command", data, bytes(padded))
+        other = ThrusterCommand(episode=3, step=7)
+        other.header.frame_id, other.force = "body", [1.0, 2.0, 3.5]
+        assert not recorder._same_message("/thruster_command", data, serialize_message(other))
+    finally:
+        recorder.destroy_node()

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import time
 
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -62,9 +61,12 @@ class Peer:
         self.pubs = {t: self.node.create_publisher(c, t, qos) for t, c in TYPES.items()}
         matched = wait_until(lambda: all(p.get_subscription_count() for p in self.pubs.values()))
         assert matched, self.output()
-        # Our writers see the recorder's readers; its readers may not know our writers yet, and
-        # a sample sent before that is only repaired at Fast DDS's next heartbeat (3 s).
-        time.sleep(0.5)
+        # Our writers see the recorder's readers; its readers may not know our writers yet (a
+        # sample sent before that is only repaired at Fast DDS's next heartbeat, 3 s): wait
+        # until the recorder says each of its subscriptions matched a publisher.
+        lines = [f"matched /{topic}: " for topic in TYPES]
+        matched = wait_until(lambda: all(line in self.output() for line in lines), timeout=30.0)
+        assert matched, self.output()
 
     def send(self, messages, acked: bool = False) -> None:
         """Publish; with ``acked``, return once the recorder's readers acknowledged all (this
