@@ -3,14 +3,19 @@
 ``MissionMonitor`` subscribes to ``learner_status`` (std_msgs/String, JSON: phase, update,
 episode, of, J), ``vessel_state`` and ``learning_update``; callbacks only update a snapshot
 under a lock, and the runner's main thread reads it (``snapshot()``) for the display and the
-stall check. ``ProgressDisplay`` is a tqdm bar over the episodes of the run on a terminal,
-and one plain line per finished episode / update otherwise (logs, CI).
+stall check. An exact repeat of the last state (``asv_sim.repeats``: the simulator resends a
+state without a command) is no progress: it neither adds its cost again nor counts as
+activity, so a stalled controller is still a stall. ``ProgressDisplay`` is a tqdm bar over
+the episodes of the run on a terminal at least ``MIN_BAR_COLUMNS`` wide, and one plain line
+per finished episode / update otherwise (logs, CI, a terminal that reports no width: 0
+columns would show an empty bar and nothing else).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import threading
 import time
@@ -22,6 +27,19 @@ from std_msgs.msg import String
 
 from asv_msgs.msg import LearningUpdate, VesselState
 from asv_sim.qos import reliable_qos
+from asv_sim.repeats import RepeatFilter
+
+MIN_BAR_COLUMNS = 40  # narrower: plain lines instead of the bar
+
+
+def terminal_columns(stream: TextIO) -> int | None:
+    """Width of the terminal ``stream`` writes to; None if it is no terminal."""
+    try:
+        if not stream.isatty():
+            return None
+        return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError):
+        return None
 
 
 @dataclass(frozen=True)
@@ -69,6 +87,7 @@ class MissionMonitor(Node):
         now = time.monotonic()
         self._snap = Snapshot(started=now, last_activity=now)
         self._done_episodes: set[int] = set()
+        self._repeats = RepeatFilter()
         self.create_subscription(VesselState, state_topic, self._on_state, reliable_qos(1000))
         # latched like the learner's publishers: a late match still delivers the last status
         latched = reliable_qos(100, latched=True)
@@ -82,6 +101,8 @@ class MissionMonitor(Node):
     def _on_state(self, msg: VesselState) -> None:
         now = time.monotonic()
         with self._lock:
+            if self._repeats.is_repeat("state", msg.episode, msg.step, msg):
+                return
             s = self._snap
             cost = s.episode_cost if msg.episode == s.episode else 0.0
             cost += float(msg.stage_cost)
@@ -147,7 +168,8 @@ class ProgressDisplay:
         self._bar = None
         self._episodes_done = 0
         self._updates_done = 0
-        if bar and self.stream.isatty():
+        columns = terminal_columns(self.stream) if bar else None
+        if columns is not None and columns >= MIN_BAR_COLUMNS:
             from tqdm import tqdm
 
             self._bar = tqdm(
@@ -214,4 +236,11 @@ class ProgressDisplay:
             self._bar = None
 
 
-__all__ = ["MissionMonitor", "ProgressDisplay", "Snapshot", "UpdateSummary"]
+__all__ = [
+    "MIN_BAR_COLUMNS",
+    "MissionMonitor",
+    "ProgressDisplay",
+    "Snapshot",
+    "UpdateSummary",
+    "terminal_columns",
+]

@@ -2,6 +2,10 @@
 
     python -m asv_bringup.report RUN_DIR [--no-figures]
 
+Exit status: 0 the folder is consistent; 1 it has problems (a damaged or unreadable episode,
+recorded J differing from the learner's, ...: listed, summary.json still written); 2 it is no
+run folder (nothing is written).
+
 Sources (see ``asv_bringup.run_folder``): the episode MCAPs (read with
 ``bag_reader.read_episode``), the LearningUpdate messages in ``learning.mcap`` (the learning
 history; the learner's checkpoint is cross-checked against it), ``recording.json`` (the
@@ -32,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from asv_bringup.presets import read_params_file
-from asv_bringup.run_folder import RunFolder, write_json
+from asv_bringup.run_folder import NotARunFolder, RunFolder, write_json
 
 STATE, COMMAND, SENSITIVITY, UPDATE = (
     "/vessel_state",
@@ -41,6 +45,7 @@ STATE, COMMAND, SENSITIVITY, UPDATE = (
     "/learning_update",
 )
 J_TOLERANCE = 1e-6  # relative, recorded J vs the learner's episode_costs
+FOLDER_FILES = ("config.yaml", "run.json", "checkpoint.json")  # listed when they exist
 PACKAGES = ("ros-jazzy-rclpy", "casadi", "numpy", "scipy", "matplotlib", "mcap", "rosbags", "tqdm")
 
 
@@ -303,6 +308,7 @@ def update_entry(
         "skip_reason": rec.get("skip_reason") or "",
         "published": msg is not None,
         "episode_ids": [e["episode"] for e in episodes],
+        "episode_files": [e["file"] for e in episodes],
         "episodes_excluded": rec.get("episodes_excluded") or [],
         "transitions_excluded_by_reason": rec.get("transitions_excluded_by_reason") or {},
         "episode_costs": costs,
@@ -331,17 +337,28 @@ def learning_updates(
         for r in (checkpoint or {}).get("history") or []
         if isinstance(r, dict) and isinstance(r.get("update_index"), int)
     }
-    by_id = {m["episode"]: m for m in metrics}
     out = []
     for index in sorted(set(messages) | set(history)):
         record = history.get(index)
         if record is not None and isinstance(record.get("episodes"), list):
             ids = [e.get("episode") for e in record["episodes"] if e.get("used", True)]
-            batch = [by_id[i] for i in ids if i in by_id]
+            found = (_recording_of(metrics, i, index - 1) for i in ids)
+            batch = [m for m in found if m is not None]
         else:
             batch = [m for m in metrics if m["policy_index"] == index - 1 and m["exploration"]]
         out.append(update_entry(index, messages.get(index), record, batch))
     return out
+
+
+def _recording_of(
+    metrics: list[dict[str, Any]], episode: Any, policy_index: int | None = None
+) -> dict[str, Any] | None:
+    """The recorded episode with id ``episode``. A restarted simulator reuses ids (one file
+    each): then the one recorded under policy ``policy_index`` (by receive times), else the
+    newest."""
+    found = [m for m in metrics if m["episode"] == episode]
+    same_policy = [m for m in found if m["policy_index"] == policy_index]
+    return (same_policy or found or [None])[-1]
 
 
 def checkpoint_info(
@@ -373,7 +390,7 @@ def final_episode(
     """The learner's evaluation episode (checkpoint), else the last exploration-free episode
     after the last update, else the last episode; ``evaluation`` says which."""
     evaluation = ((checkpoint or {}).get("metadata") or {}).get("final_evaluation") or {}
-    chosen = next((m for m in metrics if m["episode"] == evaluation.get("episode")), None)
+    chosen = _recording_of(metrics, evaluation.get("episode"), n_updates)
     if chosen is None:
         chosen = next(
             (
@@ -410,18 +427,20 @@ class Report:
 
 
 def build_report(run_dir: str | Path) -> Report:
+    """The report of a run folder (raises NotARunFolder for any other folder)."""
     folder = RunFolder(Path(run_dir).resolve())
-    if not folder.path.is_dir():
-        raise FileNotFoundError(f"{folder.path}: no such run folder")
+    folder.check()
     inputs = load_inputs(folder)
     problems: list[str] = []
     episodes = []
+    unreadable = []
     for path in folder.episode_files():
         try:
             episodes.append(read_episode_file(path))
         except Exception as exc:  # an unreadable file is reported, the others still count
             problems.append(f"{path.name}: {exc}")
-    episodes.sort(key=lambda e: e.episode)
+            unreadable.append(path.name)
+    episodes.sort(key=lambda e: (e.start_ns, e.file))  # recording order (ids can repeat)
     update_msgs, learning_counts, learning_problems = read_updates(folder)
     problems += learning_problems
     update_times = sorted(t for t, _ in update_msgs)
@@ -436,7 +455,7 @@ def build_report(run_dir: str | Path) -> Report:
     updates = learning_updates(update_msgs, checkpoint, metrics)
     for u in updates:  # the learner's own batch membership wins over the receive times
         for m in metrics:
-            if m["episode"] in u["episode_ids"]:
+            if m["file"] in u["episode_files"]:
                 m["policy_index"] = u["update"] - 1
     final = final_episode(metrics, checkpoint, len(updates))
     status = folder.read_status()
@@ -474,6 +493,15 @@ def build_report(run_dir: str | Path) -> Report:
             "messages": dict(sorted(totals_messages.items())),
         },
         "recording": _recording_summary(recording),
+        "files": {
+            **{name: (folder.path / name).is_file() for name in FOLDER_FILES},
+            "episode_files": len(episodes) + len(unreadable),
+            "episode_files_damaged": sorted(
+                {e.file for e in episodes if not e.complete} | set(unreadable)
+            ),
+            "episode_files_unreadable": unreadable,
+            "learning_files": len(folder.learning_files()),
+        },
         "checkpoint": checkpoint_info(checkpoint, updates),
         "software": status.get("software") or {**software_versions(), "at": "report time"},
         "problems": problems,
@@ -538,12 +566,12 @@ def write_figures(report: Report, folder: Path) -> list[Path]:
         dock=scenario.dock_pose,
     )
     final = s["final_episode"]
-    by_id = {m["episode"]: m for m in s["episodes"]}
+    by_file = {m["file"]: m for m in s["episodes"]}
     traces = [
         figures.PathTrace(
             ep.eta[:, :2],
-            by_id[ep.episode]["policy_index"],
-            final is not None and ep.episode == final["episode"] and final["evaluation"],
+            by_file[ep.file]["policy_index"],
+            final is not None and ep.file == final["file"] and final["evaluation"],
         )
         for ep in report.episodes
         if ep.eta.size
@@ -567,7 +595,7 @@ def write_figures(report: Report, folder: Path) -> list[Path]:
             )
         )
     if final is not None:
-        ep = next(e for e in report.episodes if e.episode == final["episode"])
+        ep = next(e for e in report.episodes if e.file == final["file"])
         dt = scenario.config.dt
         kind = "final policy, no exploration" if final["evaluation"] else "last recorded episode"
         errors = np.array([scenario.pose_error(eta) for eta in ep.eta])
@@ -616,10 +644,12 @@ def _g(value: Any, spec: str = ".4g") -> str:
 def format_summary(s: dict[str, Any]) -> str:
     """The one-screen summary printed after a run."""
     run, totals = s["run"], s["totals"]
+    status = run.get("status") or "status unknown (no run.json)"
+    wall = run.get("wall_time_s")
     lines = [
-        f"run {run.get('status') or '?'}: {run.get('reason') or ''}".rstrip(": "),
-        f"  {totals['episodes']} episodes, {totals['updates']} updates, "
-        f"wall time {_g(run.get('wall_time_s') or float('nan'), '.1f')} s",
+        f"run {status}: {run.get('reason') or ''}".rstrip(": "),
+        f"  {totals['episodes']} episodes, {totals['updates']} updates"
+        + (f", wall time {_g(wall, '.1f')} s" if isinstance(wall, int | float) else ""),
     ]
     if s["updates"]:
         lines.append("  update        J_hat    |grad J|   |dtheta|  docked  transitions (excl.)")
@@ -667,15 +697,30 @@ def format_summary(s: dict[str, Any]) -> str:
         f"repeats {rec.get('step_repeats', '-')}, lost {rec.get('lost_in_middleware', '-')}, "
         f"late {rec.get('late_not_written', '-')}"
     )
-    folder = Path(run["folder"])
-    lines.append(f"  files: {folder}")
-    lines.append("    config.yaml (rerun: ./asv mission --config <it>), summary.json, run.json,")
-    lines.append(f"    episodes/ ({len(s['episodes'])} MCAP), logs/, figures/")
+    lines += _files_lines(Path(run["folder"]), s)
     for problem in s["problems"][:5]:
         lines.append(f"  problem: {problem}")
     if len(s["problems"]) > 5:
         lines.append(f"  ... {len(s['problems']) - 5} more problems in summary.json")
     return "\n".join(lines)
+
+
+def _files_lines(folder: Path, s: dict[str, Any]) -> list[str]:
+    """Where the files are: only those that exist, the MCAP files counted on disk."""
+    files = s.get("files") or {}
+    rerun = {"config.yaml": "config.yaml (rerun: ./asv mission --config <it>)"}
+    names = [rerun.get(n, n) for n in FOLDER_FILES if files.get(n)]
+    names.append("summary.json")
+    count = files.get("episode_files", len(s["episodes"]))
+    episodes = f"episodes/ ({count} episode MCAP file{'s' if count != 1 else ''}"
+    damaged = files.get("episode_files_damaged") or []
+    episodes += f", {len(damaged)} damaged: {', '.join(damaged)})" if damaged else ")"
+    names.append(episodes)
+    if (folder / "logs").is_dir():
+        names.append("logs/")
+    if s.get("figures"):
+        names.append(f"figures/ ({len(s['figures'])} PNG)")
+    return [f"  files: {folder}", *(f"    {n}" for n in names)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -688,10 +733,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         summary = write_report(args.run_dir, figures=not args.no_figures)
-    except FileNotFoundError as exc:
+    except NotARunFolder as exc:
         print(f"report: {exc}", file=sys.stderr)
         return 2
     print(format_summary(summary))
+    if summary["problems"]:
+        count = len(summary["problems"])
+        print(
+            f"report: {count} problem{'s' if count != 1 else ''} in {summary['run']['folder']}"
+            " (see above and summary.json)",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 

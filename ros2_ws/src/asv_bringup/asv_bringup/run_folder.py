@@ -27,6 +27,10 @@ from typing import Any
 STATUSES = ("running", "completed", "failed", "interrupted")
 
 
+class NotARunFolder(ValueError):
+    """A folder that is no mission run folder (no config.yaml of the stack's nodes)."""
+
+
 @dataclass(frozen=True)
 class RunFolder:
     path: Path
@@ -70,6 +74,24 @@ class RunFolder:
     @property
     def figures(self) -> Path:
         return self.path / "figures"
+
+    def check(self) -> None:
+        """Raise NotARunFolder unless this is a run folder: it exists and holds the
+        ``config.yaml`` the runner (and the launch file) write before any node starts."""
+        from asv_bringup.presets import read_params_file
+        from asv_sim.config_io import ConfigError
+
+        if not self.path.is_dir():
+            raise NotARunFolder(f"{self.path}: no such run folder")
+        if not self.config.is_file():
+            raise NotARunFolder(
+                f"{self.path}: not a run folder (no config.yaml; run folders are made by "
+                "./asv mission, see README 'Main job')"
+            )
+        try:
+            read_params_file(self.config)
+        except ConfigError as exc:
+            raise NotARunFolder(f"{self.path}: not a run folder: {exc}") from None
 
     def episode_files(self) -> list[Path]:
         return sorted(self.episodes.glob("episode_*.mcap"))
@@ -124,4 +146,4 @@ def create_run_folder(runs_dir: Path, preset: str, now: float | None = None) -> 
     raise RuntimeError(f"cannot create a run folder {base}-N in {runs_dir}")
 
 
-__all__ = ["STATUSES", "RunFolder", "create_run_folder", "utc_now", "write_json"]
+__all__ = ["STATUSES", "NotARunFolder", "RunFolder", "create_run_folder", "utc_now", "write_json"]

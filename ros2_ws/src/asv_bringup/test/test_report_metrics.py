@@ -2,15 +2,30 @@
 
 from __future__ import annotations
 
+import copy
+import fcntl
 import io
 import json
+import os
+import pty
+import select
+import struct
+import termios
 
 import numpy as np
 import pytest
 
 from asv_bringup import figures
-from asv_bringup.progress import ProgressDisplay, Snapshot, UpdateSummary
+from asv_bringup.progress import (
+    MIN_BAR_COLUMNS,
+    MissionMonitor,
+    ProgressDisplay,
+    Snapshot,
+    UpdateSummary,
+    terminal_columns,
+)
 from asv_bringup.report import Episode, RunInputs, episode_metrics, final_episode, update_entry
+from asv_msgs.msg import VesselState
 from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.vessel import load_vessel
 
@@ -106,10 +121,10 @@ class FakeUpdate:
 
 def test_update_entry__consistency_of_recorded_costs():
     episodes = [
-        {"episode": 1, "J": 10.0, "steps": 5, "success": True, "collision": False,
-         "docking_steps_outside_S": 0, "solver_failures": 0},
-        {"episode": 2, "J": 20.0, "steps": 6, "success": False, "collision": True,
-         "docking_steps_outside_S": 3, "solver_failures": 1},
+        {"episode": 1, "file": "episode_0001.mcap", "J": 10.0, "steps": 5, "success": True,
+         "collision": False, "docking_steps_outside_S": 0, "solver_failures": 0},
+        {"episode": 2, "file": "episode_0002.mcap", "J": 20.0, "steps": 6, "success": False,
+         "collision": True, "docking_steps_outside_S": 3, "solver_failures": 1},
     ]  # fmt: skip
     entry = update_entry(1, FakeUpdate(), None, episodes)
     assert entry["J_consistent"] is True and entry["theta_change_norm"] == 1.0
@@ -222,3 +237,74 @@ def test_progress_display__plain_lines_without_a_terminal():
     text = display.describe(Snapshot(0.0, 0.0, step=7, episode_cost=1.25, status=json.loads(
         '{"phase": "collecting", "update": 1, "episode": 2, "of": 2}')))  # fmt: skip
     assert text == "update 1/1 episode 2/2 step 7 J 1.2"
+
+
+def _pty(columns: int):
+    """A pseudo-terminal of ``columns`` columns: (the stream a display writes to, master fd)."""
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, columns, 0, 0))
+    return os.fdopen(slave, "w"), master
+
+
+def _read_all(master: int) -> str:
+    out = b""
+    while select.select([master], [], [], 0.2)[0]:
+        out += os.read(master, 65536)
+    return out.decode(errors="replace")
+
+
+DONE = Snapshot(
+    started=0.0, last_activity=1.0, episodes_done=1, last_episode_cost=12.5,
+    last_episode_steps=180, last_episode_docked=True, updates=(UpdateSummary(1, 12.5, 3.0, 0.1),),
+)  # fmt: skip
+
+
+def test_progress_display__terminal_without_a_width__plain_lines():
+    stream, master = _pty(0)  # a terminal that reports 0 columns (some CI / serial consoles)
+    try:
+        assert terminal_columns(stream) == 0
+        display = ProgressDisplay(3, 1, stream=stream)
+        display.message("started asv_recorder (pid 1)")
+        display.refresh(DONE)
+        display.close()
+        text = _read_all(master)
+    finally:
+        stream.close()
+        os.close(master)
+    assert text.splitlines() == [
+        "mission: started asv_recorder (pid 1)",
+        "mission: episode 1/3 done: docked, K = 180, J = 12.50",
+        "mission: update 1: J_hat = 12.5, |grad J| = 3, |dtheta| = 0.1",
+    ]
+
+
+def test_progress_display__wide_terminal__a_bar():
+    stream, master = _pty(MIN_BAR_COLUMNS + 40)
+    try:
+        display = ProgressDisplay(3, 1, stream=stream)
+        display.refresh(DONE)
+        display.close()
+        text = _read_all(master)
+    finally:
+        stream.close()
+        os.close(master)
+    assert "1/3 episodes |" in text and "episode 1/3 done" not in text
+
+
+def test_mission_monitor__a_resent_state_is_no_progress(ros_context):
+    """The simulator resends a state whose command does not come (a stalled controller): the
+    stall watch must still see the stall, and the episode's J must not count it twice."""
+    monitor = MissionMonitor(context=ros_context)
+    try:
+        for step in range(3):
+            state = VesselState(episode=1, step=step, stage_cost=2.0 * step)
+            monitor._on_state(state)
+        before = monitor.snapshot()
+        assert before.step == 2 and before.episode_cost == 6.0
+        monitor._on_state(copy.deepcopy(state))  # resent, unchanged
+        after = monitor.snapshot()
+        assert after.last_activity == before.last_activity and after.episode_cost == 6.0
+        monitor._on_state(VesselState(episode=1, step=3, stage_cost=1.0))
+        assert monitor.snapshot().episode_cost == 7.0
+    finally:
+        monitor.destroy_node()
