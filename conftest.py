@@ -33,7 +33,9 @@ Fixtures (use them; do not call ``rclpy.init()`` on the global context in tests)
 ``ros_process``
     ``ros_process(*args, **popen_kwargs) -> Popen``: starts ``[sys.executable, *args]`` (e.g.
     ``ros_process("-m", "asv_sim.simulator_node")``) with ``subprocess_env()``; after the test
-    it is stopped by its PID (SIGINT, then SIGTERM, then SIGKILL).
+    it is stopped by its PID (SIGINT, then SIGTERM, then SIGKILL). It gets SIGTERM if this
+    pytest process dies (``asv_bringup.process_group.exit_with_parent``): a killed test run
+    leaves no node behind.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ from typing import IO, Any
 
 import pytest
 
-from asv_bringup.process_group import claim_domain_id
+from asv_bringup.process_group import claim_domain_id, exit_with_parent
 
 REPO_ROOT = Path(__file__).resolve().parent
 
@@ -172,6 +174,7 @@ def ros_process(
 
     def start(*args: str, **popen_kwargs: Any) -> subprocess.Popen[Any]:
         popen_kwargs.setdefault("env", subprocess_env())
+        popen_kwargs.setdefault("preexec_fn", exit_with_parent())
         process = subprocess.Popen([sys.executable, *args], **popen_kwargs)
         processes.append(process)
         return process

@@ -1,7 +1,9 @@
 """Child processes of a mission: start with logs to files, watch, stop by PID.
 
 Every child runs in its own session (``start_new_session``), so a Ctrl-C in the terminal
-reaches the runner only and the runner stops the children in its order. Stopping one child:
+reaches the runner only and the runner stops the children in its order. A child never
+outlives its parent: it gets SIGTERM from the kernel when the parent dies, however it dies
+(SIGKILL included; Linux ``PR_SET_PDEATHSIG``, see ``exit_with_parent``). Stopping one child:
 SIGINT, wait; SIGTERM, wait; SIGKILL, wait (each ``timeout`` s) — always by its PID, never by
 name. ``claim_domain_id`` picks a ROS domain no other mission or test on the machine holds
 (the same lock files as the test suite's ``conftest.py``).
@@ -10,14 +12,16 @@ name. ``claim_domain_id`` picks a ROS domain no other mission or test on the mac
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import fcntl
 import os
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -53,6 +57,29 @@ def claim_domain_id(preferred: int | None = None, start: int | None = None) -> t
             continue
         return domain_id, lock
     raise RuntimeError(f"every ROS domain id {lo}-{hi} is in use")
+
+
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def exit_with_parent(sig: signal.Signals = signal.SIGTERM) -> Callable[[], None] | None:
+    """A ``preexec_fn`` for ``subprocess.Popen``: the child gets ``sig`` when its parent dies
+    (also by SIGKILL, when nothing of the parent can stop it). None where the OS has no such
+    signal (not Linux). The kernel sends it when the *thread* that started the child ends:
+    start children from a thread that lives as long as they should (the main thread). If the
+    parent died before the child set it up, the child exits at once."""
+    if not sys.platform.startswith("linux"):
+        return None
+    prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up here, not in the forked child
+    parent = os.getpid()
+
+    def preexec() -> None:
+        if prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0:
+            os._exit(125)
+        if os.getppid() != parent:  # the parent is gone already: no signal will come
+            os._exit(125)
+
+    return preexec
 
 
 def ros_environment(domain_id: int, log_dir: Path, base: Mapping[str, str]) -> dict[str, str]:
@@ -122,6 +149,7 @@ class ProcessGroup:
                 env=self.env,
                 cwd=cwd,
                 start_new_session=True,
+                preexec_fn=exit_with_parent(),
             )
         child = Child(name, list(argv), log_path, process)
         self.children[name] = child
@@ -166,6 +194,7 @@ __all__ = [
     "Child",
     "ProcessGroup",
     "claim_domain_id",
+    "exit_with_parent",
     "log_tail",
     "ros_environment",
 ]

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -105,3 +108,50 @@ def test_claim_domain_id__two_claims_differ_and_release():
     assert chosen == 7
     with pytest.raises(ValueError):
         claim_domain_id(999)
+
+
+RUNNER = """
+import os, sys, time
+from pathlib import Path
+from asv_bringup.process_group import ProcessGroup
+group = ProcessGroup(dict(os.environ), Path(sys.argv[1]), stop_timeout=0.5)
+child = group.start("node", [sys.executable, "-c", sys.argv[2]])
+print(child.pid, flush=True)
+time.sleep(60)
+"""
+NODE = (
+    "import signal, sys, time\n"
+    "def bye(signum, frame):\n"
+    "    print('got', signal.Signals(signum).name, flush=True)\n"
+    "    sys.exit(0)\n"
+    "signal.signal(signal.SIGTERM, bye)\n"
+    "print('ready', flush=True)\n"
+    "time.sleep(60)\n"
+)
+
+
+def test_child__never_outlives_its_runner_killed_by_sigkill(ros_process, tmp_path):
+    """Nothing of a runner killed by SIGKILL can stop its children: the kernel sends them
+    SIGTERM (parent-death signal), and they shut down as on any SIGTERM."""
+    runner = ros_process(
+        "-c", RUNNER, str(tmp_path / "logs"), NODE, stdout=subprocess.PIPE, text=True
+    )
+    child_pid = int(runner.stdout.readline())
+    log = tmp_path / "logs" / "node.log"
+    wait_for_line(log, "ready")
+    assert alive(child_pid)
+    runner.kill()
+    assert runner.wait(timeout=10) == -signal.SIGKILL
+    deadline = time.monotonic() + 10.0
+    while alive(child_pid):
+        assert time.monotonic() < deadline, f"child {child_pid} outlived its runner"
+        time.sleep(0.05)
+    wait_for_line(log, "got SIGTERM")
+
+
+def alive(pid: int) -> bool:
+    """Running (a zombie, exited but not yet reaped, is not)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False

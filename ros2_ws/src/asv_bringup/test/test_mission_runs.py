@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -15,6 +16,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 
 from asv_bringup import mission, report
@@ -22,6 +24,8 @@ from asv_bringup.bag_reader import read_episode
 from asv_bringup.figures import FILES
 from asv_bringup.presets import read_params_file
 from asv_bringup.run_folder import RunFolder
+from asv_msgs.msg import VesselState
+from asv_sim.qos import reliable_qos
 
 STEP_CAP = 12
 
@@ -195,6 +199,51 @@ def test_report__missing_folder_is_an_error(tmp_path, capsys):
     assert "no such run folder" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("content", ["empty", "unrelated config.yaml", "episodes only"])
+def test_report__not_a_run_folder__exit_2_and_nothing_written(content, tmp_path, capsys):
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    if content == "unrelated config.yaml":
+        (folder / "config.yaml").write_text("server:\n  port: 80\n")
+    elif content == "episodes only":
+        (folder / "episodes").mkdir()
+        (folder / "episodes" / "episode_0001.mcap").write_bytes(b"\x89MCAP0\r\n")
+    before = sorted(p.relative_to(folder) for p in folder.rglob("*"))
+    assert report.main([str(folder)]) == 2
+    out = capsys.readouterr()
+    assert "not a run folder" in out.err and out.out == ""
+    assert sorted(p.relative_to(folder) for p in folder.rglob("*")) == before  # nothing written
+
+
+def test_report__corrupted_episode__exit_1_names_it_and_counts_the_files(
+    in_process_run, tmp_path, capsys
+):
+    _, original, _ = in_process_run
+    folder = RunFolder(tmp_path / "run")
+    shutil.copytree(original.path, folder.path)
+    damaged = folder.episodes / "episode_0002.mcap"
+    data = bytearray(damaged.read_bytes())
+    middle = len(data) // 2
+    data[middle : middle + 8] = bytes(b ^ 0xFF for b in data[middle : middle + 8])
+    damaged.write_bytes(bytes(data))
+    assert report.main([str(folder.path), "--no-figures"]) == 1
+    out = capsys.readouterr()
+    assert "report: 1 problem in" in out.err
+    assert "problem: episode_0002.mcap: " in out.out
+    assert "episodes/ (3 episode MCAP files, 1 damaged: episode_0002.mcap)" in out.out
+    summary = json.loads(folder.summary.read_text())
+    assert summary["files"]["episode_files"] == 3
+    assert summary["files"]["episode_files_damaged"] == ["episode_0002.mcap"]
+    assert [p for p in summary["problems"] if p.startswith("episode_0002.mcap: ")], summary
+    # the undamaged folder: exit 0, every file that is listed exists
+    good = shutil.copytree(original.path, tmp_path / "good")
+    assert report.main([str(good), "--no-figures"]) == 0
+    listed = capsys.readouterr().out.split("files: ", 1)[1]
+    for name in ("config.yaml", "run.json", "checkpoint.json", "summary.json", "logs/"):
+        assert name in listed and (good / name.rstrip("/")).exists(), name
+    assert "episodes/ (3 episode MCAP files)" in listed
+
+
 # --- across OS processes -------------------------------------------------------------------
 def start_runner(ros_process, config: Path, runs: Path, domain_id: int, *extra: str):
     log = open(runs.parent / "runner.log", "w")
@@ -255,7 +304,16 @@ def test_mission__processes__completes_and_leaves_no_process(
     assert "run completed" in text and "wall time" in text and str(folder.path) in text
 
 
-def _run_until_first_states(ros_process, ros_domain_id, tmp_path, cleanup_pids, *extra):
+def _run_until_first_states(ros, ros_domain_id, tmp_path, cleanup_pids, *extra):
+    """Start a runner (long episodes) and return once a watcher in this process has seen
+    episode 1 reach step 5 (on the runner's ROS domain)."""
+    ros_process, ros_context, spin = ros
+    watcher = Node("mission_watcher", context=ros_context)
+    steps: list[int] = []
+    watcher.create_subscription(
+        VesselState, "vessel_state", lambda m: steps.append(m.step), reliable_qos(1000)
+    )
+    spin(watcher)
     runs = tmp_path / "runs"
     config = tiny_config(tmp_path, step_cap=400, updates=2, stop_timeout=2.0)
     process, log = start_runner(ros_process, config, runs, ros_domain_id, *extra)
@@ -263,18 +321,20 @@ def _run_until_first_states(ros_process, ros_domain_id, tmp_path, cleanup_pids, 
     folder = only_run(runs)
     wait_for(lambda: len(node_pids(folder)) == 4, 90, f"the learner: {log.read_text()}")
     cleanup_pids += node_pids(folder).values()
-    wait_for(lambda: (folder.episodes / "episode_0001.mcap").exists(), 60, "episode 1")
-    time.sleep(3.0)  # some steps into episode 1
+    wait_for(lambda: steps and max(steps) >= 5, 90, f"steps of episode 1: {log.read_text()}")
     return process, log, folder
+
+
+@pytest.fixture
+def ros(ros_process, ros_context, spin):
+    return ros_process, ros_context, spin
 
 
 @pytest.mark.slow
 def test_mission__sigint_to_runner__stops_every_node_and_leaves_a_readable_folder(
-    ros_process, ros_domain_id, tmp_path, cleanup_pids
+    ros, ros_domain_id, tmp_path, cleanup_pids
 ):
-    process, log, folder = _run_until_first_states(
-        ros_process, ros_domain_id, tmp_path, cleanup_pids
-    )
+    process, log, folder = _run_until_first_states(ros, ros_domain_id, tmp_path, cleanup_pids)
     assert process.poll() is None, log.read_text()
     process.send_signal(signal.SIGINT)
     assert process.wait(timeout=60) == 130, log.read_text()
@@ -294,11 +354,9 @@ def test_mission__sigint_to_runner__stops_every_node_and_leaves_a_readable_folde
 
 @pytest.mark.slow
 def test_mission__a_node_dies__runner_stops_the_others_and_names_it(
-    ros_process, ros_domain_id, tmp_path, cleanup_pids
+    ros, ros_domain_id, tmp_path, cleanup_pids
 ):
-    process, log, folder = _run_until_first_states(
-        ros_process, ros_domain_id, tmp_path, cleanup_pids
-    )
+    process, log, folder = _run_until_first_states(ros, ros_domain_id, tmp_path, cleanup_pids)
     os.kill(node_pids(folder)["asv_simulator"], signal.SIGKILL)
     assert process.wait(timeout=60) == 1, log.read_text()
     assert not [p for p in node_pids(folder).values() if alive(p)]
@@ -311,11 +369,29 @@ def test_mission__a_node_dies__runner_stops_the_others_and_names_it(
 
 
 @pytest.mark.slow
+def test_mission__runner_killed_by_sigkill__no_node_outlives_it(
+    ros, ros_domain_id, tmp_path, cleanup_pids
+):
+    """Nothing of the runner runs after SIGKILL: its nodes get SIGTERM from the kernel (parent
+    death signal) and stop as on any SIGTERM (the recorder closes its files)."""
+    process, log, folder = _run_until_first_states(ros, ros_domain_id, tmp_path, cleanup_pids)
+    pids = node_pids(folder)
+    assert all(alive(p) for p in pids.values()), pids
+    process.kill()
+    assert process.wait(timeout=10) == -signal.SIGKILL
+    wait_for(lambda: not [p for p in pids.values() if alive(p)], 30, f"the nodes {pids} to exit")
+    assert processes_using(folder.config) == []
+    assert folder.read_status()["status"] == "running"  # what a killed runner leaves
+    for path in folder.episode_files():  # closed by the recorder on its SIGTERM
+        read_episode(path)
+
+
+@pytest.mark.slow
 def test_mission__a_stalled_node__is_reported_and_never_hangs(
-    ros_process, ros_domain_id, tmp_path, cleanup_pids
+    ros, ros_domain_id, tmp_path, cleanup_pids
 ):
     process, log, folder = _run_until_first_states(
-        ros_process, ros_domain_id, tmp_path, cleanup_pids, "--stall-timeout", "3"
+        ros, ros_domain_id, tmp_path, cleanup_pids, "--stall-timeout", "3"
     )
     stopped_at = time.monotonic()
     os.kill(node_pids(folder)["asv_simulator"], signal.SIGSTOP)
