@@ -1,9 +1,19 @@
-"""System-test fixtures: a probe node that watches the stack's topics and drives resets."""
+"""System-test fixtures: a probe node that watches the stack's topics and drives resets; the
+stack's nodes as processes; a CPU hog for the load runs.
+
+Load runs: a test that takes the ``load`` fixture runs once on the machine as it is ("idle",
+whatever else runs on it) and, if marked ``@pytest.mark.hog_runs(n)``, ``n`` more times with a
+CPU hog started by the fixture ("cpu-hog-1", ...): one busy-looping process per core, for at
+most ``HOG_LIMIT`` s, stopped by PID when the test ends. With ``ASV_LOAD_REPEATS=N`` in the
+environment every such test runs N times under the hog instead (README "Load tests")."""
 
 from __future__ import annotations
 
 import json
+import os
+import re
 import subprocess
+import sys
 import threading
 import time
 from collections import Counter
@@ -22,15 +32,22 @@ from rclpy.qos import (
     qos_profile_parameter_events,
 )
 
+from asv_bringup.process_group import exit_with_parent
 from asv_mpc_controller.theta import THETA
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
 from asv_sim.qos import reliable_qos
+from asv_sim.repeats import RepeatFilter
 
 
 class Probe(Node):
     """Records every VesselState, ThrusterCommand, PolicySensitivity and LearningUpdate, and
-    the controller's theta parameter events; calls reset_episode and set_parameters."""
+    the controller's theta parameter events; calls reset_episode and set_parameters.
+
+    Like every consumer of the stack, it keeps an exact repeat of a stream's last message
+    (the stack resends what a subscriber may have missed, ``asv_sim.repeats``) once:
+    ``repeats`` counts them per topic. A message of an (episode, step) already held with
+    another content is kept, and shows up as a duplicate step in the tests' checks."""
 
     CONTROLLER = "/asv_mpc_controller"
 
@@ -42,6 +59,7 @@ class Probe(Node):
         self.sensitivities: list[PolicySensitivity] = []
         self.updates: list[LearningUpdate] = []
         self.theta_events: list[tuple[float, dict[str, list[float]]]] = []  # (monotonic, set)
+        self._repeats = RepeatFilter()
         self.create_subscription(
             LearningUpdate,
             "learning_update",
@@ -55,19 +73,16 @@ class Probe(Node):
             qos_profile_parameter_events,
         )
         self.set_client = self.create_client(SetParameters, f"{self.CONTROLLER}/set_parameters")
+        streams = (
+            ("vessel_state", VesselState, self.states),
+            ("thruster_command", ThrusterCommand, self.commands),
+            ("policy_sensitivity", PolicySensitivity, self.sensitivities),
+        )
         self._stream_subs = {
-            "vessel_state": self.create_subscription(
-                VesselState, "vessel_state", self._add(self.states), reliable_qos(1000)
-            ),
-            "thruster_command": self.create_subscription(
-                ThrusterCommand, "thruster_command", self._add(self.commands), reliable_qos(1000)
-            ),
-            "policy_sensitivity": self.create_subscription(
-                PolicySensitivity,
-                "policy_sensitivity",
-                self._add(self.sensitivities),
-                reliable_qos(1000),
-            ),
+            topic: self.create_subscription(
+                msg_type, topic, self._add_unique(topic, store), reliable_qos(1000)
+            )
+            for topic, msg_type, store in streams
         }
         self.reset_client = self.create_client(ResetEpisode, "reset_episode")
 
@@ -77,6 +92,20 @@ class Probe(Node):
                 store.append(msg)
 
         return callback
+
+    def _add_unique(self, topic: str, store: list) -> Callable[[Any], None]:
+        def callback(msg: Any) -> None:
+            with self.lock:
+                if not self._repeats.is_repeat(topic, msg.episode, msg.step, msg):
+                    store.append(msg)
+
+        return callback
+
+    @property
+    def repeats(self) -> dict[str, int]:
+        """Exact repeats received per topic (kept once)."""
+        with self.lock:
+            return dict(self._repeats.repeats)
 
     def _on_parameter_event(self, msg: ParameterEvent) -> None:
         if msg.node != self.CONTROLLER:
@@ -103,6 +132,11 @@ class Probe(Node):
         """Publishers matched with the probe's own subscription of ``topic`` (a publisher seen
         in the graph may not be matched yet; only a matched one delivers)."""
         return self._stream_subs[topic].get_publisher_count()
+
+    def sees(self, *topics: str) -> bool:
+        """Every one of ``topics`` (default: state, command, sensitivity) has a publisher
+        matched with the probe's subscription: what the probe needs to observe them."""
+        return all(self.matched_publishers(t) >= 1 for t in topics or self._stream_subs)
 
     def snapshot(self) -> tuple[list, list, list]:
         with self.lock:
@@ -195,6 +229,22 @@ class Stack:
         """The newest start's output of ``node`` (its last ``tail`` characters)."""
         return self.logs[node].read_text(errors="replace")[-tail:]
 
+    def wait_log(self, node: str, *patterns: str, timeout: float = 60.0) -> None:
+        """Wait until the newest start's output of ``node`` matches every regex of
+        ``patterns`` (what a node prints when something happened: it is up, a subscription
+        matched); fails with the logs otherwise, or at once if the process exited."""
+        deadline = time.monotonic() + timeout
+        while True:
+            text = self.logs[node].read_text(errors="replace")
+            missing = [p for p in patterns if not re.search(p, text)]
+            if not missing:
+                return
+            exited = self.procs[node].poll() is not None
+            if exited or time.monotonic() > deadline:
+                state = "exited" if exited else f"not within {timeout} s"
+                raise AssertionError(f"{node}: {missing} {state}:\n{self.logs_text()}")
+            time.sleep(0.05)
+
     def logs_text(self) -> str:
         return "\n".join(f"--- {n}:\n{self.log(n, 1500)}" for n in self.logs)
 
@@ -269,3 +319,77 @@ def recorded_as_probed() -> Callable[[Path, Probe, list[int]], dict]:
 @pytest.fixture
 def read_bag() -> Callable[[Path], dict[str, list[Any]]]:
     return rosbags_messages
+
+
+# --- load --------------------------------------------------------------------------------------
+HOG_LIMIT = 900.0  # s: a hog process ends by itself after this, whatever happens to the test
+HOG = (
+    "import sys, time\n"
+    "end = time.monotonic() + float(sys.argv[1])\n"
+    "while time.monotonic() < end:\n"
+    "    pass\n"
+)
+
+
+def load_repeats() -> int:
+    """ASV_LOAD_REPEATS: how many runs under the CPU hog each load test makes (0: default)."""
+    text = os.environ.get("ASV_LOAD_REPEATS", "").strip()
+    try:
+        repeats = int(text or 0)
+    except ValueError:
+        raise pytest.UsageError(f"ASV_LOAD_REPEATS must be a whole number, got {text!r}") from None
+    if repeats < 0:
+        raise pytest.UsageError(f"ASV_LOAD_REPEATS must be >= 0, got {repeats}")
+    return repeats
+
+
+def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
+    if "load" not in metafunc.fixturenames:
+        return
+    repeats = load_repeats()
+    if repeats:
+        runs = [f"cpu-hog-{i}" for i in range(1, repeats + 1)]
+    else:
+        marker = metafunc.definition.get_closest_marker("hog_runs")
+        hog_runs = int(marker.args[0]) if marker else 0
+        runs = ["idle", *(f"cpu-hog-{i}" for i in range(1, hog_runs + 1))]
+    metafunc.parametrize("load", runs, indirect=True)
+
+
+class CpuHog:
+    """One busy-looping process per core (bounded to ``seconds``); ``stop()`` by PID."""
+
+    def __init__(self, seconds: float = HOG_LIMIT) -> None:
+        self.procs = [
+            subprocess.Popen(
+                [sys.executable, "-c", HOG, str(seconds)],
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                preexec_fn=exit_with_parent(),
+            )
+            for _ in range(os.cpu_count() or 1)
+        ]
+
+    def running(self) -> bool:
+        return all(p.poll() is None for p in self.procs)
+
+    def stop(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                p.kill()
+            p.wait(timeout=10.0)
+
+
+@pytest.fixture
+def load(request: pytest.FixtureRequest) -> Any:
+    """The machine's load for this run of the test: "idle" (as it is) or "cpu-hog-N"."""
+    if not request.param.startswith("cpu-hog"):
+        yield request.param
+        return
+    hog = CpuHog()
+    try:
+        yield request.param
+        assert hog.running(), "the CPU hog ended before the test did"
+    finally:
+        hog.stop()
+        print(f"\n{request.param}: load average {os.getloadavg()} ({os.cpu_count()} cores)")

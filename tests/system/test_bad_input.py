@@ -6,9 +6,9 @@ from __future__ import annotations
 import math
 import random
 import re
+import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -35,14 +35,14 @@ def test_lockstep_process__nan_out_of_range_stale_future_commands__only_valid_on
     probe, stack, make_scenario, wait_until
 ):
     """Commands published from another process: NaN/inf, future and stale steps and another
-    episode's are rejected (nothing published, counted by reason in the log); an out-of-range
-    command is clipped and reported; each state equals the core simulator's under the valid
-    (sanitised) commands alone."""
+    episode's are rejected (nothing published, counted by reason: in the log and in the
+    simulator's counts at exit); an out-of-range command is clipped and reported; each state
+    equals the core simulator's under the valid (sanitised) commands alone."""
     scenario = make_scenario(step_cap=50)
-    stack.start("asv_simulator", scenario_file=scenario, resend_period=0.0)
+    sim = stack.start("asv_simulator", scenario_file=scenario)
     pub = probe.create_publisher(ThrusterCommand, "thruster_command", reliable_qos(100))
     assert wait_until(lambda: pub.get_subscription_count() >= 1, timeout=30.0), stack.logs_text()
-    assert wait_until(lambda: probe.count_publishers("vessel_state") >= 1, timeout=10.0)
+    assert wait_until(lambda: probe.sees("vessel_state"), timeout=30.0), stack.logs_text()
     response = probe.reset(wait_until, seed=SEED)
     assert response.success
     ep = response.episode
@@ -61,26 +61,24 @@ def test_lockstep_process__nan_out_of_range_stale_future_commands__only_valid_on
         np.testing.assert_array_equal(msg.applied_force, result.applied_force)
         assert (msg.command_rejected, msg.command_clipped) == (result.rejected, result.clipped)
 
-    # step 0: four bad commands, nothing steps
+    # One publisher's commands arrive in order: the state that the valid command of a step
+    # produces is the first state after the bad ones, so a bad one that stepped would show up
+    # as an extra state before it (and in the step count at exit).
+    # step 0: four bad commands, then the valid one: it steps once
     pub.publish(command(ep, 0, force=[0.0, math.nan, 10.0]))
     pub.publish(command(ep, 3))
     pub.publish(command(ep + 5, 0))
     pub.publish(command(ep, 0, azimuth=[math.pi / 2, math.inf, 0.0]))
-    time.sleep(1.1)  # the node logs each reason at most once a second
-    assert [m.step for m in probe.episode_states(ep)] == [0]
-    # the valid command for step 0 steps once
     pub.publish(command(ep, 0))
     assert wait_until(lambda: len(probe.episode_states(ep)) == 2, timeout=10.0)
     state_1 = probe.episode_states(ep)[1]
     assert_matches_core(state_1, CRUISE_F, CRUISE_A)
     assert not state_1.command_rejected and not state_1.command_clipped
-    # step 1: stale (step 0 again), future, NaN: nothing steps
+    # step 1: stale (step 0 again, another force), future, NaN; then out of range: clipped to
+    # the thruster bounds and applied, reported in the state
     pub.publish(command(ep, 0, force=[0.0, 500.0, 500.0]))
     pub.publish(command(ep, 7))
     pub.publish(command(ep, 1, force=[math.nan] * 3))
-    time.sleep(0.5)
-    assert [m.step for m in probe.episode_states(ep)] == [0, 1]
-    # out of range: clipped to the thruster bounds and applied, reported in the state
     huge = [1e7, -1e7, 1e7]
     pub.publish(command(ep, 1, force=huge))
     assert wait_until(lambda: len(probe.episode_states(ep)) == 3, timeout=10.0)
@@ -88,26 +86,32 @@ def test_lockstep_process__nan_out_of_range_stale_future_commands__only_valid_on
     assert state_2.command_clipped and not state_2.command_rejected
     np.testing.assert_array_equal(state_2.applied_force, np.clip(huge, vessel.f_min, vessel.f_max))
     assert_matches_core(state_2, huge, CRUISE_A)
-    time.sleep(0.3)
     states = probe.episode_states(ep)
     assert [m.step for m in states] == [0, 1, 2]  # one state per valid command, nothing else
     assert all(np.all(np.isfinite([*m.eta, *m.nu, *m.applied_force])) for m in states)
-    # every rejection counted by reason (first of each reason logged at once, then <= 1/s)
-    expected = [
+    # the first rejection of each reason is logged at once (then at most once a second)
+    first_logged = [
         r"command non_finite: step 0: force \[.*nan.*\(count 1\)",
         r"command future_step: step 3, current 0 \(count 1\)",
         rf"command wrong_episode: episode {ep + 5}, current {ep} \(count 1\)",
         r"command stale_step: step 0, current 1 \(count 1\)",
-        r"command future_step: step 7, current 1 \(count 2\)",
-        r"command non_finite: step 1: .*\(count 3\)",
     ]
-
-    def logged() -> list[str]:
-        text = stack.log("asv_simulator", 20000)
-        return [e for e in expected if not re.search(e, text)]
-
-    assert wait_until(lambda: not logged(), timeout=5.0), (logged(), stack.log("asv_simulator"))
-    assert stack.procs["asv_simulator"].poll() is None
+    stack.wait_log("asv_simulator", *first_logged, timeout=10.0)
+    # every rejection counted by reason, two steps and nothing else: the counts at exit
+    sim.send_signal(signal.SIGINT)
+    assert sim.wait(timeout=15.0) == 0, stack.log("asv_simulator")
+    counts = re.search(r"simulator stopped: (.*)", stack.log("asv_simulator", 20000))
+    assert counts, stack.log("asv_simulator")
+    stats = dict(item.rsplit(" ", 1) for item in counts.group(1).split(", "))
+    stats = {k: int(v) for k, v in stats.items() if not k.startswith("state_resends")}
+    assert stats == {
+        "clipped": 1,
+        "future_step": 2,
+        "non_finite": 3,
+        "stale_step": 1,
+        "steps": 2,
+        "wrong_episode": 1,
+    }, stats
 
 
 # (node, parameters, the field the error must name)

@@ -22,12 +22,7 @@ def test_multithreaded_executor__learner_driven_episodes__recorded_mcap_matches_
 ):
     files = [Parameter("scenario_file", value=make_scenario(step_cap=CAP))]
     run_dir = tmp_path / "run"
-    # no stalled-state resends (they exist for a restarted controller): under CPU load a slow
-    # first solve would make one, a deliberate duplicate every observer would count
-    sim = SimulatorNode(
-        context=ros_context,
-        parameter_overrides=[*files, Parameter("resend_period", value=0.0)],
-    )
+    sim = SimulatorNode(context=ros_context, parameter_overrides=files)  # default settings
     ctrl = MpcControllerNode(context=ros_context, parameter_overrides=files)
     recorder = RecorderNode(
         context=ros_context,
@@ -41,7 +36,6 @@ def test_multithreaded_executor__learner_driven_episodes__recorded_mcap_matches_
         "updates": 1,
         "final_evaluation": False,
         "checkpoint_path": str(tmp_path / "ckpt.json"),
-        "discovery_settle": 0.3,
         "seed": 2,
     }
     learner = LearnerNode(
@@ -59,9 +53,9 @@ def test_multithreaded_executor__learner_driven_episodes__recorded_mcap_matches_
         # every subscriber (the learner's, the recorder's, the probe's) matched before episode 1
         assert wait_until(
             lambda: (
-                sim._state_pub.get_subscription_count() >= 4
-                and ctrl._cmd_pub.get_subscription_count() >= 3
-                and ctrl._sens_pub.get_subscription_count() >= 3
+                sim._state_out.get_subscription_count() >= 4
+                and ctrl._cmd_out.get_subscription_count() >= 3
+                and ctrl._sens_out.get_subscription_count() >= 3
                 and learner._update_pub.get_subscription_count() >= 2
             ),
             timeout=20.0,

@@ -1,15 +1,18 @@
-"""Faults while the stack runs as OS processes (simulator, controller, learner): a learner
-killed between updates resumes, forced solver failures are reported and excluded, a restarted
-simulator does not stop the run."""
+"""Faults while the stack runs as OS processes (simulator, controller, learner, recorder): a
+learner killed between updates resumes, forced solver failures are reported and excluded, a
+restarted simulator does not stop the run and the recorder keeps every message of it."""
 
 from __future__ import annotations
 
 import signal
+import subprocess
 import time
+from collections import Counter
 
 import numpy as np
 from rclpy.parameter import Parameter
 
+from asv_bringup.bag_reader import read_episode
 from asv_learner.checkpoint import CheckpointError, load_checkpoint
 from asv_mpc_controller.theta import THETA, THETA_0
 from asv_msgs.msg import ThrusterCommand
@@ -18,25 +21,19 @@ LEARNER = {
     "episodes_per_update": 1,
     "updates": 1,
     "seed": 3,
-    "discovery_settle": 0.3,
     "service_timeout": 10.0,
     "final_evaluation": False,
 }
 RUN_TIMEOUT = 120.0  # s: a bound for every learner run here (the runs take 5-40 s)
+TOPICS = ("vessel_state", "thruster_command", "policy_sensitivity")
 
 
 def start_stack(stack, probe, wait_until, scenario: str) -> None:  # noqa: ANN001
-    """Simulator and controller processes, discovered by the probe (so it sees every episode
-    the learner, started next, drives)."""
+    """Simulator and controller processes, matched with the probe's subscriptions (so it sees
+    every episode the learner, started next, drives)."""
     stack.start("asv_simulator", scenario_file=scenario)
     stack.start("asv_mpc_controller", scenario_file=scenario)
-    assert wait_until(
-        lambda: all(
-            probe.count_publishers(t) >= 1
-            for t in ("vessel_state", "thruster_command", "policy_sensitivity")
-        ),
-        timeout=60.0,
-    ), stack.logs_text()
+    assert wait_until(probe.sees, timeout=60.0), stack.logs_text()
 
 
 def checkpoint_index(path) -> int:  # noqa: ANN001
@@ -48,13 +45,12 @@ def checkpoint_index(path) -> int:  # noqa: ANN001
 
 def finish(stack, node: str = "asv_learner", timeout: float = RUN_TIMEOUT) -> int:  # noqa: ANN001
     """Wait for the node's process to exit (bounded) and return its exit status."""
-    proc = stack.procs[node]
-    started = time.monotonic()
-    while proc.poll() is None:
-        if time.monotonic() - started > timeout:
-            raise AssertionError(f"{node} still running after {timeout} s:\n{stack.logs_text()}")
-        time.sleep(0.1)
-    return proc.returncode
+    try:
+        return stack.procs[node].wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise AssertionError(
+            f"{node} still running after {timeout} s:\n{stack.logs_text()}"
+        ) from None
 
 
 def theta_pushes(probe, since: float) -> list[np.ndarray]:  # noqa: ANN001
@@ -181,7 +177,10 @@ def test_simulator_restarted_mid_run__learner_excludes_the_cut_episode_and_finis
 ):
     cap, m = 15, 5
     scenario = make_scenario(step_cap=cap)
+    run_dir = tmp_path / "run"
+    stack.start("asv_recorder", run_dir=str(run_dir), grace_period=0.5)
     start_stack(stack, probe, wait_until, scenario)
+    stack.wait_log("asv_recorder", *(f"matched /{t}: " for t in TOPICS))
     ckpt = tmp_path / "ckpt.json"
     stack.start(
         "asv_learner",
@@ -204,7 +203,6 @@ def test_simulator_restarted_mid_run__learner_excludes_the_cut_episode_and_finis
     cut = max(s.episode for s in probe.snapshot()[0])
     assert cut == 3
     n_before = len(probe.snapshot()[0])
-    time.sleep(1.0)
     stack.start("asv_simulator", scenario_file=scenario)
     assert finish(stack) == 0, stack.logs_text()
     elapsed = time.monotonic() - killed_at
@@ -225,4 +223,26 @@ def test_simulator_restarted_mid_run__learner_excludes_the_cut_episode_and_finis
         e for e in after if {s.step for s in states if s.episode == e} == set(range(cap + 1))
     ]
     assert len(complete) >= 2, (after, stack.log("asv_learner"))
-    print(f"\nsimulator restart: learner finished {elapsed:.1f} s after the kill")
+
+    # the recorder kept every message of both simulators, the reused ids in files of their own
+    stack.procs["asv_recorder"].send_signal(signal.SIGINT)  # drains, closes, final summary
+    assert stack.procs["asv_recorder"].wait(timeout=15.0) == 0, stack.log("asv_recorder")
+    files = sorted(run_dir.glob("episode_*.mcap"))
+    reused = [f.name for f in files if "-" in f.stem]
+    assert reused, [f.name for f in files]  # the new simulator's episode 1 at least
+
+    def key(m) -> tuple[int, int, int]:  # noqa: ANN001
+        return m.episode, m.step, m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+
+    recorded: dict[str, Counter] = {f"/{t}": Counter() for t in TOPICS}
+    for path in files:
+        for topic, messages in read_episode(path).items():
+            steps = [m.step for _, m in messages]
+            assert steps == sorted(set(steps)), (path.name, topic, steps)  # one episode each
+            recorded[topic].update(key(m) for _, m in messages)
+    for topic, seen in zip(TOPICS, probe.snapshot(), strict=True):
+        assert recorded[f"/{topic}"] == Counter(key(m) for m in seen), topic
+    print(
+        f"\nsimulator restart: learner finished {elapsed:.1f} s after the kill; recorded "
+        f"{[f.name for f in files]}"
+    )

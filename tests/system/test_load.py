@@ -18,24 +18,16 @@ EPISODES = 2
 
 @pytest.mark.slow
 def test_stack_processes__two_full_episodes__no_drop_duplicate_or_reorder(
-    probe, stack, wait_until, recorded_as_probed, tmp_path
+    load, probe, stack, wait_until, recorded_as_probed, tmp_path
 ):
     run_dir, ckpt = tmp_path / "run", tmp_path / "ckpt.json"
-    # no stalled-state resends (for a restarted controller): under CPU load a slow first
-    # solve (> 2 s) makes one, a deliberate duplicate that every observer counts as one
-    stack.start("asv_simulator", resend_period=0.0)
+    stack.start("asv_simulator")  # default settings: resends as under any load
     stack.start("asv_mpc_controller")
     stack.start("asv_recorder", run_dir=str(run_dir), grace_period=0.5)
-    # the probe and the recorder subscribed before the learner starts episode 1
-    assert wait_until(
-        lambda: (
-            probe.count_publishers("policy_sensitivity") >= 1
-            and probe.count_subscribers("vessel_state") >= 3  # controller, recorder, probe
-            and probe.count_subscribers("policy_sensitivity") >= 2  # recorder, probe
-            and probe.count_subscribers("thruster_command") >= 3  # simulator, recorder, probe
-        ),
-        timeout=60.0,
-    ), stack.logs_text()
+    # the probe's and the recorder's subscriptions matched before the learner starts
+    assert wait_until(probe.sees, timeout=60.0), stack.logs_text()
+    topics = ("vessel_state", "thruster_command", "policy_sensitivity")
+    stack.wait_log("asv_recorder", *(f"matched /{t}: " for t in topics))
     started = time.monotonic()
     learner = stack.start(
         "asv_learner",
@@ -85,6 +77,11 @@ def test_stack_processes__two_full_episodes__no_drop_duplicate_or_reorder(
     assert record["episodes_used"] == EPISODES and not record["episodes_excluded"]
     assert record["transitions_used"] + record["transitions_excluded"] == sum(lengths)
     assert set(record["transitions_excluded_by_reason"]) <= {"failed_solve"}
+    # the resends (exact repeats) were taken once by everyone: none is a duplicate above
     assert stack.procs["asv_simulator"].poll() is None  # nothing crashed
     assert stack.procs["asv_mpc_controller"].poll() is None
-    print(f"\nload: K={lengths} in {wall:.1f} s ({wall / sum(lengths) * 1e3:.0f} ms/step)")
+    print(
+        f"\nload: K={lengths} in {wall:.1f} s ({wall / sum(lengths) * 1e3:.0f} ms/step); exact "
+        f"repeats: probe {probe.repeats}, learner {messages['repeats']}, recorder "
+        f"{summary['repeats_not_written']}"
+    )
