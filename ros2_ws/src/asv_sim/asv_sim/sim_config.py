@@ -67,8 +67,9 @@ class SimulatorConfig:
     resend_period: float = field(
         default=2.0,
         metadata=_meta(
-            "lockstep: republish the current state after this many wall seconds without a valid "
-            "command (a restarted controller then picks the episode up); 0 = never",
+            "lockstep: republish the current state, unchanged, after this many wall seconds "
+            "without a valid command (a restarted controller then picks the episode up); 0 = "
+            "never (a subscription matched late gets the current state at once anyway)",
             read_only=False,
             range=(0.0, 3600.0),
         ),
