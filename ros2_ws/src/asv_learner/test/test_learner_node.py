@@ -87,7 +87,6 @@ def learner(ctx, checkpoint, **params) -> LearnerNode:
         "updates": 2,
         "checkpoint_path": str(checkpoint),
         "seed": 5,
-        "discovery_settle": 0.3,
         "service_timeout": 10.0,
         **params,
     }
@@ -163,9 +162,9 @@ def test_learner__two_updates_change_theta_through_the_parameter_service(
     assert ckpt.metadata["final_evaluation"]["length"] == STEP_CAP
     assert ckpt.metadata["initial_evaluation"]["J_mean"] == pytest.approx(node.learning_curve()[0])
     assert node.learning_curve()[1:] == [m.evaluation_j for m in ups]
+    assert wait_until(lambda: listener.status and listener.status[-1]["phase"] == "done", 5.0)
     with listener.lock:
         phases = [s["phase"] for s in listener.status]
-    assert wait_until(lambda: listener.status and listener.status[-1]["phase"] == "done", 5.0)
     assert {"waiting", "collecting", "updating", "evaluating", "done"} <= set(phases)
     print(
         f"\nlearner run: {wall:.1f} s for 8 episodes of {STEP_CAP} steps; "

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -59,14 +58,21 @@ def test_offline__recorded_episodes_give_the_online_update(
         ],
     )
     spin(sim, ctrl, recorder)
-    assert wait_until(lambda: recorder.count_publishers("vessel_state") >= 1, timeout=10.0)
+    # the recorder's subscriptions matched with the publishers of what it records
+    assert wait_until(
+        lambda: (
+            sim._state_out.get_subscription_count() >= 2
+            and ctrl._sens_out.get_subscription_count() >= 1
+            and ctrl._cmd_out.get_subscription_count() >= 2
+        ),
+        timeout=10.0,
+    )
     ckpt = tmp_path / "ckpt.json"
     learner = LearnerNode(
         context=ros_context,
         parameter_overrides=[
             Parameter("checkpoint_path", value=str(ckpt)),
             Parameter("final_evaluation", value=False),
-            Parameter("discovery_settle", value=0.5),
             *(Parameter(k, value=v) for k, v in params.items()),
         ],
     )
@@ -74,7 +80,17 @@ def test_offline__recorded_episodes_give_the_online_update(
     assert wait_until(learner.finished.is_set, timeout=60.0), learner.status
     assert learner.exit_code == 0, learner.error
     online = load_checkpoint(ckpt).history[0]
-    time.sleep(0.3)  # the last messages reach the recorder
+
+    # every episode the learner ran (evaluation of theta_0, the batch, the evaluation)
+    ran = 1 + len(online["episodes"]) + len(online["evaluation_episodes"])
+
+    def recorded() -> bool:  # every episode to its done state and last sensitivity
+        episodes = recorder.stats["episodes"].values()
+        return len(episodes) == ran and all(
+            e["done_recorded"] and e["counts"]["/policy_sensitivity"] == STEP_CAP for e in episodes
+        )
+
+    assert wait_until(recorded, timeout=10.0), recorder.summary()
     recorder.close()
     # the update's batch: its episodes other than the evaluations, in episode order
     batch = [e["episode"] for e in online["episodes"] if "evaluation" not in e["tag"]]
