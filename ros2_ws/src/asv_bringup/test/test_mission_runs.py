@@ -235,9 +235,9 @@ def test_report__corrupted_episode__exit_1_names_it_and_counts_the_files(
     out = capsys.readouterr()
     assert "report: 1 problem in" in out.err
     assert "problem: episode_0002.mcap: " in out.out
-    assert "episodes/ (3 episode MCAP files, 1 damaged: episode_0002.mcap)" in out.out
+    assert f"episodes/ ({EPISODES} episode MCAP files, 1 damaged: episode_0002.mcap)" in out.out
     summary = json.loads(folder.summary.read_text())
-    assert summary["files"]["episode_files"] == 3
+    assert summary["files"]["episode_files"] == EPISODES
     assert summary["files"]["episode_files_damaged"] == ["episode_0002.mcap"]
     assert [p for p in summary["problems"] if p.startswith("episode_0002.mcap: ")], summary
     # the undamaged folder: exit 0, every file that is listed exists
@@ -246,7 +246,7 @@ def test_report__corrupted_episode__exit_1_names_it_and_counts_the_files(
     listed = capsys.readouterr().out.split("files: ", 1)[1]
     for name in ("config.yaml", "run.json", "checkpoint.json", "summary.json", "logs/"):
         assert name in listed and (good / name.rstrip("/")).exists(), name
-    assert "episodes/ (3 episode MCAP files)" in listed
+    assert f"episodes/ ({EPISODES} episode MCAP files)" in listed
 
 
 # --- across OS processes -------------------------------------------------------------------

@@ -266,7 +266,8 @@ def _read_all(master: int) -> str:
 
 DONE = Snapshot(
     started=0.0, last_activity=1.0, episodes_done=1, last_episode_cost=12.5,
-    last_episode_steps=180, last_episode_docked=True, updates=(UpdateSummary(1, 12.5, 3.0, 0.1),),
+    last_episode_steps=180, last_episode_docked=True,
+    updates=(UpdateSummary(1, 12.5, 3.0, 0.1, 11.0, "passed"),),
 )  # fmt: skip
 
 
@@ -285,7 +286,8 @@ def test_progress_display__terminal_without_a_width__plain_lines():
     assert text.splitlines() == [
         "mission: started asv_recorder (pid 1)",
         "mission: episode 1/3 done: docked, K = 180, J = 12.50",
-        "mission: update 1: J_hat = 12.5, |grad J| = 3, |dtheta| = 0.1",
+        "mission: update 1: J = 11 on the evaluation seeds (batch 12.5), |dtheta| = 0.1, "
+        "safety passed",
     ]
 
 
