@@ -16,7 +16,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from asv_learner.checkpoint import load_checkpoint
+from asv_learner.experiment import run_experiment
 from asv_learner.learner_node import LearnerNode
+from asv_learner.rollout import ClosedLoopRunner, RolloutSetup
 from asv_mpc_controller.controller_node import MpcControllerNode
 from asv_mpc_controller.theta import THETA, THETA_0
 from asv_msgs.msg import LearningUpdate, PolicySensitivity
@@ -166,6 +168,18 @@ def test_learner__two_updates_change_theta_through_the_parameter_service(
     with listener.lock:
         phases = [s["phase"] for s in listener.status]
     assert {"waiting", "collecting", "updating", "evaluating", "done"} <= set(phases)
+    # the same experiment ROS-free (the learner's own driver on the simulator core and the
+    # MPC policy): the same episodes, hence the same theta after every update
+    cfg = node.config
+    free = run_experiment(
+        ClosedLoopRunner(RolloutSetup(scenario_overrides=(("step_cap", STEP_CAP),))),
+        cfg.make_estimator(),
+        THETA_0,
+        cfg.experiment_config(),
+    )
+    for online, offline in zip(ups, free.updates, strict=True):
+        np.testing.assert_array_equal(online.theta_after, offline.theta_after)
+        assert online.evaluation_j == offline.evaluation.mean_cost
     print(
         f"\nlearner run: {wall:.1f} s for 8 episodes of {STEP_CAP} steps; "
         f"|grad| {[round(m.gradient_norm, 3) for m in ups]}; "
