@@ -363,8 +363,26 @@ def learning_updates(
             batch = [m for m in found if m is not None]
         else:
             batch = [m for m in metrics if m["policy_index"] == index - 1 and m["exploration"]]
-        out.append(update_entry(index, messages.get(index), record, batch))
+        entry = update_entry(index, messages.get(index), record, batch)
+        found = (_recording_of(metrics, i, index - 1) for i in accepted_evaluation_ids(record))
+        entry["evaluation_files"] = [m["file"] for m in found if m is not None]
+        out.append(entry)
     return out
+
+
+def accepted_evaluation_ids(record: dict[str, Any] | None) -> list[Any]:
+    """Episode ids of the evaluation of theta_after (the candidate the update took); none
+    when the step was rejected (theta_after is theta_before, evaluated by an earlier update)."""
+    rec = record or {}
+    scale = _num(rec.get("step_scale"))
+    if not math.isfinite(scale) or scale <= 0:
+        return []
+    taken = "evaluation" if rec.get("safety") == "off" else f"candidate x{scale:g} "
+    return [
+        e.get("episode")
+        for e in rec.get("evaluation_episodes") or []
+        if isinstance(e, dict) and taken in str(e.get("tag", ""))
+    ]
 
 
 def learning_curve(
@@ -492,6 +510,8 @@ def build_report(run_dir: str | Path) -> Report:
         for m in metrics:
             if m["file"] in u["episode_files"]:
                 m["policy_index"] = u["update"] - 1
+            elif m["file"] in u["evaluation_files"]:  # theta after the update, evaluated
+                m["policy_index"] = u["update"]
     final = final_episode(metrics, checkpoint, len(updates))
     status = folder.read_status()
     recording = _read_json(folder.recording)

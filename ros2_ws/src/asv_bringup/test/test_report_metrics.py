@@ -24,7 +24,14 @@ from asv_bringup.progress import (
     UpdateSummary,
     terminal_columns,
 )
-from asv_bringup.report import Episode, RunInputs, episode_metrics, final_episode, update_entry
+from asv_bringup.report import (
+    Episode,
+    RunInputs,
+    accepted_evaluation_ids,
+    episode_metrics,
+    final_episode,
+    update_entry,
+)
 from asv_msgs.msg import VesselState
 from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.vessel import load_vessel
@@ -321,3 +328,20 @@ def test_mission_monitor__a_resent_state_is_no_progress(ros_context):
         assert monitor.snapshot().episode_cost == 7.0
     finally:
         monitor.destroy_node()
+
+
+def test_accepted_evaluation__the_episodes_of_the_candidate_the_update_took():
+    ev = [
+        {"episode": 7, "tag": "u2 candidate x1 seed 11"},
+        {"episode": 8, "tag": "u2 candidate x1 seed 12"},
+        {"episode": 9, "tag": "u2 candidate x0.5 seed 11"},
+        {"episode": 10, "tag": "u2 candidate x0.5 seed 12"},
+    ]
+    shortened = {"step_scale": 0.5, "safety": "shortened: x1: ...", "evaluation_episodes": ev}
+    assert accepted_evaluation_ids(shortened) == [9, 10]
+    assert accepted_evaluation_ids({**shortened, "step_scale": 1.0, "safety": "passed"}) == [7, 8]
+    assert accepted_evaluation_ids({**shortened, "step_scale": 0.0}) == []  # rejected
+    off = {"step_scale": 1.0, "safety": "off", "evaluation_episodes": [
+        {"episode": 3, "tag": "u1 evaluation seed 5"}]}  # fmt: skip
+    assert accepted_evaluation_ids(off) == [3]
+    assert accepted_evaluation_ids(None) == []
