@@ -11,18 +11,14 @@ unsafe episodes (not docked, inside r_n + r0, or docking outside S).
 
 from __future__ import annotations
 
-import os
+import argparse
+import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy/casadi load
+import numpy as np
 
-import argparse  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from asv_learner.rollout import EpisodeSpec, ParallelRunner  # noqa: E402
-from asv_mpc_controller.exploration import ExplorationConfig  # noqa: E402
-from asv_mpc_controller.theta import THETA_0  # noqa: E402
+from asv_learner.rollout import EpisodeSpec, ParallelRunner
+from asv_mpc_controller.exploration import ExplorationConfig
+from asv_mpc_controller.theta import THETA_0
 
 
 def parse(setting: str) -> ExplorationConfig:

@@ -13,21 +13,17 @@ norm ratio and the batch's mean J, then the cosine between the batches' estimate
 
 from __future__ import annotations
 
-import os
+import argparse
+import itertools
+import json
+import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy/casadi load
+import numpy as np
 
-import argparse  # noqa: E402
-import itertools  # noqa: E402
-import json  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator  # noqa: E402
-from asv_learner.gradient_truth import FiniteDifferenceGradient, agreement, cosine  # noqa: E402
-from asv_learner.rollout import ParallelRunner, RolloutSetup  # noqa: E402
-from asv_mpc_controller.exploration import ExplorationConfig  # noqa: E402
+from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
+from asv_learner.gradient_truth import FiniteDifferenceGradient, agreement, cosine
+from asv_learner.rollout import ParallelRunner, RolloutSetup
+from asv_mpc_controller.exploration import ExplorationConfig
 
 
 def build(args: argparse.Namespace) -> ParameterSpaceEstimator | LstdDpgEstimator:

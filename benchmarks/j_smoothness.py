@@ -11,17 +11,13 @@ mean, and a roughness figure: the RMS of the second difference of the mean J alo
 
 from __future__ import annotations
 
-import os
+import argparse
+import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy/casadi load
+import numpy as np
 
-import argparse  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from asv_learner.rollout import EpisodeSpec, ParallelRunner, RolloutSetup  # noqa: E402
-from asv_mpc_controller.theta import THETA, THETA_0, THETA_SCALE  # noqa: E402
+from asv_learner.rollout import EpisodeSpec, ParallelRunner, RolloutSetup
+from asv_mpc_controller.theta import THETA, THETA_0, THETA_SCALE
 
 
 def main() -> None:

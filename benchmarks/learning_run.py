@@ -11,27 +11,23 @@ held-out seeds that neither the training nor the per-update evaluation used.
 
 from __future__ import annotations
 
-import os
+import argparse
+import json
+import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy/casadi load
+import numpy as np
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator  # noqa: E402
-from asv_learner.experiment import (  # noqa: E402
+from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
+from asv_learner.experiment import (
     ExperimentConfig,
     StepRule,
     evaluation_seeds,
     heldout_comparison,
     run_experiment,
 )
-from asv_learner.rollout import ParallelRunner, RolloutSetup  # noqa: E402
-from asv_mpc_controller.exploration import ExplorationConfig  # noqa: E402
-from asv_mpc_controller.theta import THETA, THETA_0  # noqa: E402
+from asv_learner.rollout import ParallelRunner, RolloutSetup
+from asv_mpc_controller.exploration import ExplorationConfig
+from asv_mpc_controller.theta import THETA, THETA_0
 
 
 def main() -> None:

@@ -12,23 +12,18 @@ are the reference's optimum (|du0| <= 1e-3 N), and their CPU time per solve and 
 
 from __future__ import annotations
 
-import os
+import argparse
+import dataclasses
+import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import numpy as np
 
-import argparse  # noqa: E402
-import dataclasses  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from asv_mpc_controller.mpc import MpcSolver  # noqa: E402
-from asv_mpc_controller.mpc_config import load_mpc_config  # noqa: E402
-from asv_mpc_controller.theta import THETA_0  # noqa: E402
-from asv_sim.scenario import Scenario, load_scenario_config  # noqa: E402
-from asv_sim.simulator import Simulator  # noqa: E402
-from asv_sim.vessel import load_vessel  # noqa: E402
+from asv_mpc_controller.mpc import MpcSolver
+from asv_mpc_controller.mpc_config import load_mpc_config
+from asv_mpc_controller.theta import THETA_0
+from asv_sim.scenario import Scenario, load_scenario_config
+from asv_sim.simulator import Simulator
+from asv_sim.vessel import load_vessel
 
 
 def main() -> None:

@@ -9,24 +9,19 @@ the timing of (solve + sensitivity) per step: median, p95, max, iterations, and 
 
 from __future__ import annotations
 
-import os
+import argparse
+import json
+import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy/casadi load: measured 2x faster
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import numpy as np
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from asv_mpc_controller.closed_loop import run_episode  # noqa: E402
-from asv_mpc_controller.mpc_config import MpcConfig, load_mpc_config  # noqa: E402
-from asv_mpc_controller.policy import MpcPolicy  # noqa: E402
-from asv_sim.config_io import from_mapping, to_mapping  # noqa: E402
-from asv_sim.scenario import Scenario, load_scenario_config  # noqa: E402
-from asv_sim.simulator import Simulator  # noqa: E402
-from asv_sim.vessel import load_vessel  # noqa: E402
+from asv_mpc_controller.closed_loop import run_episode
+from asv_mpc_controller.mpc_config import MpcConfig, load_mpc_config
+from asv_mpc_controller.policy import MpcPolicy
+from asv_sim.config_io import from_mapping, to_mapping
+from asv_sim.scenario import Scenario, load_scenario_config
+from asv_sim.simulator import Simulator
+from asv_sim.vessel import load_vessel
 
 
 def main() -> None:

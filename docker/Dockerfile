@@ -7,6 +7,8 @@ SHELL ["/bin/bash", "-o", "pipefail", "-c"]
 ENV DEBIAN_FRONTEND=noninteractive \
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST \
     ROS_LOG_DIR=/tmp/ros_log \
+    OMP_NUM_THREADS=1 \
+    OPENBLAS_NUM_THREADS=1 \
     PIP_NO_CACHE_DIR=1
 
 # Python headers for the generated interface extensions; numpy/yaml/pytest from apt (rclpy and

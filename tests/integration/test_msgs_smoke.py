@@ -307,3 +307,14 @@ def test_messages_and_service_cross_processes(ros_context, ros_process, spin, wa
 
 if __name__ == "__main__":
     sys.exit(child_main(sys.argv[1]))
+
+
+def test_venv_python__one_blas_thread_unless_asked(subprocess_env):
+    """./asv setup's .pth sets OMP/OPENBLAS_NUM_THREADS before any import; a caller's wins."""
+    code = "import os; print(os.environ['OMP_NUM_THREADS'], os.environ['OPENBLAS_NUM_THREADS'])"
+    env = {k: v for k, v in subprocess_env().items() if "NUM_THREADS" not in k}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.split() == ["1", "1"], out.stderr
+    env["OMP_NUM_THREADS"] = "2"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.split() == ["2", "1"], out.stderr

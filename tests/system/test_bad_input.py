@@ -53,7 +53,7 @@ def test_lockstep_process__nan_out_of_range_stale_future_commands__only_valid_on
     reference = Simulator(vessel, load_scenario_config(scenario))
     reference.reset(seed=SEED)
 
-    def assert_matches_core(msg: VesselState, force, azimuth) -> None:  # noqa: ANN001
+    def assert_matches_core(msg: VesselState, force, azimuth) -> None:
         result = reference.step(force, azimuth)
         assert msg.step == result.state.step
         np.testing.assert_allclose(msg.eta, result.state.eta, rtol=0, atol=1e-12)
@@ -145,7 +145,7 @@ def test_node_process__malformed_params_file__exits_nonzero_naming_the_field(cas
     assert not (tmp_path / "run").exists()  # the recorder wrote nothing
 
 
-def _recording(path) -> bytes:  # noqa: ANN001
+def _recording(path) -> bytes:
     topics = {"/vessel_state": "asv_msgs/msg/VesselState", "/ps": "asv_msgs/msg/PolicySensitivity"}
     writer = McapEpisodeWriter(path, topics, chunk_size=2048)
     for k in range(40):

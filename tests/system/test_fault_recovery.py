@@ -31,7 +31,7 @@ RUN_TIMEOUT = 120.0  # s: a bound for every learner run here (the runs take 5-40
 TOPICS = ("vessel_state", "thruster_command", "policy_sensitivity")
 
 
-def start_stack(stack, probe, wait_until, scenario: str) -> None:  # noqa: ANN001
+def start_stack(stack, probe, wait_until, scenario: str) -> None:
     """Simulator and controller processes, matched with the probe's subscriptions (so it sees
     every episode the learner, started next, drives)."""
     stack.start("asv_simulator", scenario_file=scenario)
@@ -39,14 +39,14 @@ def start_stack(stack, probe, wait_until, scenario: str) -> None:  # noqa: ANN00
     assert wait_until(probe.sees, timeout=60.0), stack.logs_text()
 
 
-def checkpoint_index(path) -> int:  # noqa: ANN001
+def checkpoint_index(path) -> int:
     try:
         return load_checkpoint(path).update_index
     except (CheckpointError, OSError):
         return -1
 
 
-def finish(stack, node: str = "asv_learner", timeout: float = RUN_TIMEOUT) -> int:  # noqa: ANN001
+def finish(stack, node: str = "asv_learner", timeout: float = RUN_TIMEOUT) -> int:
     """Wait for the node's process to exit (bounded) and return its exit status."""
     try:
         return stack.procs[node].wait(timeout=timeout)
@@ -56,7 +56,7 @@ def finish(stack, node: str = "asv_learner", timeout: float = RUN_TIMEOUT) -> in
         ) from None
 
 
-def theta_pushes(probe, since: float) -> list[np.ndarray]:  # noqa: ANN001
+def theta_pushes(probe, since: float) -> list[np.ndarray]:
     """theta of every atomic set of all seven parts on the controller (what the learner sends;
     one event each) received after ``since``."""
     with probe.lock:
@@ -235,7 +235,7 @@ def test_simulator_restarted_mid_run__learner_excludes_the_cut_episode_and_finis
     reused = [f.name for f in files if "-" in f.stem]
     assert reused, [f.name for f in files]  # the new simulator's episode 1 at least
 
-    def key(m) -> tuple[int, int, int]:  # noqa: ANN001
+    def key(m) -> tuple[int, int, int]:
         return m.episode, m.step, m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
 
     recorded: dict[str, Counter] = {f"/{t}": Counter() for t in TOPICS}

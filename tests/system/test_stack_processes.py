@@ -18,7 +18,7 @@ import pytest
 @pytest.mark.hog_runs(2)  # the default suite: also twice with every core saturated
 def test_full_episode_across_processes__docks_with_no_drop_or_duplicate(
     load, probe, steps, stack, wait_until
-):  # noqa: ANN001
+):
     stack.start("asv_simulator")
     stack.start("asv_mpc_controller")
     assert wait_until(probe.sees, timeout=60.0), stack.logs_text()
@@ -64,7 +64,7 @@ def test_full_episode_across_processes__docks_with_no_drop_or_duplicate(
 
 def test_realtime__controller_killed__watchdog_zeroes_thrust_and_flags_it(
     load, probe, stack, wait_until
-):  # noqa: ANN001
+):
     stack.start("asv_simulator", mode="realtime", watchdog_timeout=1.0)
     ctrl = stack.start("asv_mpc_controller", mode="realtime")
     assert wait_until(probe.sees, timeout=60.0), stack.logs_text()
@@ -94,7 +94,7 @@ def test_realtime__controller_killed__watchdog_zeroes_thrust_and_flags_it(
 
 def test_lockstep__controller_restarted_mid_episode__episode_continues(
     load, probe, stack, make_scenario, wait_until
-):  # noqa: ANN001
+):
     scenario = make_scenario(step_cap=60)
     stack.start("asv_simulator", scenario_file=scenario)
     ctrl = stack.start("asv_mpc_controller", scenario_file=scenario)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -40,7 +39,6 @@ def _run_settings(run: Path) -> tuple[np.ndarray, int, str | None]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", nargs="?", type=Path, help="a run folder (checkpoint + config.yaml)")
     ap.add_argument("--theta", type=float, nargs=THETA.size, help="a theta instead of a run")

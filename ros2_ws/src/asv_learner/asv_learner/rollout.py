@@ -239,7 +239,6 @@ def _die_with_parent() -> None:
 
 
 def _init_worker(setup: RolloutSetup) -> None:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     _die_with_parent()
     global _WORKER
     _WORKER = ClosedLoopRunner(setup)

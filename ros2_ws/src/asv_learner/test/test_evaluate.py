@@ -3,18 +3,15 @@
 from __future__ import annotations
 
 import json
-import os
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import numpy as np
+import yaml
 
-import numpy as np  # noqa: E402
-import yaml  # noqa: E402
-
-from asv_learner.checkpoint import Checkpoint, save_checkpoint  # noqa: E402
-from asv_learner.evaluate import main  # noqa: E402
-from asv_learner.experiment import evaluation_seeds, heldout_seeds  # noqa: E402
-from asv_learner.learning_loop import episode_seed  # noqa: E402
-from asv_mpc_controller.theta import THETA_0  # noqa: E402
+from asv_learner.checkpoint import Checkpoint, save_checkpoint
+from asv_learner.evaluate import main
+from asv_learner.experiment import evaluation_seeds, heldout_seeds
+from asv_learner.learning_loop import episode_seed
+from asv_mpc_controller.theta import THETA_0
 
 
 def test_evaluate__a_run_folder_on_held_out_seeds(tmp_path, capsys) -> None:

@@ -53,7 +53,7 @@ class BowlRunner:
         return out
 
 
-def _config(**step) -> ExperimentConfig:  # noqa: ANN003
+def _config(**step) -> ExperimentConfig:
     rule = {"learning_rate": 0.01, "trust_region": 0.2, "backtracks": 2, **step}
     return ExperimentConfig(updates=6, base_seed=3, evaluation_episodes=3, step=StepRule(**rule))
 

@@ -5,33 +5,30 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import os
 from types import SimpleNamespace
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import numpy as np
+import pytest
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from asv_learner.config import LearnerConfig  # noqa: E402
-from asv_learner.dpg import dpg_update  # noqa: E402
-from asv_learner.estimators import LstdDpgEstimator  # noqa: E402
-from asv_learner.learning_loop import (  # noqa: E402
+from asv_learner.config import LearnerConfig
+from asv_learner.dpg import dpg_update
+from asv_learner.estimators import LstdDpgEstimator
+from asv_learner.learning_loop import (
     EpisodeCollector,
     episode_record,
     episode_seed,
     outcome_from_episode,
     screen_episode,
 )
-from asv_learner.rollout import EpisodeSpec  # noqa: E402
-from asv_learner.transitions import EpisodeBuilder, Transition  # noqa: E402
-from asv_mpc_controller.exploration import ExplorationConfig  # noqa: E402
-from asv_mpc_controller.mpc_config import load_mpc_config  # noqa: E402
-from asv_mpc_controller.policy import MpcPolicy  # noqa: E402
-from asv_mpc_controller.theta import THETA_0, THETA_SCALE  # noqa: E402
-from asv_sim.scenario import Scenario, load_scenario_config  # noqa: E402
-from asv_sim.simulator import Simulator  # noqa: E402
-from asv_sim.vessel import load_vessel  # noqa: E402
+from asv_learner.rollout import EpisodeSpec
+from asv_learner.transitions import EpisodeBuilder, Transition
+from asv_mpc_controller.exploration import ExplorationConfig
+from asv_mpc_controller.mpc_config import load_mpc_config
+from asv_mpc_controller.policy import MpcPolicy
+from asv_mpc_controller.theta import THETA_0, THETA_SCALE
+from asv_sim.scenario import Scenario, load_scenario_config
+from asv_sim.simulator import Simulator
+from asv_sim.vessel import load_vessel
 
 STEP_CAP = 12
 EPISODES = 2

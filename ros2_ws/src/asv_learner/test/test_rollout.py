@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-import os
+import numpy as np
+import pytest
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from asv_learner.performance import episode_performance  # noqa: E402
-from asv_learner.rollout import ClosedLoopRunner, EpisodeSpec, RolloutSetup  # noqa: E402
-from asv_mpc_controller.exploration import ExplorationConfig  # noqa: E402
-from asv_mpc_controller.theta import THETA_0  # noqa: E402
+from asv_learner.performance import episode_performance
+from asv_learner.rollout import ClosedLoopRunner, EpisodeSpec, RolloutSetup
+from asv_mpc_controller.exploration import ExplorationConfig
+from asv_mpc_controller.theta import THETA_0
 
 SETUP = RolloutSetup(scenario_overrides=(("step_cap", 12),))
 EXPLORE = ExplorationConfig(enabled=True, correlation_time=5.0)

@@ -9,24 +9,19 @@ maximum relative error over the non-degenerate states. Exit status 1 if it excee
 
 from __future__ import annotations
 
-import os
+import argparse
+import dataclasses
+import sys
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-import argparse  # noqa: E402
-import dataclasses  # noqa: E402
-import sys  # noqa: E402
-
-from asv_mpc_controller.fd_check import compare, finite_difference_sensitivity  # noqa: E402
-from asv_mpc_controller.mpc import MpcSolver  # noqa: E402
-from asv_mpc_controller.mpc_config import SolverConfig, load_mpc_config  # noqa: E402
-from asv_mpc_controller.policy import MpcPolicy  # noqa: E402
-from asv_mpc_controller.sensitivity import PolicySensitivity  # noqa: E402
-from asv_mpc_controller.theta import THETA_0  # noqa: E402
-from asv_sim.scenario import Scenario, load_scenario_config  # noqa: E402
-from asv_sim.simulator import Simulator  # noqa: E402
-from asv_sim.vessel import load_vessel  # noqa: E402
+from asv_mpc_controller.fd_check import compare, finite_difference_sensitivity
+from asv_mpc_controller.mpc import MpcSolver
+from asv_mpc_controller.mpc_config import SolverConfig, load_mpc_config
+from asv_mpc_controller.policy import MpcPolicy
+from asv_mpc_controller.sensitivity import PolicySensitivity
+from asv_mpc_controller.theta import THETA_0
+from asv_sim.scenario import Scenario, load_scenario_config
+from asv_sim.simulator import Simulator
+from asv_sim.vessel import load_vessel
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,43 +16,38 @@ solved again and not refused.
 
 from __future__ import annotations
 
-import os
+from collections import Counter
+from typing import Any
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")  # single-threaded BLAS: measured 2x faster solves
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
 
-from collections import Counter  # noqa: E402
-from typing import Any  # noqa: E402
-
-import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult  # noqa: E402
-from rclpy.executors import ExternalShutdownException  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-
-from asv_mpc_controller.controller_config import ControllerConfig  # noqa: E402
-from asv_mpc_controller.mpc_config import load_mpc_config  # noqa: E402
-from asv_mpc_controller.policy import MpcPolicy, PolicyOutput  # noqa: E402
-from asv_mpc_controller.theta import (  # noqa: E402
+from asv_mpc_controller.controller_config import ControllerConfig
+from asv_mpc_controller.mpc_config import load_mpc_config
+from asv_mpc_controller.policy import MpcPolicy, PolicyOutput
+from asv_mpc_controller.theta import (
     THETA,
     THETA_0,
     THETA_LOWER,
     THETA_UPPER,
     validate_theta,
 )
-from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState  # noqa: E402
-from asv_sim.config_io import ConfigError  # noqa: E402
-from asv_sim.delivery import CurrentPublisher  # noqa: E402
-from asv_sim.qos import reliable_qos  # noqa: E402
-from asv_sim.repeats import same_message  # noqa: E402
-from asv_sim.ros_params import (  # noqa: E402
+from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
+from asv_sim.config_io import ConfigError
+from asv_sim.delivery import CurrentPublisher
+from asv_sim.qos import reliable_qos
+from asv_sim.repeats import same_message
+from asv_sim.ros_params import (
     ConfigParameters,
     declare_checked,
     reject_unknown_overrides,
 )
-from asv_sim.scenario import Scenario, load_scenario_config  # noqa: E402
-from asv_sim.vessel import load_vessel  # noqa: E402
+from asv_sim.scenario import Scenario, load_scenario_config
+from asv_sim.vessel import load_vessel
 
 
 class MpcControllerNode(Node):

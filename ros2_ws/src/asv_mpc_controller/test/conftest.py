@@ -2,28 +2,23 @@
 
 from __future__ import annotations
 
-import os
+import numpy as np
+import pytest
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from asv_mpc_controller.mpc_config import MpcConfig, SolverConfig, load_mpc_config  # noqa: E402
-from asv_mpc_controller.policy import MpcPolicy  # noqa: E402
-from asv_sim.scenario import Scenario, load_scenario_config  # noqa: E402
-from asv_sim.simulator import Simulator  # noqa: E402
-from asv_sim.vessel import load_vessel  # noqa: E402
+from asv_mpc_controller.mpc_config import MpcConfig, SolverConfig, load_mpc_config
+from asv_mpc_controller.policy import MpcPolicy
+from asv_sim.scenario import Scenario, load_scenario_config
+from asv_sim.simulator import Simulator
+from asv_sim.vessel import load_vessel
 
 
 @pytest.fixture(scope="module")
-def vessel():  # noqa: ANN201
+def vessel():
     return load_vessel()
 
 
 @pytest.fixture(scope="module")
-def scenario(vessel):  # noqa: ANN001, ANN201
+def scenario(vessel):
     return Scenario(load_scenario_config(), vessel.radius)
 
 
@@ -43,12 +38,12 @@ def tight_config(mpc_config: MpcConfig) -> MpcConfig:
 
 
 @pytest.fixture(scope="module")
-def policy(vessel, scenario, mpc_config):  # noqa: ANN001, ANN201
+def policy(vessel, scenario, mpc_config):
     return MpcPolicy(vessel, scenario, mpc_config)
 
 
 @pytest.fixture(scope="module")
-def closed_loop_states(vessel, scenario, mpc_config):  # noqa: ANN001, ANN201
+def closed_loop_states(vessel, scenario, mpc_config):
     """States of the first 40 closed-loop steps at theta_0 (seed 0), every 10th kept."""
     pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
     sim = Simulator(vessel, scenario.config)

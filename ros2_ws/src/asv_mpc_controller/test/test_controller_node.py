@@ -25,7 +25,7 @@ class Listener(Node):
     """Records commands, sensitivities and states (an exact repeat once, as every consumer
     does; ``repeats`` counts them); publishes states; calls the parameter services."""
 
-    def __init__(self, ctx) -> None:  # noqa: ANN001
+    def __init__(self, ctx) -> None:
         super().__init__("listener", context=ctx)
         self.lock = threading.Lock()
         self.repeats = RepeatFilter()
@@ -42,7 +42,7 @@ class Listener(Node):
         )
         self.set_params = self.create_client(SetParameters, "/asv_mpc_controller/set_parameters")
 
-    def _add(self, stream: str, store: list, m) -> None:  # noqa: ANN001
+    def _add(self, stream: str, store: list, m) -> None:
         with self.lock:
             if not self.repeats.is_repeat(stream, m.episode, m.step, m):
                 store.append(m)
@@ -57,14 +57,14 @@ class Listener(Node):
         self._add("state", self.states, m)
 
 
-def _double_array(name: str, values: list) -> ParameterMsg:  # noqa: ANN001
+def _double_array(name: str, values: list) -> ParameterMsg:
     return ParameterMsg(
         name=name,
         value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=values),
     )
 
 
-def _call(client, request, wait_until):  # noqa: ANN001, ANN202
+def _call(client, request, wait_until):
     assert wait_until(client.service_is_ready, timeout=10.0)
     future = client.call_async(request)
     assert wait_until(future.done, timeout=10.0)
@@ -73,7 +73,7 @@ def _call(client, request, wait_until):  # noqa: ANN001, ANN202
 
 def test_lockstep__answers_every_state_with_command_and_sensitivity(
     ros_context, spin, wait_until, tmp_path
-):  # noqa: ANN001
+):
     cap = 25
     scenario = tmp_path / "scenario.yaml"
     scenario.write_text(yaml.safe_dump({"step_cap": cap}))
@@ -107,7 +107,7 @@ def test_lockstep__answers_every_state_with_command_and_sensitivity(
 
 def test_set_parameters__bad_theta_rejected_good_theta_applied_atomically(
     ros_context, spin, wait_until
-):  # noqa: ANN001
+):
     ctrl = MpcControllerNode(context=ros_context)
     listener = Listener(ros_context)
     spin(ctrl, listener)
@@ -154,7 +154,7 @@ def test_set_parameters__bad_theta_rejected_good_theta_applied_atomically(
     assert np.allclose(msg.theta, expected) and msg.theta_version == 1
 
 
-def test_states__non_finite_and_stale_refused__repeat_answered_again(ros_context, spin, wait_until):  # noqa: ANN001
+def test_states__non_finite_and_stale_refused__repeat_answered_again(ros_context, spin, wait_until):
     ctrl = MpcControllerNode(context=ros_context)
     listener = Listener(ros_context)
     spin(ctrl, listener)

@@ -7,7 +7,7 @@ from asv_mpc_controller.policy import MpcPolicy
 from asv_sim.simulator import Simulator
 
 
-def test_closed_loop__docks_at_theta0__seed_1(vessel, scenario, mpc_config):  # noqa: ANN001
+def test_closed_loop__docks_at_theta0__seed_1(vessel, scenario, mpc_config):
     policy = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
     report = run_episode(policy, Simulator(vessel, scenario.config), seed=1)
     assert report.docked, report

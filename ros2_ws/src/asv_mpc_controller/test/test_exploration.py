@@ -11,11 +11,11 @@ from asv_mpc_controller.exploration import Exploration, ExplorationConfig, _sing
 from asv_sim.dynamics import cartesian_to_polar, polar_to_cartesian
 
 
-def _policy_action(vessel, force: list[float], alpha: list[float]) -> np.ndarray:  # noqa: ANN001
+def _policy_action(vessel, force: list[float], alpha: list[float]) -> np.ndarray:
     return polar_to_cartesian(vessel, np.array(force), np.array(alpha))
 
 
-def _admissible(vessel, a: np.ndarray) -> bool:  # noqa: ANN001
+def _admissible(vessel, a: np.ndarray) -> bool:
     f, alpha = cartesian_to_polar(vessel, a)
     return bool(
         vessel.f_min[0] - 1e-9 <= a[0] <= vessel.f_max[0] + 1e-9
@@ -25,7 +25,7 @@ def _admissible(vessel, a: np.ndarray) -> bool:  # noqa: ANN001
     )
 
 
-def test_physical__noise_on_thrust_magnitude_and_angle_with_the_configured_std(vessel) -> None:  # noqa: ANN001
+def test_physical__noise_on_thrust_magnitude_and_angle_with_the_configured_std(vessel) -> None:
     cfg = ExplorationConfig(enabled=True, std_fraction=0.05, angle_std=0.05, seed=1)
     ex = Exploration(vessel, "cartesian", cfg)
     alpha = [math.pi / 2, 0.3, -0.3]
@@ -44,7 +44,7 @@ def test_physical__noise_on_thrust_magnitude_and_angle_with_the_configured_std(v
     assert np.allclose(da[:, 0], 0.0)  # the tunnel has no angle
 
 
-def test_physical__an_idle_azimuth_is_not_spun_round(vessel) -> None:  # noqa: ANN001
+def test_physical__an_idle_azimuth_is_not_spun_round(vessel) -> None:
     """At zero thrust the angle keeps the policy's: noise in Cartesian components would
     randomise it (and xi with it)."""
     ex = Exploration(vessel, "cartesian", ExplorationConfig(enabled=True, seed=2))
@@ -58,7 +58,7 @@ def test_physical__an_idle_azimuth_is_not_spun_round(vessel) -> None:  # noqa: A
     assert moved > 200
 
 
-def test_physical__angle_noise_never_doubles_the_singularity(vessel) -> None:  # noqa: ANN001
+def test_physical__angle_noise_never_doubles_the_singularity(vessel) -> None:
     # both azimuths near sideways: close to the singular configuration
     alpha = np.array([math.pi / 2, -math.pi / 2 + 0.3, math.pi / 2 - 0.3])
     pi = _policy_action(vessel, [0.0, 50.0, 50.0], list(alpha))
@@ -71,7 +71,7 @@ def test_physical__angle_noise_never_doubles_the_singularity(vessel) -> None:  #
     assert worst <= 2.0 * base * (1 + 1e-9)
 
 
-def test_correlated__lag_one_autocorrelation_is_exp_minus_one_over_tau(vessel) -> None:  # noqa: ANN001
+def test_correlated__lag_one_autocorrelation_is_exp_minus_one_over_tau(vessel) -> None:
     tau = 10.0
     cfg = ExplorationConfig(enabled=True, space="action", correlation_time=tau, seed=4)
     ex = Exploration(vessel, "cartesian", cfg)

@@ -17,7 +17,7 @@ from asv_mpc_controller.theta import THETA_0
 from asv_sim.simulator import Simulator
 
 
-def _random_kkt(seed: int, n_w: int = 30, n_g: int = 12):  # noqa: ANN202
+def _random_kkt(seed: int, n_w: int = 30, n_g: int = 12):
     rng = np.random.default_rng(seed)
     h = sps.random(n_w, n_w, density=0.2, random_state=rng).toarray()
     h = h + h.T + np.diag(rng.normal(0.0, 1.0, n_w))  # indefinite
@@ -58,18 +58,18 @@ def test_kkt_ldl__inertia_and_solution_match_dense_linear_algebra(seed: int) -> 
 
 
 @pytest.fixture(scope="module")
-def solver(vessel, scenario, mpc_config) -> MpcSolver:  # noqa: ANN001
+def solver(vessel, scenario, mpc_config) -> MpcSolver:
     return MpcSolver(vessel, scenario, mpc_config)
 
 
 @pytest.fixture(scope="module")
-def ipopt_config(mpc_config):  # noqa: ANN001, ANN201
+def ipopt_config(mpc_config):
     return dataclasses.replace(
         mpc_config, solver=dataclasses.replace(mpc_config.solver, fast_path=False)
     )
 
 
-def test_compiled_function__equals_casadi_external(solver: MpcSolver, start) -> None:  # noqa: ANN001
+def test_compiled_function__equals_casadi_external(solver: MpcSolver, start) -> None:
     if solver.library is None:
         pytest.skip(f"no compiled MPC library (code generation: {solver.codegen_error})")
     rng = np.random.default_rng(0)
@@ -91,7 +91,7 @@ def test_compiled_function__equals_casadi_external(solver: MpcSolver, start) -> 
             assert np.array_equal(a, np.asarray(ca.DM(b).nonzeros())), name
 
 
-def _closed_loop_guesses(vessel, scenario, config, steps: int):  # noqa: ANN001, ANN202
+def _closed_loop_guesses(vessel, scenario, config, steps: int):
     """(state, reference, shifted IPOPT warm start) along an IPOPT-only closed loop, seed 0."""
     chain = MpcSolver(vessel, scenario, config)
     sim = Simulator(vessel, scenario.config)
@@ -111,7 +111,7 @@ def _closed_loop_guesses(vessel, scenario, config, steps: int):  # noqa: ANN001,
 
 def test_interior_point__kkt_point_and_same_optimum_as_tight_ipopt(
     vessel, scenario, ipopt_config
-) -> None:  # noqa: ANN001
+) -> None:
     """From the same warm starts as IPOPT: the fast path returns KKT points (checked on the SX
     graph, independently of the solver's own derivatives) and, on most steps, IPOPT's optimum
     to tolerance. The MPC is non-convex: where the two solvers' paths part, each may end in
@@ -158,7 +158,7 @@ def test_interior_point__kkt_point_and_same_optimum_as_tight_ipopt(
     assert agree >= 2 * len(guesses) // 3, f"{agree} of {len(guesses)} steps agree"
 
 
-def test_interior_point__from_the_optimum__stays_there(solver: MpcSolver, start) -> None:  # noqa: ANN001
+def test_interior_point__from_the_optimum__stays_there(solver: MpcSolver, start) -> None:
     solver.reset()
     ref = solver.scenario.reference_horizon(0.0, solver.config.horizon)
     first = solver.solve(start, THETA_0, ref)  # cold: IPOPT
@@ -173,7 +173,7 @@ def test_interior_point__from_the_optimum__stays_there(solver: MpcSolver, start)
 
 def test_solver__fast_path_failure__falls_back_to_ipopt_and_says_so(
     vessel, scenario, mpc_config, start
-) -> None:  # noqa: ANN001
+) -> None:
     solver = MpcSolver(vessel, scenario, mpc_config)
     solver.fast_path.options = InteriorPointOptions(max_iter=0)  # fails at once
     ref = scenario.reference_horizon(0.0, mpc_config.horizon)
@@ -188,7 +188,7 @@ def test_solver__fast_path_failure__falls_back_to_ipopt_and_says_so(
 
 def test_solver__fast_path_evaluation_error__falls_back_to_ipopt(
     vessel, scenario, mpc_config, start, monkeypatch
-) -> None:  # noqa: ANN001
+) -> None:
     solver = MpcSolver(vessel, scenario, mpc_config)
     ref = scenario.reference_horizon(0.0, mpc_config.horizon)
     assert solver.solve(start, THETA_0, ref).success
@@ -204,7 +204,7 @@ def test_solver__fast_path_evaluation_error__falls_back_to_ipopt(
 
 def test_solver__after_a_failed_step__warm_starts_from_the_last_good_plan(
     vessel, scenario, mpc_config, start
-) -> None:  # noqa: ANN001
+) -> None:
     solver = MpcSolver(vessel, scenario, mpc_config)
     ref = scenario.reference_horizon(0.0, mpc_config.horizon)
     assert solver.solve(start, THETA_0, ref).success  # cold: IPOPT
@@ -218,7 +218,7 @@ def test_solver__after_a_failed_step__warm_starts_from_the_last_good_plan(
 
 def test_fast_path_and_sensitivity__same_without_code_generation(
     vessel, scenario, mpc_config, start
-) -> None:  # noqa: ANN001
+) -> None:
     """The SX-graph oracle (no C compiler) gives the fast path and the sensitivity the same
     numbers as the compiled library."""
     from asv_mpc_controller.sensitivity import PolicySensitivity

@@ -9,7 +9,7 @@ from asv_mpc_controller.mpc import MpcSolver
 from asv_mpc_controller.theta import THETA, THETA_0
 
 
-def _solve(solver: MpcSolver, scenario, theta: np.ndarray, state: np.ndarray):  # noqa: ANN001, ANN202
+def _solve(solver: MpcSolver, scenario, theta: np.ndarray, state: np.ndarray):
     solver.reset()
     ref = scenario.reference_horizon(scenario.path.project(state, 0.0, 40.0), 60)
     sol = solver.solve(state, theta, ref)
@@ -17,7 +17,7 @@ def _solve(solver: MpcSolver, scenario, theta: np.ndarray, state: np.ndarray):  
     return sol
 
 
-def test_solution__satisfies_all_constraints(start, vessel, scenario, tight_config):  # noqa: ANN001
+def test_solution__satisfies_all_constraints(start, vessel, scenario, tight_config):
     solver = MpcSolver(vessel, scenario, tight_config)
     sol = _solve(solver, scenario, THETA_0, start.copy())
     nlp = solver.nlp
@@ -39,7 +39,7 @@ def test_solution__satisfies_all_constraints(start, vessel, scenario, tight_conf
     assert np.all(sol.force >= vessel.f_min - 1e-6) and np.all(sol.force <= vessel.f_max + 1e-6)
 
 
-def test_solution__kkt_residual_is_zero(start, vessel, scenario, tight_config):  # noqa: ANN001
+def test_solution__kkt_residual_is_zero(start, vessel, scenario, tight_config):
     solver = MpcSolver(vessel, scenario, tight_config)
     sol = _solve(solver, scenario, THETA_0, start.copy())
     nlp = solver.nlp
@@ -51,7 +51,7 @@ def test_solution__kkt_residual_is_zero(start, vessel, scenario, tight_config): 
     assert np.max(np.abs(residual)) < 1e-6
 
 
-def test_theta_g__larger_keeps_prediction_farther_from_obstacle(vessel, scenario, mpc_config):  # noqa: ANN001
+def test_theta_g__larger_keeps_prediction_farther_from_obstacle(vessel, scenario, mpc_config):
     solver = MpcSolver(vessel, scenario, mpc_config)
     # a state on the path, 2 m from A: the first obstacle is ahead, within the horizon
     p = scenario.path.point_at_arclength(2.0)
@@ -68,7 +68,7 @@ def test_theta_g__larger_keeps_prediction_farther_from_obstacle(vessel, scenario
     assert clearances[2] >= np.sqrt(1.8) - 5e-3
 
 
-def test_theta__change_does_not_rebuild_the_nlp(start, vessel, scenario, mpc_config):  # noqa: ANN001
+def test_theta__change_does_not_rebuild_the_nlp(start, vessel, scenario, mpc_config):
     solver = MpcSolver(vessel, scenario, mpc_config)
     before = solver._solver_warm
     theta = THETA_0.copy()
@@ -77,7 +77,7 @@ def test_theta__change_does_not_rebuild_the_nlp(start, vessel, scenario, mpc_con
     assert solver._solver_warm is before
 
 
-def test_codegen__same_optimum_as_the_symbolic_nlp(start, vessel, scenario, tight_config):  # noqa: ANN001
+def test_codegen__same_optimum_as_the_symbolic_nlp(start, vessel, scenario, tight_config):
     import dataclasses
 
     from asv_mpc_controller.mpc_config import SolverConfig

@@ -21,7 +21,7 @@ from asv_mpc_controller.theta import THETA, THETA_0, validate_theta
 from asv_sim.dynamics import cartesian_to_polar, polar_to_cartesian
 
 
-def test_failure_ladder__shifted_plan_then_zero_thrust(start, vessel, scenario, mpc_config):  # noqa: ANN001
+def test_failure_ladder__shifted_plan_then_zero_thrust(start, vessel, scenario, mpc_config):
     pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
     s = start.copy()
     ok = pol.act(s)
@@ -45,7 +45,7 @@ def test_failure_ladder__shifted_plan_then_zero_thrust(start, vessel, scenario, 
     assert back.status == STATUS_SUCCESS and back.source == SOURCE_MPC
 
 
-def test_policy__refuses_non_finite_state(start, policy, scenario):  # noqa: ANN001
+def test_policy__refuses_non_finite_state(start, policy, scenario):
     s = start.copy()
     s[3] = np.nan
     with pytest.raises(ValueError, match="finite"):
@@ -66,7 +66,7 @@ def test_theta__validation_reasons() -> None:
         validate_theta(bad)
 
 
-def test_theta__update_applies_at_next_solve_with_new_version(start, vessel, scenario, mpc_config):  # noqa: ANN001
+def test_theta__update_applies_at_next_solve_with_new_version(start, vessel, scenario, mpc_config):
     pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
     s = start.copy()
     v0 = pol.act(s).theta_version
@@ -81,7 +81,7 @@ def test_theta__update_applies_at_next_solve_with_new_version(start, vessel, sce
     assert pol.act(s).theta[0] == 1.0
 
 
-def test_exploration__off_by_default_and_seeded_when_on(start, vessel, scenario, mpc_config):  # noqa: ANN001
+def test_exploration__off_by_default_and_seeded_when_on(start, vessel, scenario, mpc_config):
     pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
     out = pol.act(start.copy())
     assert np.array_equal(out.applied_action, out.policy_action)
@@ -99,7 +99,7 @@ def test_exploration__off_by_default_and_seeded_when_on(start, vessel, scenario,
     assert not np.allclose(runs[0], out.policy_action)
 
 
-def test_projection__never_leaves_the_admissible_set(vessel) -> None:  # noqa: ANN001
+def test_projection__never_leaves_the_admissible_set(vessel) -> None:
     rng = np.random.default_rng(3)
     for _ in range(2000):
         a = rng.normal(0.0, 300.0, 5)
@@ -119,7 +119,7 @@ def test_projection__never_leaves_the_admissible_set(vessel) -> None:  # noqa: A
 
 def test_status__an_ipopt_exception_on_a_warm_step_is_an_exception(
     start, vessel, scenario, mpc_config, monkeypatch
-):  # noqa: ANN001
+):
     """The fast path fails, then IPOPT raises: STATUS_EXCEPTION (not NaN or not converged),
     with both reasons in the message, and the command comes from the failure ladder."""
     pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)

@@ -12,14 +12,14 @@ from asv_mpc_controller.theta import THETA_0
 
 
 @pytest.fixture(scope="module")
-def tight_solver(vessel, scenario, tight_config):  # noqa: ANN001, ANN201
+def tight_solver(vessel, scenario, tight_config):
     return MpcSolver(vessel, scenario, tight_config)
 
 
 @pytest.mark.parametrize("index", [0, 2, 3])
 def test_sensitivity__matches_finite_differences__closed_loop_states(
     tight_solver, scenario, closed_loop_states, index
-):  # noqa: ANN001
+):
     state = closed_loop_states[index]
     proj = scenario.path.project(state, 0.0, scenario.path.length)
     ref = scenario.reference_horizon(proj, tight_solver.config.horizon)
@@ -37,7 +37,7 @@ def test_sensitivity__matches_finite_differences__closed_loop_states(
     assert np.max(np.abs(fd)) > 1e-3
 
 
-def test_sensitivity__failed_solve__is_invalid(tight_solver, scenario):  # noqa: ANN001
+def test_sensitivity__failed_solve__is_invalid(tight_solver, scenario):
     from asv_mpc_controller.mpc import MpcSolution
 
     lay = tight_solver.nlp.layout

@@ -97,14 +97,14 @@ class VesselConfig:
         require(len(set(names)) == len(names), "thrusters", "names must be unique")
 
     @property
-    def M(self) -> np.ndarray:  # noqa: N802 - paper notation
+    def M(self) -> np.ndarray:
         if self.mass_matrix is not None:
             return np.array(self.mass_matrix, dtype=float)
         scale = np.diag([1.0, 1.0, self.length])
         return self.mass * scale @ np.array(self.mass_matrix_nondim, dtype=float) @ scale
 
     @property
-    def D(self) -> np.ndarray:  # noqa: N802 - paper notation
+    def D(self) -> np.ndarray:
         if self.damping_matrix is not None:
             return np.array(self.damping_matrix, dtype=float)
         scale = np.diag([1.0, 1.0, self.length])
