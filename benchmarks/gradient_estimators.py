@@ -19,28 +19,10 @@ import json
 import time
 
 import numpy as np
+from estimator_cli import add_estimator_arguments, estimator_from_args
 
-from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
 from asv_learner.gradient_truth import FiniteDifferenceGradient, agreement, cosine
 from asv_learner.rollout import ParallelRunner, RolloutSetup
-from asv_mpc_controller.exploration import ExplorationConfig
-
-
-def build(args: argparse.Namespace) -> ParameterSpaceEstimator | LstdDpgEstimator:
-    if args.estimator == "parameter_space":
-        return ParameterSpaceEstimator(
-            pairs=args.pairs, sigma=args.sigma, orthogonal=not args.gaussian
-        )
-    exploration = ExplorationConfig(
-        enabled=True,
-        space=args.space,
-        std_fraction=args.std_fraction,
-        angle_std=args.angle_std,
-        correlation_time=args.correlation_time,
-    )
-    return LstdDpgEstimator(
-        episodes=args.episodes, exploration=exploration, relative_ridge=args.relative_ridge
-    )
 
 
 def main() -> None:
@@ -55,18 +37,7 @@ def main() -> None:
         default=None,
         help="a JSON this script wrote: score its stored estimates against --truth, run nothing",
     )
-    sub = ap.add_subparsers(dest="estimator")
-    ps = sub.add_parser("parameter_space")
-    ps.add_argument("--pairs", type=int, default=6)
-    ps.add_argument("--sigma", type=float, default=0.2)
-    ps.add_argument("--gaussian", action="store_true", help="iid directions, not orthogonal")
-    ld = sub.add_parser("lstd_dpg")
-    ld.add_argument("--episodes", type=int, default=10)
-    ld.add_argument("--space", choices=("physical", "action"), default="physical")
-    ld.add_argument("--std-fraction", type=float, default=0.05)
-    ld.add_argument("--angle-std", type=float, default=0.05)
-    ld.add_argument("--correlation-time", type=float, default=0.0)
-    ld.add_argument("--relative-ridge", type=float, default=0.0, help="w in normalised theta")
+    add_estimator_arguments(ap, required=False)
     args = ap.parse_args()
 
     with open(args.truth) as fh:
@@ -83,7 +54,7 @@ def main() -> None:
         return
     if args.estimator is None:
         ap.error("an estimator (parameter_space or lstd_dpg), or --rescore")
-    estimator = build(args)
+    estimator = estimator_from_args(args)
     print(f"estimator {estimator}")
     estimates, rows = [], []
     with ParallelRunner(RolloutSetup(), args.workers) as runner:

@@ -16,8 +16,8 @@ import json
 import time
 
 import numpy as np
+from estimator_cli import add_estimator_arguments, estimator_from_args
 
-from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
 from asv_learner.experiment import (
     ExperimentConfig,
     StepRule,
@@ -26,7 +26,6 @@ from asv_learner.experiment import (
     run_experiment,
 )
 from asv_learner.rollout import ParallelRunner, RolloutSetup
-from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.theta import THETA, THETA_0
 
 
@@ -44,31 +43,10 @@ def main() -> None:
     ap.add_argument("--scenario", default=None)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--json", default=None)
-    sub = ap.add_subparsers(dest="estimator", required=True)
-    ps = sub.add_parser("parameter_space")
-    ps.add_argument("--pairs", type=int, default=6)
-    ps.add_argument("--sigma", type=float, default=0.2)
-    ld = sub.add_parser("lstd_dpg")
-    ld.add_argument("--episodes", type=int, default=10)
-    ld.add_argument("--space", choices=("physical", "action"), default="physical")
-    ld.add_argument("--std-fraction", type=float, default=0.05)
-    ld.add_argument("--angle-std", type=float, default=0.05)
-    ld.add_argument("--correlation-time", type=float, default=0.0)
+    add_estimator_arguments(ap)
     args = ap.parse_args()
 
-    if args.estimator == "parameter_space":
-        estimator = ParameterSpaceEstimator(pairs=args.pairs, sigma=args.sigma)
-    else:
-        estimator = LstdDpgEstimator(
-            episodes=args.episodes,
-            exploration=ExplorationConfig(
-                enabled=True,
-                space=args.space,
-                std_fraction=args.std_fraction,
-                angle_std=args.angle_std,
-                correlation_time=args.correlation_time,
-            ),
-        )
+    estimator = estimator_from_args(args)
     config = ExperimentConfig(
         updates=args.updates,
         base_seed=args.base_seed,
