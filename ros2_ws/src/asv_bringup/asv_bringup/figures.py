@@ -222,10 +222,14 @@ def plot_learning(
     final_j: float | None,
     episode_costs: Sequence[Sequence[float]] = (),
     evaluation: Sequence[float] | None = None,
+    clearance: Sequence[float] | None = None,
 ) -> Path:
     """Fig. 4: J -- the exploration-free evaluation of theta after u updates (u = 0: theta_0)
-    beside the batch's noisy mean and each batch episode's -- and the gradient norm."""
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    beside the batch's noisy mean and each batch episode's --, the gradient norm, and the
+    evaluation's min obstacle clearance per update (with r_n + r0 and the RL safe distance)."""
+    rows = 3 if clearance is not None else 2
+    fig, axes = plt.subplots(rows, 1, figsize=(7, 2.75 * rows), sharex=True)
+    ax1, ax2 = axes[0], axes[1]
     for k, (u, costs) in enumerate(zip(updates, episode_costs, strict=False)):
         ax1.plot([u] * len(costs), costs, ".", color="0.5", label="episodes" if k == 0 else None)
     ax1.plot(updates, j, "o-", alpha=0.6, label="Ĵ (batch mean, perturbed θ)")
@@ -246,9 +250,18 @@ def plot_learning(
     ax1.legend(fontsize=8)
     ax2.semilogy(updates, np.maximum(grad_norm, 1e-300), "s-", color="tab:orange")
     ax2.set_ylabel("‖dJ/dz‖ (normalised θ)")
-    ax2.set_xlabel("update u (its batch ran θ after u - 1 updates)")
     ax2.grid(alpha=0.3, which="both")
-    ax2.xaxis.get_major_locator().set_params(integer=True)
+    if clearance is not None:
+        ax3 = axes[2]
+        c = np.asarray(clearance, dtype=float)
+        ax3.plot(np.arange(len(c)), c, "D-", color="tab:green", label="evaluation (min over seeds)")
+        ax3.axhline(1.0, color="tab:red", lw=1, label="r_n + r0 (collision)")
+        ax3.axhline(math.sqrt(2.0), color="0.4", lw=1, ls="--", label="RL safe distance")
+        ax3.set_ylabel("clearance / (r_n + r0)")
+        ax3.grid(alpha=0.3)
+        ax3.legend(fontsize=7)
+    axes[-1].set_xlabel("update u (its batch ran θ after u - 1 updates)")
+    axes[-1].xaxis.get_major_locator().set_params(integer=True)
     fig.suptitle("Closed-loop cost and gradient-estimate norm per update")
     fig.tight_layout()
     return _save(fig, path)

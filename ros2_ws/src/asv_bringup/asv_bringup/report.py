@@ -393,12 +393,16 @@ def learning_curve(
     initial = ((checkpoint or {}).get("metadata") or {}).get("initial_evaluation") or {}
     first = _num(initial.get("J_mean")) if initial else math.nan
     values = [first]
+    clearance = [_num(initial.get("min_clearance")) if initial else math.nan]
     for u in updates:
         ev = u.get("evaluation_j", math.nan)
         values.append(values[-1] if not math.isfinite(ev) else ev)
+        c = u.get("evaluation_min_clearance", math.nan)
+        clearance.append(clearance[-1] if not math.isfinite(c) else c)
     return {
         "initial_J": first if math.isfinite(first) else None,
         "J": values,
+        "min_clearance": clearance,
         "final_over_initial": values[-1] / first if math.isfinite(first) and first else None,
     }
 
@@ -660,6 +664,7 @@ def write_figures(report: Report, folder: Path) -> list[Path]:
                 final["J"] if final is not None and final["evaluation"] else None,
                 [u["episode_costs"] for u in s["updates"]],
                 evaluation=(s.get("learning_curve") or {}).get("J"),
+                clearance=(s.get("learning_curve") or {}).get("min_clearance"),
             )
         )
     if final is not None:
@@ -726,13 +731,14 @@ def format_summary(s: dict[str, Any]) -> str:
         )
     if s["updates"]:
         lines.append(
-            "  update   J_batch  J_evaluation  clearance  |dJ/dtheta|  |dtheta|  step  docked"
+            "  update   J_batch  J_evaluation  clearance  outside S  |dtheta|  step  docked"
         )
         for u in s["updates"]:
             lines.append(
                 f"  {u['update']:>6}  {_g(u['j_estimate'], '8.5g')}  "
                 f"{_g(u['evaluation_j'], '12.5g')}  {_g(u['evaluation_min_clearance'], '9.3f')}"
-                f"  {_g(u['gradient_norm'], '10.3g')}  {_g(u['theta_change_norm'], '8.3g')}  "
+                f"  {u['evaluation_docking_steps_outside_S']:>9}  "
+                f"{_g(u['theta_change_norm'], '8.3g')}  "
                 f"x{_g(u['step_scale'], 'g'):<4} {sum(u['success'])}/{len(u['success'])}"
             )
             if u["safety"] not in ("passed", "off", ""):

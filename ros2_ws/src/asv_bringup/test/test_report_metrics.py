@@ -214,6 +214,8 @@ def test_figures__write_every_png_from_synthetic_data(inputs, tmp_path):
             tmp_path / "l.png",
             3.5,
             [[4.0, 6.0], [3.0, 5.0]],
+            evaluation=[5.5, 4.5, 3.9],
+            clearance=[1.22, 1.25, 1.3],
         )  # fmt: skip
     )
     k = 20
