@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from asv_learner.performance import discounted_return
 from asv_learner.transitions import Episode, TransitionAssembler
 from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.exploration import Exploration, ExplorationConfig
@@ -206,7 +207,9 @@ class ClosedLoopRunner:
         )
         return EpisodeOutcome(
             spec=spec,
-            cost=float(report.cost),
+            # J summed as the learner sums an episode joined from messages (same rounding:
+            # J(theta) is chaotic enough that 1e-13 in the gradient moves later episodes)
+            cost=discounted_return([r.stage_cost for _, _, r in recorder.steps], 1.0),
             steps=int(report.steps),
             docked=bool(report.docked),
             truncated=bool(report.truncated),
