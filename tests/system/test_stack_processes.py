@@ -8,11 +8,13 @@ README "Load tests"), the full episode also in the default suite."""
 
 from __future__ import annotations
 
+import re
 import signal
 import time
 
 import numpy as np
 import pytest
+from rclpy.time import Time
 
 
 @pytest.mark.hog_runs(2)  # the default suite: also twice with every core saturated
@@ -62,10 +64,18 @@ def test_full_episode_across_processes__docks_with_no_drop_or_duplicate(
         assert p.poll() is None  # nothing crashed
 
 
+TRIP = r"no command for ([0-9.]+) simulated s: zero thrust"  # the simulator's watchdog line
+
+
 def test_realtime__controller_killed__watchdog_zeroes_thrust_and_flags_it(
     load, probe, stack, wait_until
 ):  # noqa: ANN001
-    stack.start("asv_simulator", mode="realtime", watchdog_timeout=1.0)
+    """The watchdog trips at the simulator's first step after watchdog_timeout without a
+    command: zero thrust, flagged. Measured on the simulator's own steps (stamps, and the
+    command age it logs), not on the wall clock of this process: with its CPU taken, the
+    simulator's steps come late, and the trip with them."""
+    timeout = 1.0
+    stack.start("asv_simulator", mode="realtime", watchdog_timeout=timeout)
     ctrl = stack.start("asv_mpc_controller", mode="realtime")
     assert wait_until(probe.sees, timeout=60.0), stack.logs_text()
     episode = probe.reset(wait_until).episode
@@ -77,19 +87,37 @@ def test_realtime__controller_killed__watchdog_zeroes_thrust_and_flags_it(
         )
 
     assert wait_until(driven, timeout=60.0), stack.logs_text()
+    driven_until = len(probe.episode_states(episode))
+    trips_before = len(re.findall(TRIP, stack.log("asv_simulator", 10**6)))
     ctrl.send_signal(signal.SIGKILL)
     ctrl.wait(timeout=10)
     killed_at = time.monotonic()
-    assert wait_until(
-        lambda: any(m.watchdog_active for m in probe.episode_states(episode)), timeout=5.0
-    )
+
+    def first_trip() -> int | None:  # index of the first flagged state after the driven ones
+        states = probe.episode_states(episode)
+        flagged = [i for i in range(driven_until, len(states)) if states[i].watchdog_active]
+        return flagged[0] if flagged else None
+
+    assert wait_until(lambda: first_trip() is not None, timeout=10.0), stack.logs_text()
     latency = time.monotonic() - killed_at
-    # within the timeout (1 s) plus one step (0.5 s) and delivery slack
-    assert latency <= 1.0 + 0.5 + 0.5, latency
-    n = len(probe.episode_states(episode))
-    assert wait_until(lambda: len(probe.episode_states(episode)) >= n + 2, timeout=5.0)
-    after = [m for m in probe.episode_states(episode) if m.watchdog_active]
-    assert after and all(np.all(np.array(m.applied_force) == 0.0) for m in after)
+    assert wait_until(
+        lambda: len(re.findall(TRIP, stack.log("asv_simulator", 10**6))) > trips_before,
+        timeout=10.0,
+    ), stack.log("asv_simulator")
+    age = float(re.findall(TRIP, stack.log("asv_simulator", 10**6))[trips_before])
+    states = probe.episode_states(episode)
+    i = first_trip()
+    trip, before = states[i], states[i - 1]
+    assert not before.watchdog_active and np.any(np.abs(before.applied_force) > 0)
+    step_gap = (Time.from_msg(trip.header.stamp) - Time.from_msg(before.header.stamp)).nanoseconds
+    # the step before the trip still had a fresh command (age <= timeout), this one not: the
+    # trip is the first step after the timeout (0.25 s: the age is taken just before the stamp)
+    assert timeout < age <= timeout + step_gap * 1e-9 + 0.25, (age, step_gap * 1e-9)
+    n = len(states)
+    assert wait_until(lambda: len(probe.episode_states(episode)) >= n + 2, timeout=10.0)
+    after = probe.episode_states(episode)[i:]
+    assert all(m.watchdog_active and np.all(np.array(m.applied_force) == 0.0) for m in after)
+    print(f"watchdog: tripped at command age {age:.2f} s, {latency:.2f} s after the kill")
 
 
 def test_lockstep__controller_restarted_mid_episode__episode_continues(
