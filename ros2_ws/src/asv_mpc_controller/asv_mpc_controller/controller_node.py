@@ -203,14 +203,7 @@ class MpcControllerNode(Node):
             self._refuse("stale_step", msg)
             return
         if msg.episode != self._episode or restarted:
-            # exploration noise seeded per episode from (exploration.seed, episode id):
-            # reproducible across restarts of the controller
-            seed = int(
-                np.random.SeedSequence([self.config.exploration.seed, msg.episode]).generate_state(
-                    1
-                )[0]
-            )
-            self.policy.reset_episode(self._episodes_seen, seed=seed)
+            self.policy.reset_episode(self._episodes_seen, seed=self._exploration_seed(msg))
             self._episodes_seen += 1
             self._episode = msg.episode
         self._last_step = msg.step
@@ -227,6 +220,16 @@ class MpcControllerNode(Node):
                 throttle_duration_sec=1.0,
             )
         self._publish(msg, out)
+
+    def _exploration_seed(self, msg: VesselState) -> int:
+        """The episode's noise seed: derived from (exploration.seed, episode id), reproducible
+        across restarts of the controller; or exploration.seed as given (``derive_seed``
+        false: the learner sets it per episode spec, so the noise does not depend on the id
+        this worker's simulator gives the episode)."""
+        cfg = self.config.exploration
+        if not cfg.derive_seed:
+            return int(cfg.seed)
+        return int(np.random.SeedSequence([cfg.seed, msg.episode]).generate_state(1)[0])
 
     def _publish(self, state: VesselState, out: PolicyOutput) -> None:
         stamp = state.header.stamp

@@ -30,6 +30,10 @@ class ExplorationConfig:
     correlation_time: float = 0.0
     decay: float = 1.0  # std multiplied by decay**episode_index
     seed: int = 0
+    # the controller node's noise seed of an episode: derived from (seed, episode id) when
+    # true (reproducible across controller restarts), else ``seed`` as given (the learner sets
+    # it per episode spec: the noise is then the same whichever worker runs the episode)
+    derive_seed: bool = True
 
     def __post_init__(self) -> None:
         require(self.space in ("physical", "action"), "exploration.space", "physical or action")
