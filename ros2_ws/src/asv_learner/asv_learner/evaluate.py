@@ -14,6 +14,7 @@ import argparse
 import json
 import os
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,7 @@ from asv_learner.checkpoint import load_checkpoint
 from asv_learner.experiment import heldout_comparison
 from asv_learner.rollout import ParallelRunner, RolloutSetup
 from asv_mpc_controller.theta import THETA, THETA_0
+from asv_sim.config_io import params_file_section
 
 
 def _run_settings(run: Path) -> tuple[np.ndarray, int, str | None]:
@@ -31,8 +33,8 @@ def _run_settings(run: Path) -> tuple[np.ndarray, int, str | None]:
 
     ckpt = load_checkpoint(run / "checkpoint.json", expected_theta_size=THETA.size)
     params = yaml.safe_load((run / "config.yaml").read_text()) or {}
-    learner: dict[str, Any] = (params.get("asv_learner") or {}).get("ros__parameters") or {}
-    sim: dict[str, Any] = (params.get("asv_simulator") or {}).get("ros__parameters") or {}
+    learner: Mapping[str, Any] = params_file_section(params, "asv_learner") or {}
+    sim: Mapping[str, Any] = params_file_section(params, "asv_simulator") or {}
     scenario = sim.get("scenario_file") or None
     if scenario is not None and not Path(scenario).is_absolute():
         scenario = str((run / scenario).resolve())

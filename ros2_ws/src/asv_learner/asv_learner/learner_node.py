@@ -1,17 +1,28 @@
 """Learner node ``asv_learner`` (SPEC section 6): MPC-LSTD-based DPG (Algorithm 1) online.
 
-Subscriptions (reliable, depth >= 1000) to ``vessel_state`` and ``policy_sensitivity`` feed an
-:class:`~asv_learner.learning_loop.EpisodeCollector` keyed by (episode, step); it counts
-gaps, duplicates and out-of-order messages. A worker thread (the executor spins elsewhere,
-so service futures complete) drives the run:
+The episodes run on workers: simulator + controller pairs, each in a namespace of its own
+(``workers``: ``""`` = this node's namespace, the single stack of a W = 1 run; a mission with
+W > 1 lists ``/worker_0`` ...), and with ``discover_workers`` on any other namespace that offers
+a ``reset_episode`` service (a worker started by hand on another host), from its next episode
+on. Each worker has a :class:`~asv_learner.worker_client.WorkerClient`: its subscriptions
+(reliable, depth >= 1000) to ``<ns>/vessel_state`` and ``<ns>/policy_sensitivity`` feed an
+:class:`~asv_learner.learning_loop.EpisodeCollector` of its own, keyed by (episode, step), so
+transitions are joined by (worker, episode, step). A learning thread (the executor spins
+elsewhere, so service futures complete) drives the run:
 
-1. wait for the controller's parameter services and the simulator's ``reset_episode``;
-2. theta: from the checkpoint if there is one (then pushed to the controller first, so a
-   restarted learner resumes with the same theta and update index), else the controller's;
-3. per update: the controller's exploration settings, m episodes (reset with a derived seed,
-   retried on a lost response; wait for the done state), the update (learning_loop), the push
-   of theta_after with ``set_parameters_atomically`` (a rejection stops the run with its
-   reason; theta and the checkpoint stay), the checkpoint (atomic), a ``learning_update``;
+1. wait for every configured worker's controller parameter services and ``reset_episode``;
+2. theta: from the checkpoint if there is one (then pushed to every worker's controller first,
+   so a restarted learner resumes with the same theta and update index), else the first
+   worker's controller's;
+3. per update: the estimator's episode specs handed to idle workers
+   (:func:`~asv_learner.dispatch.dispatch`, one thread per worker; the spec's theta and
+   exploration set on the worker before its episode, results in spec order), the update
+   (learning_loop), the push of theta_after to every worker with
+   ``set_parameters_atomically`` (a rejection stops the run with its reason; theta and the
+   checkpoint stay), the checkpoint (atomic), a ``learning_update``. A worker that dies or
+   stalls mid-episode is marked lost (status, checkpoint, log) and its spec runs again on
+   another worker with the same seeds; a lost worker whose simulator restarted (new endpoint)
+   is used again;
 4. optionally one evaluation episode without exploration; a final status; exit 0.
 
 Progress goes to ``learner_status`` (std_msgs/String, JSON). SIGINT/SIGTERM stop the worker
@@ -31,15 +42,21 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from asv_learner.checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
+from asv_learner.dispatch import (
+    DispatchReport,
+    DispatchStopped,
+    NoWorkerLeft,
+    WorkerLost,
+    dispatch,
+)
 from asv_learner.experiment import (
     UpdateRecord,
     evaluate,
@@ -49,31 +66,18 @@ from asv_learner.experiment import (
     run_update,
 )
 from asv_learner.learner_node_config import NODE_NAME, LearnerNodeConfig
-from asv_learner.learning_loop import (
-    EpisodeCollector,
-    LearningError,
-    episode_record,
-    episode_seed,
-    outcome_from_episode,
-    screen_episode,
-)
+from asv_learner.learning_loop import EpisodeCollector, LearningError, episode_seed
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
-from asv_learner.transitions import Episode
-from asv_mpc_controller.exploration import ExplorationConfig
+from asv_learner.worker_client import LearnerError, WorkerClient, episode_key
+from asv_learner.worker_client import Stopped as _Stopped
 from asv_mpc_controller.theta import THETA
-from asv_msgs.msg import LearningUpdate, PolicySensitivity, VesselState
-from asv_msgs.srv import ResetEpisode
+from asv_msgs.msg import LearningUpdate
 from asv_sim.config_io import ConfigError, to_mapping
 from asv_sim.qos import reliable_qos
 from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
+from asv_sim.workers import find_workers, join_name, normalize_namespace, split_name
 
-
-class LearnerError(RuntimeError):
-    """The run cannot go on (a service missing or refusing, theta rejected)."""
-
-
-class _Stopped(Exception):
-    """The node is shutting down."""
+DISCOVERY_PERIOD = 0.5  # s between two looks at the graph for workers that joined
 
 
 def _json_safe(value: Any) -> Any:
@@ -106,42 +110,29 @@ class LearnerNode(Node):
         reject_unknown_overrides(self)
         cfg = self.config
         self.learner_config = cfg.learner_config()
-        self.collector = EpisodeCollector(bootstrap_truncated=cfg.bootstrap_truncated)
-        group = ReentrantCallbackGroup()
-        inputs = reliable_qos(cfg.qos_depth)
-        self._inputs = (
-            self.create_subscription(
-                VesselState, cfg.state_topic, self.collector.on_state, inputs, callback_group=group
-            ),
-            self.create_subscription(
-                PolicySensitivity,
-                cfg.sensitivity_topic,
-                self.collector.on_sensitivity,
-                inputs,
-                callback_group=group,
-            ),
-        )
+        self._group = ReentrantCallbackGroup()
+        self._stop = threading.Event()
+        self._lock = threading.RLock()  # status, records and workers: several threads
+        base = self.get_namespace()
+        self.configured_workers = tuple(normalize_namespace(ns, base) for ns in cfg.workers)
+        self.workers: dict[str, WorkerClient] = {}  # namespace -> client, in adoption order
+        self.lost_workers: dict[str, dict[str, Any]] = {}  # namespace -> why, when, which spec
+        self._lost_gids: dict[str, set[bytes]] = {}
+        self._candidates: dict[str, float] = {}  # discovered, not yet usable -> first seen
+        self._last_discovery = -math.inf
+        for ns in self.configured_workers:
+            self._add_worker(ns)
         self._update_pub = self.create_publisher(
             LearningUpdate, cfg.update_topic, reliable_qos(100, latched=True)
         )
         self._status_pub = self.create_publisher(
             String, cfg.status_topic, reliable_qos(10, latched=True)
         )
-        prefix = cfg.controller_service_prefix
-        self._set_theta = self.create_client(
-            SetParametersAtomically, f"{prefix}/set_parameters_atomically", callback_group=group
-        )
-        self._get_params = self.create_client(
-            GetParameters, f"{prefix}/get_parameters", callback_group=group
-        )
-        self._reset = self.create_client(ResetEpisode, cfg.reset_service, callback_group=group)
         self.theta: np.ndarray | None = None
         self.update_index = 0
         self.history: list[dict[str, Any]] = []
         self.evaluation: dict[str, Any] | None = None
         self.initial_evaluation: dict[str, Any] | None = None
-        self._controller_theta: np.ndarray | None = None
-        self._controller_exploration: dict[str, Any] | None = None
         self._current_update = 0
         self._update_episodes = 0
         self._update_costs: list[float] = []
@@ -150,13 +141,16 @@ class LearnerNode(Node):
         self.exit_code: int | None = None
         self.error: str | None = None
         self.finished = threading.Event()
-        self._stop = threading.Event()
         self._status: dict[str, Any] = {"phase": "starting"}
         self._worker = threading.Thread(target=self._run, name="asv_learner", daemon=True)
+        waits = " and ".join(
+            f"{w._reset.srv_name} and {w._set_params.srv_name}"
+            for w in (self.workers[ns] for ns in self.configured_workers)
+        )
+        joining = " (and any worker that joins)" if cfg.discover_workers else ""
         self.get_logger().info(
             f"learner ready: {cfg.updates} update(s) of {cfg.episodes_per_update} episode(s); "
-            f"waiting for {self.resolve_service_name(self._reset.srv_name)} and "
-            f"{self.resolve_service_name(self._set_theta.srv_name)}"
+            f"waiting for {waits}{joining}"
         )
         if autostart:
             self.start()
@@ -233,7 +227,30 @@ class LearnerNode(Node):
             J=[r.get("J_mean") for r in self.history],
             J_evaluation=self.learning_curve(),
             final_J=None if self.evaluation is None else self.evaluation["J"],
+            workers=self.usable_workers(),
+            lost_workers=sorted(self.lost_workers),
+            lost=list(self.lost_workers.values()),
         )
+        for lost in self.lost_workers.values():
+            self.get_logger().warning(
+                f"run complete; worker {lost['worker']} was lost in update {lost['update']} "
+                f"({lost['reason']}); its episode ran again elsewhere"
+            )
+
+    def worker_summary(self) -> dict[str, dict[str, Any]]:
+        """Per worker: episodes used, their steps and wall time (per step), lost or not."""
+        with self._lock:
+            workers = dict(self.workers)
+        return {
+            ns: {
+                "episodes": w.episodes_run,
+                "steps": w.steps_run,
+                "busy_s": round(w.busy_time, 3),
+                "s_per_step": w.busy_time / w.steps_run if w.steps_run else None,
+                "lost": ns in self.lost_workers,
+            }
+            for ns, w in workers.items()
+        }
 
     def _previous_gradient(self) -> np.ndarray | None:
         """The last update's gradient (momentum across a restart)."""
@@ -251,113 +268,226 @@ class LearnerNode(Node):
             out.append(out[-1] if not ev else ev["J_mean"])
         return out
 
+    # --- workers --------------------------------------------------------------------------------
+    def _add_worker(self, namespace: str) -> WorkerClient:
+        client = WorkerClient(self, namespace, self.config, self._stopping, self._group)
+        with self._lock:
+            self.workers[namespace] = client
+        return client
+
+    def _stopping(self) -> bool:
+        return self._stop.is_set() or not self.context.ok()
+
+    @property
+    def collector(self) -> EpisodeCollector:
+        """The first configured worker's collector (the only one of a W = 1 run)."""
+        return self.workers[self.configured_workers[0]].collector
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """The collectors' counts (gaps, duplicates, ..., messages) summed over the workers."""
+        total: dict[str, int] = {}
+        with self._lock:
+            workers = list(self.workers.values())
+        for w in workers:
+            for key, value in w.collector.counters.items():
+                total[key] = total.get(key, 0) + value
+        return total
+
+    def usable_workers(self) -> list[str]:
+        """The workers episodes may go to now (discovering new ones first)."""
+        self._discover()
+        with self._lock:
+            unusable = {*self.lost_workers, *self._candidates}
+            return [ns for ns in self.workers if ns not in unusable]
+
+    def _discover(self) -> None:
+        """Adopt workers that joined (``discover_workers``) and lost ones that restarted."""
+        now = time.monotonic()
+        if now - self._last_discovery < DISCOVERY_PERIOD:
+            return
+        self._last_discovery = now
+        with self._lock:
+            for ns, gids in list(self._lost_gids.items()):
+                fresh = self.workers[ns].state_publisher_gids() - gids
+                if fresh and not self.workers[ns].missing():
+                    self.get_logger().info(f"worker {ns} restarted (a new simulator): using it")
+                    del self._lost_gids[ns]
+                    self.lost_workers.pop(ns, None)
+            if not self.config.discover_workers:
+                return
+            for ns in find_workers(self.get_service_names_and_types(), self.config.reset_service):
+                if ns in self.workers and ns not in self._candidates:
+                    continue
+                client = self.workers.get(ns) or self._add_worker(ns)
+                first = self._candidates.setdefault(ns, now)
+                missing = client.missing() + self._unobserved(client)
+                waited = now - first
+                if missing and waited < self.config.startup_timeout:
+                    continue
+                if missing:
+                    self.get_logger().warning(
+                        f"worker {ns}: still missing {missing} after {waited:.0f} s; using it"
+                    )
+                del self._candidates[ns]
+                self.get_logger().info(f"worker {ns} joined: used from its next episode on")
+
+    def _unobserved(self, client: WorkerClient) -> list[str]:
+        """Observers of another worker's topics (recorder, monitor: every subscriber but that
+        worker's own controller) that do not subscribe to ``client``'s yet: a joining worker
+        is used once what records the others records it too (or after startup_timeout)."""
+        others = [w for ns, w in self.workers.items() if ns not in self.lost_workers]
+        reference = next((w for w in others if w is not client), None)
+        if reference is None:
+            return []
+        controller = split_name(reference.controller, self.config.controller_node.strip("/"))
+        missing = []
+        for mine, theirs in (
+            (client.state_topic, reference.state_topic),
+            (client.sensitivity_topic, reference.sensitivity_topic),
+        ):
+            infos = self.get_subscriptions_info_by_topic(theirs)
+            observers = {(i.node_namespace, i.node_name) for i in infos} - {controller}
+            infos = self.get_subscriptions_info_by_topic(mine)
+            have = {(i.node_namespace, i.node_name) for i in infos}
+            missing += [f"{join_name(ns, name)} on {mine}" for ns, name in observers - have]
+        return missing
+
+    def _lose(self, namespace: str, reason: str, spec: EpisodeSpec | None) -> None:
+        client = self.workers[namespace]
+        with self._lock:
+            self.lost_workers[namespace] = {
+                "worker": namespace,
+                "reason": reason,
+                "update": self._current_update,
+                "spec": None if spec is None else spec.tag,
+                "episodes_run": client.episodes_run,
+            }
+            self._lost_gids[namespace] = client.state_publisher_gids()
+        self.get_logger().warning(
+            f"worker {namespace} lost ({reason})"
+            + ("" if spec is None else f": {spec.tag} runs again on another worker")
+        )
+
     # --- episodes as the experiment's runner ----------------------------------------------------
     def _begin_update(self, update: int, phase: str, of: int | None = None) -> None:
         """Start the episodes of update ``update`` (0: the evaluation of theta_0); ``of``: how
         many it runs when no step is shortened (progress reports)."""
-        self._update_episodes = 0
-        self._update_costs: list[float] = []
-        self._update_seeds: dict[str, int] = {}
-        self._update_records: list[dict[str, Any]] = []
-        self._current_update = update
+        with self._lock:
+            self._update_episodes = 0
+            self._update_costs = []
+            self._update_seeds = {}
+            self._update_records = []
+            self._current_update = update
         self._publish_status(phase=phase, update=update, updates=self.config.updates, of=of)
 
     def run_many(self, specs: list[EpisodeSpec]) -> list[EpisodeOutcome]:
-        """Run episode specs over ROS (:class:`~asv_learner.experiment.EpisodeRunner`)."""
-        return [self._run_spec(s) for s in specs]
+        """Run episode specs over ROS (:class:`~asv_learner.experiment.EpisodeRunner`) on the
+        workers: each idle worker takes the next spec; results and records in spec order."""
+        attempts: dict[int, list[dict[str, Any]]] = {i: [] for i in range(len(specs))}
 
-    def _run_spec(self, spec: EpisodeSpec) -> EpisodeOutcome:
-        """One spec: theta and exploration on the controller, reset with its seed, wait for
-        the episode. An episode that cannot be used (cut off, messages missing, another
-        theta) is run again, up to ``service_retries`` times; the record says why."""
-        cfg = self.config
-        theta = np.asarray(spec.theta, dtype=float)
-        evaluating = is_evaluation_tag(spec.tag)
-        self._update_episodes += 1
-        counts = self.collector.counters
+        def execute(namespace: str, index: int, spec: EpisodeSpec) -> EpisodeOutcome:
+            self._episode_started(spec, namespace)
+            try:
+                outcome, records = self.workers[namespace].run_spec(spec, self.learner_config.gamma)
+            except WorkerLost as exc:
+                with self._lock:
+                    attempts[index] += list(exc.details or [])
+                self._lose(namespace, str(exc), spec)
+                raise
+            with self._lock:
+                attempts[index] += records
+            self._episode_finished(spec, namespace, outcome, records[-1])
+            return outcome
+
+        report: DispatchReport[str] = DispatchReport()
+        try:
+            outcomes = dispatch(
+                specs,
+                execute,
+                self.usable_workers,
+                no_worker_timeout=self.config.startup_timeout,
+                should_stop=self._stopping,
+                report=report,
+            )
+        except DispatchStopped:
+            raise _Stopped from None
+        except NoWorkerLeft as exc:
+            raise LearnerError(str(exc)) from None
+        finally:
+            with self._lock:  # in spec order, whichever worker ran which
+                for i in range(len(specs)):
+                    self._update_records += attempts[i]
+        return outcomes
+
+    def _episode_started(self, spec: EpisodeSpec, namespace: str) -> None:
+        with self._lock:
+            self._update_episodes += 1
+            episode = self._update_episodes
+        counts = self.counters
         self._publish_status(
-            phase="evaluating" if evaluating else "collecting",
+            phase="evaluating" if is_evaluation_tag(spec.tag) else "collecting",
             update=self._current_update,
-            episode=self._update_episodes,
-            J=self._update_costs,
+            episode=episode,
+            worker=namespace,
+            J=list(self._update_costs),
             messages={k: counts[k] for k in ("gaps", "duplicates", "out_of_order", "late")},
+            workers=self.usable_workers(),
+            lost_workers=sorted(self.lost_workers),
         )
-        for attempt in range(1, cfg.service_retries + 1):
-            self._ensure_controller_theta(theta, force=attempt > 1)
-            self._set_exploration(spec.exploration, spec.exploration_seed)
-            started = time.monotonic()
-            episode, abandoned = self._run_episode(spec.seed)
-            for e in abandoned:
-                self.get_logger().warning(f"episode {e.episode} abandoned: not used")
-            reason = screen_episode(episode, self.collector.first_theta(episode.episode), theta)
-            rec = episode_record(episode, self.learner_config.gamma, reason)
-            rec.update(seed=spec.seed, tag=spec.tag)
-            self._update_records.append(rec)
-            if not reason:
-                break
-            self.get_logger().warning(
-                f"episode {episode.episode} ({spec.tag}) not usable: {reason} "
-                f"(attempt {attempt}/{cfg.service_retries})"
-            )
-        else:
-            raise LearnerError(f"{spec.tag}: no usable episode in {cfg.service_retries} attempts")
-        outcome = outcome_from_episode(
-            spec, episode, self.collector.safety(episode.episode), time.monotonic() - started
-        )
-        if not evaluating:
-            self._update_costs.append(outcome.cost)
-        self._update_seeds[str(episode.episode)] = spec.seed
-        self.get_logger().info(
-            f"update {self._current_update} {spec.tag} (episode {episode.episode}): "
-            f"K={outcome.steps} J={outcome.cost:.4g} docked={outcome.docked} clearance="
-            f"{outcome.min_clearance:.3f} outside S={outcome.docking_steps_outside_s} "
-            f"({outcome.wall_time:.1f} s)"
-        )
-        return outcome
 
-    def _set_exploration(self, exploration: ExplorationConfig, seed: int | None) -> None:
-        """The controller's exploration for the next episode (set only when it changes)."""
-        values: dict[str, Any] = {"exploration.enabled": bool(exploration.enabled)}
-        if exploration.enabled:
-            values.update(
-                {
-                    "exploration.space": exploration.space,
-                    "exploration.std_fraction": float(exploration.std_fraction),
-                    "exploration.angle_std": float(exploration.angle_std),
-                    "exploration.correlation_time": float(exploration.correlation_time),
-                    "exploration.decay": 1.0,
-                    "exploration.seed": int(seed if seed is not None else exploration.seed),
-                }
-            )
-        if values != self._controller_exploration:
-            self._set_controller(values)
-            self._controller_exploration = values
+    def _episode_finished(
+        self, spec: EpisodeSpec, namespace: str, outcome: EpisodeOutcome, record: dict[str, Any]
+    ) -> None:
+        with self._lock:
+            if not is_evaluation_tag(spec.tag):
+                self._update_costs.append(outcome.cost)
+            self._update_seeds[episode_key(namespace, record["episode"])] = spec.seed
+        self.get_logger().info(
+            f"update {self._current_update} {spec.tag} ({namespace} episode "
+            f"{record['episode']}): K={outcome.steps} J={outcome.cost:.4g} "
+            f"docked={outcome.docked} clearance={outcome.min_clearance:.3f} "
+            f"outside S={outcome.docking_steps_outside_s} ({outcome.wall_time:.1f} s)"
+        )
+
+    def _push_theta(self, theta: np.ndarray) -> None:
+        """theta to every usable worker's controller (read back); a worker that does not
+        answer is lost. A rejection raises (the caller keeps its theta)."""
+        for ns in self.usable_workers():
+            try:
+                self.workers[ns].push_theta(theta)
+            except WorkerLost as exc:
+                self._lose(ns, str(exc), None)
 
     # --- start-up -----------------------------------------------------------------------------
     def _wait_for_peers(self) -> None:
         cfg = self.config
         deadline = time.monotonic() + cfg.startup_timeout
-        for client, who in (
-            (self._set_theta, f"controller node {cfg.controller_service_prefix!r}"),
-            (self._get_params, f"controller node {cfg.controller_service_prefix!r}"),
-            (self._reset, "simulator"),
-        ):
-            while not client.service_is_ready():
-                self._check_stop()
-                if time.monotonic() > deadline:
-                    raise LearnerError(
-                        f"service {client.srv_name} not available after {cfg.startup_timeout} s:"
-                        f" is the {who} running (same ROS_DOMAIN_ID, parameter controller_node)?"
-                    )
-                time.sleep(0.05)
-        for sub in self._inputs:  # matched with a publisher, not only seen in the graph
-            while sub.get_publisher_count() < 1:
-                self._check_stop()
-                if time.monotonic() > deadline:
-                    raise LearnerError(
-                        f"no publisher of {sub.topic_name} matched after {cfg.startup_timeout} s"
-                    )
-                time.sleep(0.05)
+        for ns in self.configured_workers:
+            worker = self.workers[ns]
+            for client, who in (
+                (worker._set_params, f"controller node {worker.controller!r}"),
+                (worker._get_params, f"controller node {worker.controller!r}"),
+                (worker._reset, "simulator"),
+            ):
+                while not client.service_is_ready():
+                    self._check_stop()
+                    if time.monotonic() > deadline:
+                        raise LearnerError(
+                            f"service {client.srv_name} not available after "
+                            f"{cfg.startup_timeout} s: is the {who} running (same "
+                            "ROS_DOMAIN_ID, parameters controller_node and workers)?"
+                        )
+                    time.sleep(0.05)
+            for sub in worker.inputs:  # matched with a publisher, not only seen in the graph
+                while sub.get_publisher_count() < 1:
+                    self._check_stop()
+                    if time.monotonic() > deadline:
+                        raise LearnerError(
+                            f"no publisher of {sub.topic_name} matched after "
+                            f"{cfg.startup_timeout} s"
+                        )
+                    time.sleep(0.05)
         # the updates and the status are volatile for the recorder: it must be matched before
         # the first one is published (the nodes started before this one may discover it late)
         match_deadline = time.monotonic() + cfg.output_match_timeout
@@ -374,8 +504,11 @@ class LearnerNode(Node):
     def _initial_theta(self) -> np.ndarray:
         path = Path(self.config.checkpoint_path)
         if not path.exists():
-            theta = self._read_controller_theta()
-            self.get_logger().info(f"no checkpoint at {path}: theta from the controller {theta}")
+            first = self.workers[self.configured_workers[0]]
+            theta = first.read_theta()
+            self.get_logger().info(
+                f"no checkpoint at {path}: theta from the controller {first.controller} {theta}"
+            )
             self.theta = theta
             return theta
         ckpt = load_checkpoint(path, expected_theta_size=THETA.size)
@@ -387,134 +520,9 @@ class LearnerNode(Node):
         self.theta = theta
         return theta
 
-    # --- services -----------------------------------------------------------------------------
     def _sleep(self, seconds: float) -> None:
         if self._stop.wait(seconds):
             raise _Stopped
-
-    def _call(self, client: Any, request: Any, what: str) -> Any:
-        """Call with a timeout; a lost response is retried (every call here is idempotent
-        but reset, whose repetition only abandons an episode, which is reported)."""
-        cfg = self.config
-        for attempt in range(1, cfg.service_retries + 1):
-            self._check_stop()
-            future = client.call_async(request)
-            deadline = time.monotonic() + cfg.service_timeout
-            while not future.done() and time.monotonic() < deadline:
-                self._sleep(0.005)
-            if future.done():
-                result = future.result()
-                if result is None:
-                    raise LearnerError(f"{what}: call failed ({future.exception()})")
-                return result
-            client.remove_pending_request(future)
-            self.get_logger().warning(
-                f"{what}: no response within {cfg.service_timeout} s "
-                f"(attempt {attempt}/{cfg.service_retries})"
-            )
-        raise LearnerError(f"{what}: no response after {cfg.service_retries} attempts")
-
-    def _read_controller_theta(self) -> np.ndarray:
-        names = list(THETA.slices())
-        res = self._call(
-            self._get_params, GetParameters.Request(names=names), "get_parameters (theta)"
-        )
-        if len(res.values) != len(names):
-            raise LearnerError(f"controller returned {len(res.values)} of {len(names)} theta parts")
-        parts = [np.asarray(parameter_value_to_python(v), dtype=float) for v in res.values]
-        return np.concatenate(parts)
-
-    def _set_controller(self, values: dict[str, Any]) -> None:
-        params = [Parameter(name, value=value).to_parameter_msg() for name, value in values.items()]
-        res = self._call(
-            self._set_theta,
-            SetParametersAtomically.Request(parameters=params),
-            f"set_parameters_atomically {sorted(values)}",
-        )
-        if not res.result.successful:
-            raise LearnerError(f"controller rejected {sorted(values)}: {res.result.reason}")
-
-    def _push_theta(self, theta: np.ndarray) -> None:
-        """theta to the controller, atomically; read back to confirm. A rejection raises (the
-        caller keeps its theta and the checkpoint is not advanced)."""
-        values = {
-            name: Parameter(name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in theta[sl]])
-            for name, sl in THETA.slices().items()
-        }
-        res = self._call(
-            self._set_theta,
-            SetParametersAtomically.Request(
-                parameters=[p.to_parameter_msg() for p in values.values()]
-            ),
-            "set_parameters_atomically (theta)",
-        )
-        if not res.result.successful:
-            raise LearnerError(f"controller rejected theta {theta.tolist()}: {res.result.reason}")
-        back = self._read_controller_theta()
-        if not np.array_equal(back, theta):
-            raise LearnerError(f"controller holds theta {back.tolist()} after the update")
-        self._controller_theta = back
-
-    def _ensure_controller_theta(self, theta: np.ndarray, force: bool = False) -> None:
-        """Before an episode: the controller must hold theta. Pushed when it differs from the
-        last theta pushed (or ``force``: read back, e.g. the controller restarted with
-        theta_0 and an episode came back with another theta)."""
-        if not force and self._controller_theta is not None:
-            if np.array_equal(self._controller_theta, theta):
-                return
-        elif force:
-            held = self._read_controller_theta()
-            if np.array_equal(held, theta):
-                self._controller_theta = held
-                return
-            self.get_logger().warning(
-                f"controller holds theta {held.tolist()}, expected {theta.tolist()}: pushing it"
-            )
-        self._push_theta(theta)
-
-    # --- episodes -----------------------------------------------------------------------------
-    def _run_episode(self, seed: int) -> tuple[Episode, list[Episode]]:
-        """Reset with ``seed`` and wait for the episode; returns it and the episodes abandoned
-        on the way (a lost reset response, a start that never got an answer)."""
-        cfg = self.config
-        abandoned: list[Episode] = []
-        for attempt in range(1, cfg.service_retries + 1):
-            episode_id = self._reset_episode(seed)
-            abandoned += self.collector.abandon_others(episode_id)
-            episode = self.collector.wait_episode(
-                episode_id,
-                cfg.episode_timeout,
-                start_timeout=cfg.episode_start_timeout,
-                should_stop=lambda: self._stop.is_set() or not self.context.ok(),
-            )
-            self._check_stop()
-            if episode is not None:
-                return episode, abandoned
-            self.get_logger().warning(
-                f"episode {episode_id}: no policy output within {cfg.episode_start_timeout} s "
-                f"(attempt {attempt}/{cfg.service_retries}); resetting again"
-            )
-        raise LearnerError(f"no episode started after {cfg.service_retries} resets")
-
-    def _reset_episode(self, seed: int) -> int:
-        """reset_episode; the new episode's id. An id used before means the simulator
-        restarted (its ids start again at 1): the old episodes with such ids are forgotten and
-        the reset repeated, since the new episode's first messages were taken for late ones of
-        the old episode (the repeated reset's id is new; the abandoned one is reported)."""
-        request = ResetEpisode.Request(use_default_initial_state=True, seed=seed)
-        for repeat in (False, True):
-            res = self._call(self._reset, request, "reset_episode")
-            if not res.success:
-                raise LearnerError(f"reset_episode refused: {res.message}")
-            episode_id = int(res.episode)
-            if repeat or not self.collector.id_reused(episode_id):
-                break
-            forgotten = self.collector.forget_from(episode_id)
-            self.get_logger().warning(
-                f"reset_episode returned episode {episode_id}, an id used before: the simulator "
-                f"restarted. Forgot episodes {forgotten}; resetting again"
-            )
-        return episode_id
 
     def _evaluate(self, theta: np.ndarray) -> None:
         """The final policy's episode: exploration off, its own seed stream."""
@@ -522,7 +530,7 @@ class LearnerNode(Node):
         self._begin_update(self.update_index, phase="evaluating", of=1)
         seed = episode_seed(cfg.seed, self.update_index, 0, "evaluation")
         spec = EpisodeSpec(tuple(float(v) for v in theta), seed, tag="final evaluation")
-        outcome = self._run_spec(spec)
+        (outcome,) = self.run_many([spec])
         rec = dict(self._update_records[-1])
         rec.update(
             theta=theta.tolist(),
@@ -538,9 +546,11 @@ class LearnerNode(Node):
     def _save(self, theta: np.ndarray) -> None:
         metadata = {
             "config": to_mapping(self.config),
-            "messages": self.collector.counters,
+            "messages": self.counters,
             "initial_evaluation": self.initial_evaluation,
             "final_evaluation": self.evaluation,
+            "workers": self.worker_summary(),
+            "workers_lost": list(self.lost_workers.values()),
         }
         ckpt = Checkpoint(
             theta=tuple(theta),
@@ -552,8 +562,9 @@ class LearnerNode(Node):
 
     def _commit(self, update: int, theta: np.ndarray, rec: UpdateRecord) -> None:
         record = history_record(rec, self._update_records, self.config.learning_rate)
-        record["messages"] = self.collector.counters
+        record["messages"] = self.counters
         record["seeds"] = self._update_seeds
+        record["workers_lost"] = [w for w in self.lost_workers.values() if w["update"] == update]
         self.history.append(record)
         self.update_index = update
         self.theta = theta
@@ -595,10 +606,11 @@ class LearnerNode(Node):
         return msg
 
     def _publish_status(self, **fields: Any) -> None:
-        self._status = {**self._status, **fields}
         try:
-            text = json.dumps(_json_safe(self._status), allow_nan=False)
-            self._status_pub.publish(String(data=text))
+            with self._lock:
+                self._status = {**self._status, **fields}
+                text = json.dumps(_json_safe(self._status), allow_nan=False)
+                self._status_pub.publish(String(data=text))
         except Exception:  # the context may be shutting down: status is best effort
             if not self._stop.is_set() and self.context.ok():
                 raise

@@ -23,8 +23,15 @@ from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
 from asv_learner.experiment import ExperimentConfig, StepRule
 from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
-from asv_sim.config_io import ConfigError, from_mapping, read_yaml_mapping, require
+from asv_sim.config_io import (
+    ConfigError,
+    from_mapping,
+    params_file_section,
+    read_yaml_mapping,
+    require,
+)
 from asv_sim.config_io import parameter_meta as _meta
+from asv_sim.workers import check_namespaces
 
 _CORE = LearnerConfig()
 NODE_NAME = "asv_learner"
@@ -145,8 +152,31 @@ class LearnerNodeConfig:
             "base seed: episode and exploration seeds derive from it", range=(0, 2**31 - 1)
         ),
     )
+    workers: tuple[str, ...] = field(
+        default=("",),
+        metadata=_meta(
+            "namespaces of the workers (simulator + controller pairs) the episodes run on; "
+            "'' = this node's own namespace (the single stack); e.g. [/worker_0, /worker_1]. "
+            "Every one must be up before the first episode"
+        ),
+    )
+    discover_workers: bool = field(
+        default=True,
+        metadata=_meta(
+            "also use any other namespace that offers reset_service (a worker started by hand, "
+            "e.g. on another host), from its next episode on"
+        ),
+    )
+    worker_stall_timeout: float = field(
+        default=30.0,
+        metadata=_meta(
+            "s without a new message of a running episode: its worker is lost and the episode "
+            "runs again on another worker with the same seeds"
+        ),
+    )
     controller_node: str = field(
-        default="asv_mpc_controller", metadata=_meta("node name of the MPC controller")
+        default="asv_mpc_controller",
+        metadata=_meta("node name of the MPC controller (in each worker's namespace)"),
     )
     reset_service: str = field(default="reset_episode", metadata=_meta("ResetEpisode service"))
     state_topic: str = field(default="vessel_state", metadata=_meta("VesselState input"))
@@ -209,6 +239,9 @@ class LearnerNodeConfig:
             0.0 <= self.output_match_timeout <= 60.0, "output_match_timeout", "must be in [0, 60] s"
         )
         require(self.service_retries >= 1, "service_retries", "must be >= 1")
+        require(self.worker_stall_timeout > 0.0, "worker_stall_timeout", "must be > 0 s")
+        problem = check_namespaces(self.workers)
+        require(problem is None, "workers", str(problem))
         require(self.qos_depth >= 1000, "qos_depth", "must be >= 1000 (lockstep must not drop)")
         require(0 <= self.seed < 2**31, "seed", "must be in [0, 2^31)")
         for name in ("controller_node", "reset_service", "state_topic", "sensitivity_topic"):
@@ -300,19 +333,13 @@ class LearnerNodeConfig:
             return 2 * self.perturbation_pairs
         return self.episodes_per_update
 
-    @property
-    def controller_service_prefix(self) -> str:
-        """Fully qualified name of the controller node, e.g. ``/asv_mpc_controller``."""
-        name = self.controller_node.strip()
-        return name if name.startswith("/") else "/" + name
-
 
 def _ros_parameters(data: Mapping[str, Any]) -> Mapping[str, Any]:
     """The parameters of a ROS params file (``node: {ros__parameters: {...}}``), or ``data``."""
-    for key in (NODE_NAME, "/" + NODE_NAME, "/**"):
-        entry = data.get(key)
-        if isinstance(entry, Mapping) and isinstance(entry.get("ros__parameters"), Mapping):
-            return entry["ros__parameters"]
+    for node in (NODE_NAME, "**"):
+        section = params_file_section(data, node)
+        if section is not None:
+            return section
     return data
 
 

@@ -37,6 +37,19 @@ class LearningError(RuntimeError):
     """An update cannot be computed (no usable episode, singular system, mixed versions)."""
 
 
+class EpisodeStalled(Exception):
+    """An episode that started stopped moving: no new message of it for ``seconds``
+    (``episode``: what arrived, finalised as it is)."""
+
+    def __init__(self, episode: Episode, seconds: float) -> None:
+        super().__init__(
+            f"episode {episode.episode} stalled: no new message for {seconds:g} s "
+            f"(at {episode.length} step(s))"
+        )
+        self.episode = episode
+        self.seconds = seconds
+
+
 # -- seeds and exploration --------------------------------------------------------------------
 def episode_seed(
     base_seed: int, update_index: int, episode_index: int, stream: str = "training"
@@ -137,6 +150,7 @@ class EpisodeCollector:
         self._theta: dict[int, tuple[int, FloatArray, int]] = {}  # episode -> (step, theta, v)
         self._policy_seen: set[int] = set()
         self._safety: dict[int, EpisodeSafety] = {}
+        self._last_message: dict[int, float] = {}  # episode -> monotonic time of its newest
         self._repeats = RepeatFilter()
         self.messages: Counter[str] = Counter({"repeats": 0})
 
@@ -151,6 +165,7 @@ class EpisodeCollector:
             if self._repeat("state", msg):
                 return
             self.messages["states"] += 1
+            self._last_message[int(msg.episode)] = time.monotonic()
             feed_state(self._assembler, msg)
             self._safety.setdefault(int(msg.episode), EpisodeSafety()).add(msg)
             self._collect()
@@ -166,6 +181,7 @@ class EpisodeCollector:
                 return
             self.messages["policy_outputs"] += 1
             episode, step = int(msg.episode), int(msg.step)
+            self._last_message[episode] = time.monotonic()
             self._policy_seen.add(episode)
             known = self._theta.get(episode)
             if known is None or step < known[0]:
@@ -197,26 +213,29 @@ class EpisodeCollector:
         timeout: float,
         *,
         start_timeout: float | None = None,
+        stall_timeout: float | None = None,
         should_stop: Callable[[], bool] = lambda: False,
     ) -> Episode | None:
         """The finished episode; on ``timeout`` it is finalised as it is (cut off, missing
         messages become gaps). None if no policy output of it arrived within
-        ``start_timeout`` (the start was lost) or ``should_stop()`` became true."""
+        ``start_timeout`` (the start was lost) or ``should_stop()`` became true. Once it has
+        started, ``stall_timeout`` s without a new message of it (repeats do not count) raise
+        :class:`EpisodeStalled` with the episode finalised as it is."""
         start = time.monotonic()
         with self._cond:
             while episode not in self._finished:
                 now = time.monotonic()
                 if should_stop():
                     return None
-                if (
-                    start_timeout is not None
-                    and episode not in self._policy_seen
-                    and now - start >= start_timeout
-                ):
+                started = episode in self._policy_seen
+                if start_timeout is not None and not started and now - start >= start_timeout:
                     self._drop(episode)
                     return None
                 if now - start >= timeout:
                     return self._finalize(episode)
+                last = max(start, self._last_message.get(episode, start))
+                if stall_timeout is not None and started and now - last >= stall_timeout:
+                    raise EpisodeStalled(self._finalize(episode), stall_timeout)
                 self._cond.wait(timeout=0.05)
             return self._finished.pop(episode)
 
@@ -262,6 +281,8 @@ class EpisodeCollector:
                 del self._theta[e]
             for e in [e for e in self._safety if e >= episode]:
                 del self._safety[e]
+            for e in [e for e in self._last_message if e >= episode]:
+                del self._last_message[e]
             self._policy_seen = {e for e in self._policy_seen if e < episode}
             return self._assembler.forget_from(episode)
 
@@ -336,6 +357,9 @@ def screen_episode(episode: Episode, seen_theta: ArrayLike | None, theta: ArrayL
         seen = np.asarray(seen_theta, dtype=float)
         if seen.shape != np.shape(theta) or not np.array_equal(seen, np.asarray(theta, float)):
             return "collected with a theta other than theta_before"
+    if len(episode.theta_versions) > 1:
+        versions = sorted(episode.theta_versions)
+        return f"theta changed during the episode (theta versions {versions})"
     if not episode.transitions:
         return "no usable transition (every solve failed)"
     return ""
@@ -362,6 +386,7 @@ def episode_record(episode: Episode, gamma: float, excluded_reason: str = "") ->
 __all__ = [
     "EpisodeCollector",
     "EpisodeSafety",
+    "EpisodeStalled",
     "LearningError",
     "episode_record",
     "episode_seed",

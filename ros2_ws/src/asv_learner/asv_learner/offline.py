@@ -2,7 +2,9 @@
 
 Reads episode MCAP files written by the recorder node (``asv_bringup.bag_reader``), joins their
 VesselState and PolicySensitivity messages exactly as the online learner does (same collector,
-same screening), and computes what the online update computed from them: the configured
+same screening; per file and worker, so the episodes of a run with W > 1 workers join as the
+online learner joined them, by (worker, episode, step)), and computes what the online update
+computed from them: the configured
 estimator's gradient (``estimator``: parameter_space or lstd_dpg) and the step the step rule
 proposes -- so the batch episodes of one online update give its ``gradient_z`` and
 ``proposed_step_z``. (Whether the step was then taken is the safety evaluation's verdict,
@@ -12,8 +14,10 @@ which needs new episodes: see the online record's ``safety``.)
     python -m asv_learner.offline --theta 0.55 0.55 3 ... FILES...
 
 ``--config``: the learner's parameters (a flat YAML mapping of LearnerNodeConfig fields, or
-the ROS params file of ``asv_learner``); default: the node's defaults. For parameter_space the
-files are the update's pairs in episode order (+, -, +, -, ...), and
+the ROS params file of ``asv_learner``); default: the node's defaults. The episodes are taken
+in the order of the files (the update's episode records, ``checkpoint.json``, give it: with
+W > 1 workers the ids alone do not). For parameter_space the files are the update's pairs in
+order (+, -, +, -, ...), and
 ``--theta-from-first-message`` takes theta_before as the midpoint of the first pair.
 """
 
@@ -22,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,28 +44,39 @@ from asv_learner.learning_loop import (
     screen_episode,
 )
 from asv_learner.rollout import EpisodeSpec
+from asv_learner.transitions import Episode
 from asv_mpc_controller.theta import THETA, THETA_SCALE, validate_theta
 
 
-def _topic(name: str) -> str:
-    return name.strip().lstrip("/")
+@dataclass(frozen=True, eq=False)
+class RecordedEpisode:
+    """One episode of the files: its worker (namespace of its recorded topics), the joined
+    episode and the collector that joined it (its first theta, its safety figures)."""
+
+    worker: str
+    episode: Episode
+    collector: EpisodeCollector
 
 
-def read_messages(
-    paths: Iterable[str | Path], config: LearnerNodeConfig
-) -> tuple[list[Any], list[Any]]:
-    """(VesselState messages, PolicySensitivity messages) of the files, in recording order."""
-    from asv_bringup.bag_reader import read_episode  # rclpy and mcap only when reading files
+def read_episodes(paths: Iterable[str | Path], config: LearnerNodeConfig) -> list[RecordedEpisode]:
+    """The episodes of the files, in the order of the files (within a file by episode id),
+    joined from their VesselState and PolicySensitivity messages with the online learner's
+    collector: one collector per file and worker, so ids of different workers never mix."""
+    from asv_bringup.bag_reader import episode_worker, messages_of, read_episode
 
-    states: list[Any] = []
-    sensitivities: list[Any] = []
-    wanted = {_topic(config.state_topic): states, _topic(config.sensitivity_topic): sensitivities}
+    out: list[RecordedEpisode] = []
     for path in paths:
-        for topic, messages in read_episode(path).items():
-            target = wanted.get(_topic(topic))
-            if target is not None:
-                target.extend(msg for _, msg in messages)
-    return states, sensitivities
+        topics = read_episode(path)
+        collector = EpisodeCollector(
+            bootstrap_truncated=config.bootstrap_truncated, max_pending=10**6
+        )
+        for _, msg in messages_of(topics, config.state_topic):
+            collector.on_state(msg)
+        for _, msg in messages_of(topics, config.sensitivity_topic):
+            collector.on_sensitivity(msg)
+        worker = episode_worker(topics, config.state_topic)
+        out += [RecordedEpisode(worker, e, collector) for e in collector.finalize_all()]
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,27 +97,25 @@ def offline_update(
 ) -> OfflineUpdate:
     """The update the recorded episodes give; ``theta`` None: taken from the messages."""
     cfg = config if config is not None else LearnerNodeConfig()
-    states, sensitivities = read_messages(paths, cfg)
-    if not states:
+    recorded = read_episodes(paths, cfg)
+    if not recorded:
         raise LearningError(f"no {cfg.state_topic} messages in {[str(p) for p in paths]}")
-    collector = EpisodeCollector(bootstrap_truncated=cfg.bootstrap_truncated, max_pending=10**6)
-    for msg in states:
-        collector.on_state(msg)
-    for msg in sensitivities:
-        collector.on_sensitivity(msg)
-    episodes = collector.finalize_all()
     outcomes, excluded = [], []
-    for e in episodes:
-        seen = collector.first_theta(e.episode)
+    counters: Counter[str] = Counter()
+    for r in {id(r.collector): r for r in recorded}.values():
+        counters.update(r.collector.counters)
+    for r in recorded:
+        e, name = r.episode, {"episode": r.episode.episode, "worker": r.worker}
+        seen = r.collector.first_theta(e.episode)
         if seen is None:
-            excluded.append({"episode": e.episode, "reason": "no PolicySensitivity message"})
+            excluded.append({**name, "reason": "no PolicySensitivity message"})
             continue
         reason = screen_episode(e, seen, seen)
         if reason:
-            excluded.append({"episode": e.episode, "reason": reason})
+            excluded.append({**name, "reason": reason})
             continue
         spec = EpisodeSpec(tuple(float(v) for v in seen), -1, transitions=True)
-        outcomes.append(outcome_from_episode(spec, e, collector.safety(e.episode)))
+        outcomes.append(outcome_from_episode(spec, e, r.collector.safety(e.episode)))
     if not outcomes:
         raise LearningError("no usable episode in the files")
     estimator = cfg.make_estimator()
@@ -136,7 +150,7 @@ def offline_update(
         "episodes_used": len(outcomes),
         "episodes_excluded": excluded,
         "transitions_used": sum(len(o.episode.transitions) for o in outcomes if o.episode),
-        "messages": collector.counters,
+        "messages": dict(counters),
     }
     return OfflineUpdate(record, before, after)
 

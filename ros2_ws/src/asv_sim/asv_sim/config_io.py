@@ -125,6 +125,35 @@ def load_yaml(cls: type[T], path: str | Path) -> T:
         raise ConfigError(f"{path}: {exc}") from exc
 
 
+def params_file_section_keys(node: str) -> tuple[str, str, str]:
+    """The keys of a ``--params-file`` section that rcl applies to node ``node``: ``node`` and
+    ``/node`` (the node in the root namespace only) and ``/**/node`` (in any namespace, e.g. a
+    worker's ``/worker_3/node``; measured with rclpy: ``node`` does not match
+    ``/worker_3/node``)."""
+    return node, "/" + node, "/**/" + node
+
+
+def params_file_node(key: str) -> str:
+    """The node name a section key of a params file addresses (``/**/asv_simulator``,
+    ``/asv_simulator`` and ``asv_simulator`` are all ``asv_simulator``; ``/**`` stays)."""
+    if key == "/**":
+        return key
+    for prefix in ("/**/", "/"):
+        if key.startswith(prefix):
+            return key[len(prefix) :]
+    return key
+
+
+def params_file_section(data: Mapping[str, Any], node: str) -> Mapping[str, Any] | None:
+    """The ``ros__parameters`` of node ``node`` in a loaded params file (under any key of
+    ``params_file_section_keys``), or None."""
+    for key in params_file_section_keys(node):
+        entry = data.get(key)
+        if isinstance(entry, Mapping) and isinstance(entry.get("ros__parameters"), Mapping):
+            return entry["ros__parameters"]
+    return None
+
+
 def to_mapping(obj: Any) -> Any:
     """Inverse of ``from_mapping``: plain dicts/lists suitable for YAML/JSON."""
     if dataclasses.is_dataclass(obj):
