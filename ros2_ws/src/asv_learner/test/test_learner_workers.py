@@ -71,6 +71,7 @@ def test_workers__w1_and_w2_give_bit_identical_theta(
         ros_context, spin, wait_until, tmp_path / "w2.json", namespaces,
         estimator=estimator, discover_workers=False,
     )  # fmt: skip
+    assert one.usable_workers() == ["/single"] and two.usable_workers() == namespaces
     a, b = load_checkpoint(tmp_path / "w1.json"), load_checkpoint(tmp_path / "w2.json")
     ha, hb = a.history[0], b.history[0]
     assert np.array_equal(a.theta, b.theta)  # bit-identical
