@@ -9,6 +9,12 @@ the messages of its complete chunks, and ``RawEpisode.problem`` says what is mis
 corruption (a CRC mismatch, a malformed record) still raises.
 
 ``read_episode`` returns rclpy-deserialized messages per topic (rclpy imported lazily).
+
+Topic names stay as recorded (what rosbag2 would record: ``/vessel_state`` for the single
+stack, ``/worker_3/vessel_state`` for a worker's episode). Readers that want "the states" of
+a file, whichever worker recorded it, ask :func:`messages_of` / :func:`episode_worker` with
+the relative name (``vessel_state``): a relative name matches a recorded topic by its last
+segments (``asv_sim.workers.name_matches``), and a file holds one worker's topics.
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ import io
 import re
 import struct
 import zlib
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +44,7 @@ from mcap.records import (
 from mcap.stream_reader import CRCValidationError, breakup_chunk
 
 from asv_bringup.msg_definitions import MessageDefinitionError, full_definition, import_type
+from asv_sim.workers import ROOT, name_matches, topic_namespace
 
 MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 _KNOWN_OPCODES = {int(op) for op in Opcode}
@@ -290,8 +297,36 @@ def read_episode(
     return out
 
 
+def matching_topics(topics: Iterable[str], name: str) -> list[str]:
+    """The recorded topics ``name`` stands for (absolute: itself; relative: by its last
+    segments, in any namespace)."""
+    return [t for t in topics if name_matches(t, name)]
+
+
+def messages_of(topics: Mapping[str, list[Any]], name: str) -> list[Any]:
+    """The recorded messages of the topic ``name`` (relative: in whichever worker's
+    namespace the file holds it); [] if the file has none. A file holding the topic of two
+    workers raises ValueError (an episode file holds one worker's)."""
+    found = matching_topics(topics, name)
+    if len(found) > 1:
+        raise ValueError(f"{name!r} matches several recorded topics {found}")
+    return list(topics[found[0]]) if found else []
+
+
+def episode_worker(topics: Iterable[str], name: str = "vessel_state") -> str:
+    """The worker (namespace) whose topic ``name`` an episode file holds: ``/`` for the single
+    stack's ``/vessel_state``, ``/worker_3`` for ``/worker_3/vessel_state``; ``/`` if absent."""
+    found = matching_topics(topics, name)
+    if len(found) > 1:
+        raise ValueError(f"{name!r} matches several recorded topics {found}")
+    return topic_namespace(found[0], name) if found else ROOT
+
+
 __all__ = [
     "BagReadError",
+    "episode_worker",
+    "matching_topics",
+    "messages_of",
     "RawEpisode",
     "RawMessage",
     "message_classes",

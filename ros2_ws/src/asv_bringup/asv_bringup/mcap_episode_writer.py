@@ -20,6 +20,15 @@ numbers its episodes from 1 again: a step-0 message of a ``start_topics`` topic,
 step-0 message of an id whose file is closed) closes the file of the earlier episode with that
 id and records the new one in a file of its own (``episode_NNNN-1.mcap``, ``recording.json``
 key ``"N-1"``), so nothing of it is lost. ROS-free: the caller extracts episode, step and done.
+
+Workers: an episode is named by (worker, episode id), the worker being the namespace of the
+simulator + controller pair whose topics carried it (``/`` for the single stack of a W = 1
+run). The root worker's files are ``episode_NNNN.mcap`` in the run folder and its keys in
+``recording.json`` the ids, as before; worker ``/worker_3``'s are
+``worker_3/episode_NNNN.mcap`` and ``"worker_3/N"``. Each file holds its worker's topics
+only (their recorded names, e.g. ``/worker_3/vessel_state``) and names the worker in its
+``asv_recording`` metadata (``worker``). Everything per episode (end, restart, late
+messages) is per worker: ids of different simulators never mix.
 """
 
 from __future__ import annotations
@@ -38,6 +47,7 @@ from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from asv_bringup.msg_definitions import full_definition
 from asv_sim.repeats import RepeatFilter
+from asv_sim.workers import ROOT, worker_label
 
 COMPRESSIONS = {
     "none": CompressionType.NONE,
@@ -140,7 +150,9 @@ class EpisodeFile:
     episode: int
     writer: McapEpisodeWriter
     last_message: float
-    key: str = ""  # in recording.json: the id, or "<id>-<n>" for the n-th reuse of the id
+    key: str = ""  # in recording.json: [<worker>/]<id>, "-<n>" added for the n-th reuse
+    worker: str = ROOT
+    file: str = ""  # path relative to the run folder
     ended_at: float | None = None
     done: bool = False
     close_reason: str = ""
@@ -154,7 +166,9 @@ class EpisodeFile:
 
     def summary(self) -> dict[str, Any]:
         return {
-            "file": self.writer.path.name,
+            "file": self.file or self.writer.path.name,
+            "worker": self.worker,
+            "episode": self.episode,
             "counts": dict(self.writer.counts),
             "messages": sum(self.writer.counts.values()),
             "done_recorded": self.done,
@@ -194,15 +208,17 @@ class EpisodeRecorder:
         step-0 message is an episode's start (the states)."""
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self.episode_topics = dict(episode_topics)
+        self.worker_topics: dict[str, dict[str, str]] = {}  # worker -> its episode topics
+        self.start_topics: frozenset[str] = frozenset()
+        if episode_topics:
+            self.add_worker(ROOT, episode_topics, start_topics)
         self.other_topics = dict(other_topics or {})
         self.chunk_size, self.compression = chunk_size, compression
         self.grace_period, self.flush_period = grace_period, flush_period
         self.other_file = other_file
-        self.start_topics = frozenset(start_topics)
         self.clock = clock
         self._definitions = definitions
-        self.episodes: dict[int, EpisodeFile] = {}  # the newest recording of each id
+        self.episodes: dict[tuple[str, int], EpisodeFile] = {}  # newest of each (worker, id)
         self.files: list[EpisodeFile] = []  # every episode recording, in opening order
         self.other: McapEpisodeWriter | None = None
         self.received: Counter[str] = Counter()
@@ -215,6 +231,20 @@ class EpisodeRecorder:
         same = same_message or (lambda topic, a, b: a == b)
         self._repeat_filter = RepeatFilter(lambda a, b: a[0] == b[0] and same(a[0], a[1], b[1]))
 
+    @property
+    def episode_topics(self) -> dict[str, str]:
+        """Every worker's episode topics (recorded name -> type)."""
+        return {t: n for topics in self.worker_topics.values() for t, n in topics.items()}
+
+    def add_worker(
+        self, worker: str, topics: Mapping[str, str], start_topics: Collection[str] = ()
+    ) -> None:
+        """Record the episode topics ``topics`` (recorded name -> type) of worker ``worker``
+        (its namespace; ``start_topics``: those of them whose step 0 starts an episode); a
+        worker's files hold its topics only."""
+        self.worker_topics.setdefault(worker, {}).update(topics)
+        self.start_topics = self.start_topics | frozenset(start_topics)
+
     # --- recording -----------------------------------------------------------------------
     def record(
         self,
@@ -226,6 +256,7 @@ class EpisodeRecorder:
         episode: int | None = None,
         step: int | None = None,
         done: bool = False,
+        worker: str = ROOT,
     ) -> str:
         """Record one message; returns "written", "repeat" (an exact repeat of the topic's
         last message: counted, not written), "late" (its episode's file is closed) or "error"
@@ -241,7 +272,7 @@ class EpisodeRecorder:
             and self._repeat_filter.is_repeat(topic, episode, step, (topic, bytes(data)))
         ):
             self.repeats[topic] += 1
-            ep = self.episodes.get(episode)
+            ep = self.episodes.get((worker, episode))
             if ep is not None:
                 ep.repeats[topic] += 1
             return "repeat"
@@ -250,13 +281,13 @@ class EpisodeRecorder:
                 self._other_writer().write(topic, data, log_time_ns, publish_time_ns)
                 self._other_writer().flush()  # rare messages (one per batch): each one on disk
                 return "written"
-            ep = self.episodes.get(episode)
+            ep = self.episodes.get((worker, episode))
             if ep is None or (
                 step == 0
                 and topic in ep.last_step
                 and (topic in self.start_topics or ep.writer.closed)
             ):
-                ep = self._open(episode, now, reused=ep)
+                ep = self._open(worker, episode, now, reused=ep)
             if ep.writer.closed:
                 ep.late[topic] += 1
                 self.late[topic] += 1
@@ -289,28 +320,39 @@ class EpisodeRecorder:
                 ep.step_repeats[topic] += 1
         ep.last_step[topic] = max(step, last if last is not None else step)
 
-    def _open(self, episode: int, now: float, reused: EpisodeFile | None = None) -> EpisodeFile:
-        """A new file for ``episode``; ``reused``: the earlier recording of that id (closed
-        now, unless already closed: its episode is over, a new one has the id)."""
-        key = str(episode)
+    def _open(
+        self, worker: str, episode: int, now: float, reused: EpisodeFile | None = None
+    ) -> EpisodeFile:
+        """A new file for ``episode`` of ``worker``; ``reused``: the earlier recording of that
+        id (closed now, unless already closed: its episode is over, a new one has the id)."""
+        prefix = "" if worker == ROOT else f"{worker_label(worker)}/"
+        key = f"{prefix}{episode}"
+        mine = [f for f in self.files if f.worker == worker]
         if reused is not None:
             if not reused.writer.closed:
                 self._close(reused, "episode id reused (the simulator restarted)")
-            key = f"{episode}-{sum(1 for f in self.files if f.episode == episode)}"
-        for other in self.files:  # a later episode started: earlier ones ended
+            key = f"{key}-{sum(1 for f in mine if f.episode == episode)}"
+        for other in mine:  # a later episode of this worker started: its earlier ones ended
             restarted = reused is not None  # every episode of the earlier simulator ended
             if (restarted or other.episode < episode) and other.ended_at is None:
                 other.ended_at = now
-        path = self._free_path(f"episode_{episode:04d}")
+        path = self._free_path(f"{prefix}episode_{episode:04d}")
         writer = McapEpisodeWriter(
             path,
-            self.episode_topics,
+            self.worker_topics.get(worker, {}),
             chunk_size=self.chunk_size,
             compression=self.compression,
             definitions=self._definitions,
         )
-        ep = EpisodeFile(episode=episode, writer=writer, last_message=now, key=key)
-        self.episodes[episode] = ep
+        ep = EpisodeFile(
+            episode=episode,
+            writer=writer,
+            last_message=now,
+            key=key,
+            worker=worker,
+            file=str(path.relative_to(self.run_dir)),
+        )
+        self.episodes[(worker, episode)] = ep
         self.files.append(ep)
         return ep
 
@@ -329,6 +371,7 @@ class EpisodeRecorder:
     def _free_path(self, stem: str) -> Path:
         """``<stem>.mcap`` in the run folder, or ``<stem>-N.mcap``: never overwrite a file."""
         path, n = self.run_dir / f"{stem}.mcap", 0
+        path.parent.mkdir(parents=True, exist_ok=True)
         while path.exists():
             n += 1
             path = self.run_dir / f"{stem}-{n}.mcap"
@@ -365,6 +408,7 @@ class EpisodeRecorder:
     def _close(self, ep: EpisodeFile, reason: str) -> None:
         ep.close_reason = reason
         meta = {"episode": str(ep.episode), "done_recorded": str(ep.done).lower()}
+        meta["worker"] = ep.worker
         meta["close_reason"] = reason
         meta["counts"] = json.dumps(ep.writer.counts, sort_keys=True)
         try:
@@ -413,7 +457,7 @@ class EpisodeRecorder:
         for ep in self.files:
             counts = ", ".join(f"{t} {n}" for t, n in ep.writer.counts.items())
             state = f"closed ({ep.close_reason})" if ep.writer.closed else "open"
-            lines.append(f"episode {ep.key}: {ep.writer.path.name} {state}: {counts}")
+            lines.append(f"episode {ep.key}: {ep.file} {state}: {counts}")
         if self.other is not None:
             counts = ", ".join(f"{t} {n}" for t, n in self.other.counts.items())
             lines.append(f"{self.other.path.name}: {counts}")

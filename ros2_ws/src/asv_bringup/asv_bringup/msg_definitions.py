@@ -128,3 +128,9 @@ __all__ = [
     "split_type",
     "type_name",
 ]
+
+
+def carries_episodes(msg_type: type) -> bool:
+    """Whether messages of ``msg_type`` belong to an episode (a ``uint32 episode`` field):
+    the recorder records such a topic per worker and files it by episode."""
+    return msg_type.get_fields_and_field_types().get("episode") == "uint32"

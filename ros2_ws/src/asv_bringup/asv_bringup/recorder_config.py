@@ -12,6 +12,7 @@ from typing import Literal
 from asv_bringup.msg_definitions import MessageDefinitionError, split_type
 from asv_sim.config_io import parameter_meta as _meta
 from asv_sim.config_io import require
+from asv_sim.workers import check_namespaces
 
 DEFAULT_TOPICS = ("vessel_state", "thruster_command", "policy_sensitivity", "learning_update")
 DEFAULT_TYPES = (
@@ -31,7 +32,11 @@ class RecorderConfig:
         metadata=_meta("run folder of the episode files; strftime codes expand at start"),
     )
     topics: tuple[str, ...] = field(
-        default=DEFAULT_TOPICS, metadata=_meta("topics to record (relative names resolve)")
+        default=DEFAULT_TOPICS,
+        metadata=_meta(
+            "topics to record (relative names resolve); a type with an episode field is "
+            "recorded in every worker's namespace"
+        ),
     )
     types: tuple[str, ...] = field(
         default=DEFAULT_TYPES, metadata=_meta("message type (pkg/msg/Type) of each topic")
@@ -66,6 +71,24 @@ class RecorderConfig:
         default=1000,
         metadata=_meta("keep-last depth of the reliable subscriptions", range=(1000, 1000000)),
     )
+    workers: tuple[str, ...] = field(
+        default=("",),
+        metadata=_meta(
+            "namespaces of the workers whose episode topics are recorded ('' = this node's "
+            "own namespace, the single stack); e.g. [/worker_0, /worker_1]"
+        ),
+    )
+    discover_workers: bool = field(
+        default=True,
+        metadata=_meta(
+            "also record any other namespace that offers worker_service (a worker started by "
+            "hand, e.g. on another host), from when it appears"
+        ),
+    )
+    worker_service: str = field(
+        default="reset_episode",
+        metadata=_meta("service a worker offers in its namespace (how workers are found)"),
+    )
     learning_file: str = field(
         default="learning.mcap",
         metadata=_meta("file (in run_dir) of the topics whose type has no episode field"),
@@ -90,6 +113,9 @@ class RecorderConfig:
         require(0.0 <= self.grace_period <= 3600.0, "grace_period", "must be in [0, 3600] s")
         require(0.0 <= self.flush_period <= 3600.0, "flush_period", "must be in [0, 3600] s")
         require(self.qos_depth >= 1000, "qos_depth", "must be >= 1000 (lockstep must not drop)")
+        problem = check_namespaces(self.workers)
+        require(problem is None, "workers", str(problem))
+        require(bool(self.worker_service.strip()), "worker_service", "must not be empty")
         require(
             self.learning_file.endswith(".mcap") and "/" not in self.learning_file,
             "learning_file",

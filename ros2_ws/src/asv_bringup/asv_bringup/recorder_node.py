@@ -25,6 +25,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,14 +39,33 @@ from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 
 from asv_bringup.mcap_episode_writer import EpisodeRecorder
-from asv_bringup.msg_definitions import MessageDefinitionError, full_definition, import_type
+from asv_bringup.msg_definitions import (
+    MessageDefinitionError,
+    carries_episodes,
+    full_definition,
+    import_type,
+)
 from asv_bringup.recorder_config import RecorderConfig
 from asv_sim.config_io import ConfigError
 from asv_sim.qos import reliable_qos
 from asv_sim.repeats import same_message
 from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
+from asv_sim.workers import ROOT, find_workers, join_name, normalize_namespace
 
 Extractor = Callable[[bytes], tuple[int | None, int | None, bool]]
+
+
+@dataclass(frozen=True)
+class _Stream:
+    """A recorded topic: its type, how (episode, step, done) are read, its worker (None: a
+    topic without episodes, e.g. the learning updates), whether its step 0 starts one."""
+
+    msg_type: type
+    extractor: Extractor
+    worker: str | None
+    starts_episodes: bool
+
+
 SIGNAL_REPEAT_WINDOW = 1.0  # s: a second SIGINT/SIGTERM later than this forces the exit
 _HEADER_EPISODE_STEP = [("header", "std_msgs/Header"), ("episode", "uint32"), ("step", "uint32")]
 
@@ -103,29 +123,22 @@ class RecorderNode(Node):
         cfg = self.config
         self._lock = threading.Lock()
         self._last_log: dict[str, float] = {}
-        self._extractors: dict[str, Extractor] = {}
-        self._names: dict[str, str] = {}  # configured topic -> resolved name (the MCAP's)
-        self._types: dict[str, type] = {}  # resolved name -> message class
-        episode_topics: dict[str, str] = {}
+        self._streams: dict[str, _Stream] = {}  # recorded (resolved) name -> what it carries
+        self._qos = reliable_qos(cfg.qos_depth)
+        self._episode_types: dict[str, str] = {}  # configured topic -> type, per worker
         other_topics: dict[str, str] = {}
-        start_topics: list[str] = []  # with a done field: the states, whose step 0 starts one
-        qos = reliable_qos(cfg.qos_depth)
         for topic, type_name in cfg.topic_types.items():
             msg_type = import_type(type_name)
             full_definition(type_name)  # fail now, not at the first message
-            sub = self._subscribe(msg_type, topic, qos)
-            name = self._names[topic] = sub.topic_name
-            self._types[name] = msg_type
-            self._extractors[topic] = make_extractor(msg_type)
-            fields = msg_type.get_fields_and_field_types()
-            has_episode = fields.get("episode") == "uint32"
-            (episode_topics if has_episode else other_topics)[name] = type_name
-            if has_episode and fields.get("done") == "boolean":
-                start_topics.append(name)
+            if carries_episodes(msg_type):
+                self._episode_types[topic] = type_name
+                continue
+            name = self._add_stream(topic, type_name, None)
+            other_topics[name] = type_name
         self.run_dir = Path(time.strftime(cfg.run_dir))
         self.recorder = EpisodeRecorder(
             self.run_dir,
-            episode_topics,
+            {},
             other_topics,
             chunk_size=cfg.chunk_size,
             compression=cfg.compression,
@@ -133,10 +146,44 @@ class RecorderNode(Node):
             flush_period=cfg.flush_period,
             other_file=cfg.learning_file,
             same_message=self._same_message,
-            start_topics=start_topics,
         )
+        base = self.get_namespace()
+        self.workers: list[str] = []
+        for ns in cfg.workers:
+            self._add_worker(normalize_namespace(ns, base))
         self.create_timer(0.1, self._poll)
-        self.get_logger().info(f"recording {sorted(self._names.values())} to {self.run_dir}")
+        if cfg.discover_workers:
+            self.create_timer(0.5, self._discover)
+        self.get_logger().info(f"recording {sorted(self._streams)} to {self.run_dir}")
+
+    def _add_stream(self, topic: str, type_name: str, worker: str | None) -> str:
+        msg_type = import_type(type_name)
+        name = self.resolve_topic_name(topic)  # the callbacks know the recorded name
+        self._subscribe(msg_type, name, self._qos)
+        fields = msg_type.get_fields_and_field_types()
+        self._streams[name] = _Stream(
+            msg_type, make_extractor(msg_type), worker, fields.get("done") == "boolean"
+        )
+        return name
+
+    def _add_worker(self, namespace: str) -> None:
+        """Record the episode topics of the worker in ``namespace``."""
+        topics = {}
+        for topic, type_name in self._episode_types.items():
+            name = self._add_stream(join_name(namespace, topic.lstrip("/")), type_name, namespace)
+            topics[name] = type_name
+        starts = [n for n in topics if self._streams[n].starts_episodes]
+        with self._lock:
+            self.recorder.add_worker(namespace, topics, start_topics=starts)
+            self.workers.append(namespace)
+
+    def _discover(self) -> None:
+        """Workers that appeared in the graph (their worker_service): record them too."""
+        found = find_workers(self.get_service_names_and_types(), self.config.worker_service)
+        for ns in found:
+            if ns not in self.workers:
+                self._add_worker(ns)
+                self.get_logger().info(f"worker {ns} found: recording its episodes")
 
     def _subscribe(self, msg_type: type, topic: str, qos: QoSProfile) -> Any:
         """Raw subscription; counts middleware-reported losses where the RMW supports it and
@@ -156,7 +203,7 @@ class RecorderNode(Node):
         """Same content (deserialized: the wire format's padding bytes need not be equal)."""
         if a == b:
             return True
-        msg_type = self._types[topic]
+        msg_type = self._streams[topic].msg_type
         try:
             return same_message(deserialize_message(a, msg_type), deserialize_message(b, msg_type))
         except Exception:  # an undecodable message is no repeat (and fails on its own later)
@@ -180,8 +227,7 @@ class RecorderNode(Node):
     def _matched_cb(self, topic: str) -> Callable[[Any], None]:
         def matched(info: Any) -> None:
             if info.current_count_change > 0:  # from here on its messages reach the recorder
-                name = self._names.get(topic, topic)
-                self.get_logger().info(f"matched {name}: {info.current_count} publisher(s)")
+                self.get_logger().info(f"matched {topic}: {info.current_count} publisher(s)")
 
         return matched
 
@@ -195,9 +241,10 @@ class RecorderNode(Node):
     def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
         log_ns = info.get("received_timestamp") or time.time_ns()
         publish_ns = info.get("source_timestamp") or log_ns
-        name = self._names[topic]
+        name = topic
+        stream = self._streams[topic]
         try:
-            episode, step, done = self._extractors[topic](data)
+            episode, step, done = stream.extractor(data)
         except Exception as exc:  # a malformed message must not stop the recording
             with self._lock:
                 self.recorder.errors[f"{name}: undecodable: {exc}"] += 1
@@ -205,7 +252,14 @@ class RecorderNode(Node):
             return
         with self._lock:
             outcome = self.recorder.record(
-                name, data, log_ns, publish_ns, episode=episode, step=step, done=done
+                name,
+                data,
+                log_ns,
+                publish_ns,
+                episode=episode,
+                step=step,
+                done=done,
+                worker=stream.worker or ROOT,
             )
         if outcome == "late":
             self._warn("late", f"{name}: message of closed episode {episode} not written")
@@ -214,8 +268,8 @@ class RecorderNode(Node):
 
     def _on_lost(self, topic: str, event: Any) -> None:
         with self._lock:
-            self.recorder.count_lost(self._names[topic], int(event.total_count_change))
-        self._warn("lost", f"{self._names[topic]}: {event.total_count_change} message(s) lost")
+            self.recorder.count_lost(topic, int(event.total_count_change))
+        self._warn("lost", f"{topic}: {event.total_count_change} message(s) lost")
 
     def _poll(self) -> None:
         with self._lock:

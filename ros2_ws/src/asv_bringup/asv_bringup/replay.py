@@ -18,17 +18,27 @@ from collections import Counter
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from asv_bringup.bag_reader import BagReadError, RawEpisode, message_classes, read_raw
+from asv_bringup.bag_reader import (
+    BagReadError,
+    RawEpisode,
+    matching_topics,
+    message_classes,
+    read_raw,
+)
 
 
 def select_topics(episode: RawEpisode, topics: Iterable[str] | None) -> RawEpisode:
-    """A copy with only ``topics`` (names with or without the leading ``/``)."""
+    """A copy with only ``topics`` (an absolute name exactly; a relative one by its last
+    segments, in whichever worker's namespace it was recorded: ``vessel_state`` is
+    ``/vessel_state`` or ``/worker_3/vessel_state``)."""
     if topics is None:
         return episode
-    wanted = {t if t.startswith("/") else f"/{t}" for t in topics}
-    unknown = sorted(wanted - set(episode.topics))
+    names = list(topics)
+    matches = {name: matching_topics(episode.topics, name) for name in names}
+    unknown = sorted(name for name, found in matches.items() if not found)
     if unknown:
         raise BagReadError(episode.path, f"no topic {unknown} (has {sorted(episode.topics)})")
+    wanted = {t for found in matches.values() for t in found}
     return RawEpisode(
         path=episode.path,
         topics={t: n for t, n in episode.topics.items() if t in wanted},

@@ -13,8 +13,11 @@ recorder's counts), ``config.yaml`` (scenario and vessel files, m, updates) and 
 (status, wall time, software versions). Everything is recomputed from the files, so the
 report of an interrupted or failed run shows what was recorded up to then.
 
-An episode belongs to policy ``u`` (theta after ``u`` updates) when it started after ``u``
-LearningUpdate messages had been recorded (recorder receive times). Its J is the sum of the
+Episodes are named by (worker, episode id): the worker is the namespace of the recorded
+topics (``/`` for the single stack, ``/worker_3`` for ``/worker_3/vessel_state``), matched
+against the worker the learner's records name. An episode belongs to policy ``u`` (theta
+after ``u`` updates) when it started after ``u`` LearningUpdate messages had been recorded
+(recorder receive times). Its J is the sum of the
 stage costs of its states (gamma = 1, truncation cost included), which must equal the
 learner's ``episode_costs`` for the batch of update ``u + 1``.
 """
@@ -38,11 +41,13 @@ import numpy as np
 from asv_bringup.presets import read_params_file
 from asv_bringup.run_folder import NotARunFolder, RunFolder, write_json
 
+# relative names: they match the recorded topic in whichever worker's namespace it is
+# (``/vessel_state``, ``/worker_3/vessel_state``; ``bag_reader.messages_of``)
 STATE, COMMAND, SENSITIVITY, UPDATE = (
-    "/vessel_state",
-    "/thruster_command",
-    "/policy_sensitivity",
-    "/learning_update",
+    "vessel_state",
+    "thruster_command",
+    "policy_sensitivity",
+    "learning_update",
 )
 J_TOLERANCE = 1e-6  # relative, recorded J vs the learner's episode_costs
 FOLDER_FILES = ("config.yaml", "run.json", "checkpoint.json")  # listed when they exist
@@ -105,7 +110,7 @@ class Episode:
     """One recorded episode, as arrays (index = position in the recording)."""
 
     episode: int
-    file: str
+    file: str  # relative to the episodes folder (worker_3/episode_0004.mcap)
     complete: bool
     problem: str | None
     start_ns: int
@@ -126,6 +131,8 @@ class Episode:
     theta_versions: list[int]
     theta: list[float] | None
     explored: bool
+    worker: str = "/"  # namespace of the worker that ran it ("/": the single stack)
+    duration_ns: int = 0  # first to last recorded state
 
 
 def _arr(values: list[Any], width: int | None = None) -> np.ndarray:
@@ -134,8 +141,14 @@ def _arr(values: list[Any], width: int | None = None) -> np.ndarray:
     return np.asarray(values, dtype=float).reshape(-1, width)
 
 
-def read_episode_file(path: Path) -> Episode:
-    from asv_bringup.bag_reader import BagReadError, read_episode, read_raw
+def read_episode_file(path: Path, episodes_dir: Path | None = None) -> Episode:
+    from asv_bringup.bag_reader import (
+        BagReadError,
+        episode_worker,
+        messages_of,
+        read_episode,
+        read_raw,
+    )
 
     problem = None
     try:
@@ -143,10 +156,12 @@ def read_episode_file(path: Path) -> Episode:
     except BagReadError as exc:
         topics = read_episode(path, allow_truncated=True)
         problem = read_raw(path, allow_truncated=True).problem or str(exc)
-    states = [m for _, m in topics.get(STATE, [])]
-    sens = [m for _, m in topics.get(SENSITIVITY, [])]
-    commands = [m for _, m in topics.get(COMMAND, [])]
+    timed_states = messages_of(topics, STATE)
+    states = [m for _, m in timed_states]
+    sens = [m for _, m in messages_of(topics, SENSITIVITY)]
+    commands = [m for _, m in messages_of(topics, COMMAND)]
     times = [t for msgs in topics.values() for t, _ in msgs]
+    state_times = [t for t, _ in timed_states]
     last = states[-1] if states else None
     explored = any(
         np.max(np.abs(np.subtract(s.applied_action, s.policy_action)), initial=0.0) > 1e-9
@@ -155,10 +170,12 @@ def read_episode_file(path: Path) -> Episode:
     episode_ids = {m.episode for m in states + sens + commands}
     return Episode(
         episode=min(episode_ids) if episode_ids else -1,
-        file=path.name,
+        file=str(path.relative_to(episodes_dir)) if episodes_dir is not None else path.name,
+        worker=episode_worker(topics, STATE),
         complete=problem is None,
         problem=problem,
         start_ns=min(times) if times else 0,
+        duration_ns=max(state_times) - min(state_times) if state_times else 0,
         counts={topic: len(msgs) for topic, msgs in topics.items()},
         steps=np.array([m.step for m in states], dtype=int),
         eta=_arr([list(m.eta) for m in states], 3),
@@ -197,6 +214,7 @@ def episode_metrics(ep: Episode, inputs: RunInputs) -> dict[str, Any]:
     outside = np.array([not scenario.in_safe_region(p) for p in positions], dtype=bool)
     return {
         "episode": ep.episode,
+        "worker": ep.worker,
         "file": ep.file,
         "complete_file": ep.complete,
         "file_problem": ep.problem,
@@ -218,6 +236,7 @@ def episode_metrics(ep: Episode, inputs: RunInputs) -> dict[str, Any]:
         "theta_versions": ep.theta_versions,
         "exploration": ep.explored,
         "messages": ep.counts,
+        "wall_s": ep.duration_ns * 1e-9,
         "state_steps": _step_integrity(ep.steps, k + 1),
         "command_steps": _step_integrity(ep.command_steps, k if ep.done else k + 1),
     }
@@ -226,7 +245,7 @@ def episode_metrics(ep: Episode, inputs: RunInputs) -> dict[str, Any]:
 # --- learning --------------------------------------------------------------------------------
 def read_updates(folder: RunFolder) -> tuple[list[tuple[int, Any]], dict[str, int], list[str]]:
     """LearningUpdate messages with their receive times, message counts, problems."""
-    from asv_bringup.bag_reader import BagReadError, read_episode
+    from asv_bringup.bag_reader import BagReadError, messages_of, read_episode
 
     updates: list[tuple[int, Any]] = []
     counts: Counter[str] = Counter()
@@ -239,7 +258,7 @@ def read_updates(folder: RunFolder) -> tuple[list[tuple[int, Any]], dict[str, in
             topics = read_episode(path, allow_truncated=True)
         for topic, msgs in topics.items():
             counts[topic] += len(msgs)
-        updates += topics.get(UPDATE, [])
+        updates += messages_of(topics, UPDATE)
     updates.sort(key=lambda tm: (tm[1].update_index, tm[0]))
     return updates, dict(counts), problems
 
@@ -325,6 +344,7 @@ def update_entry(
         "skip_reason": rec.get("skip_reason") or "",
         "published": msg is not None,
         "episode_ids": [e["episode"] for e in episodes],
+        "episode_workers": [e.get("worker", "/") for e in episodes],
         "episode_files": [e["file"] for e in episodes],
         "episodes_excluded": rec.get("episodes_excluded") or [],
         "transitions_excluded_by_reason": rec.get("transitions_excluded_by_reason") or {},
@@ -358,8 +378,10 @@ def learning_updates(
     for index in sorted(set(messages) | set(history)):
         record = history.get(index)
         if record is not None and isinstance(record.get("episodes"), list):
-            ids = [e.get("episode") for e in record["episodes"] if e.get("used", True)]
-            found = (_recording_of(metrics, i, index - 1) for i in ids)
+            used = [e for e in record["episodes"] if e.get("used", True)]
+            found = (
+                _recording_of(metrics, e.get("episode"), index - 1, e.get("worker")) for e in used
+            )
             batch = [m for m in found if m is not None]
         else:
             batch = [m for m in metrics if m["policy_index"] == index - 1 and m["exploration"]]
@@ -386,12 +408,16 @@ def learning_curve(
 
 
 def _recording_of(
-    metrics: list[dict[str, Any]], episode: Any, policy_index: int | None = None
+    metrics: list[dict[str, Any]],
+    episode: Any,
+    policy_index: int | None = None,
+    worker: str | None = None,
 ) -> dict[str, Any] | None:
-    """The recorded episode with id ``episode``. A restarted simulator reuses ids (one file
-    each): then the one recorded under policy ``policy_index`` (by receive times), else the
+    """The recorded episode with id ``episode`` of ``worker`` (None: any; records written
+    before workers existed name none). A restarted simulator reuses ids (one file each):
+    then the one recorded under policy ``policy_index`` (by receive times), else the
     newest."""
-    found = [m for m in metrics if m["episode"] == episode]
+    found = [m for m in metrics if m["episode"] == episode and worker in (None, m.get("worker"))]
     same_policy = [m for m in found if m["policy_index"] == policy_index]
     return (same_policy or found or [None])[-1]
 
@@ -425,7 +451,7 @@ def final_episode(
     """The learner's evaluation episode (checkpoint), else the last exploration-free episode
     after the last update, else the last episode; ``evaluation`` says which."""
     evaluation = ((checkpoint or {}).get("metadata") or {}).get("final_evaluation") or {}
-    chosen = _recording_of(metrics, evaluation.get("episode"), n_updates)
+    chosen = _recording_of(metrics, evaluation.get("episode"), n_updates, evaluation.get("worker"))
     if chosen is None:
         chosen = next(
             (
@@ -470,11 +496,12 @@ def build_report(run_dir: str | Path) -> Report:
     episodes = []
     unreadable = []
     for path in folder.episode_files():
+        name = str(path.relative_to(folder.episodes))
         try:
-            episodes.append(read_episode_file(path))
+            episodes.append(read_episode_file(path, folder.episodes))
         except Exception as exc:  # an unreadable file is reported, the others still count
-            problems.append(f"{path.name}: {exc}")
-            unreadable.append(path.name)
+            problems.append(f"{name}: {exc}")
+            unreadable.append(name)
     episodes.sort(key=lambda e: (e.start_ns, e.file))  # recording order (ids can repeat)
     update_msgs, learning_counts, learning_problems = read_updates(folder)
     problems += learning_problems
@@ -528,6 +555,7 @@ def build_report(run_dir: str | Path) -> Report:
             "J_consistent": all(u["J_consistent"] for u in updates),
             "messages": dict(sorted(totals_messages.items())),
         },
+        "workers": worker_summary(metrics, checkpoint, status),
         "recording": _recording_summary(recording),
         "files": {
             **{name: (folder.path / name).is_file() for name in FOLDER_FILES},
@@ -543,6 +571,28 @@ def build_report(run_dir: str | Path) -> Report:
         "problems": problems,
     }
     return Report(_finite(summary), episodes, inputs)
+
+
+def worker_summary(
+    metrics: list[dict[str, Any]], checkpoint: dict[str, Any] | None, status: dict[str, Any]
+) -> dict[str, Any]:
+    """Per worker (namespace) from the recording: episodes, steps, recorded wall time and its
+    mean per step (first to last state of each episode); the workers the learner lost."""
+    per: dict[str, dict[str, Any]] = {}
+    for m in metrics:
+        w = per.setdefault(m["worker"], {"episodes": 0, "steps": 0, "wall_s": 0.0})
+        w["episodes"] += 1
+        w["steps"] += m["steps"]
+        w["wall_s"] += m["wall_s"]
+    for w in per.values():
+        w["s_per_step"] = w["wall_s"] / w["steps"] if w["steps"] else None
+    meta = (checkpoint or {}).get("metadata") or {}
+    return {
+        "count": len(per),
+        "per_worker": dict(sorted(per.items())),
+        "lost": meta.get("workers_lost") or [],
+        "runner_lost": status.get("workers_lost") or [],
+    }
 
 
 def _read_json(path: Path) -> dict[str, Any] | None:
@@ -754,6 +804,24 @@ def format_summary(s: dict[str, Any]) -> str:
         f"repeats {rec.get('step_repeats', '-')}, lost {rec.get('lost_in_middleware', '-')}, "
         f"late {rec.get('late_not_written', '-')}"
     )
+    workers = s.get("workers") or {}
+    per = workers.get("per_worker") or {}
+    if len(per) > 1:
+        lines.append(
+            f"  {len(per)} workers: "
+            + ", ".join(
+                f"{ns} {w['episodes']} episodes {_g(w['s_per_step'] * 1e3, '.1f')} ms/step"
+                for ns, w in per.items()
+                if w["s_per_step"] is not None
+            )
+        )
+    for lost in workers.get("lost") or []:
+        lines.append(
+            f"  worker {lost.get('worker')} lost in update {lost.get('update')}: "
+            f"{lost.get('reason')} ({lost.get('spec')} ran again on another worker)"
+        )
+    for lost in workers.get("runner_lost") or []:
+        lines.append(f"  runner: {lost}")
     lines += _files_lines(Path(run["folder"]), s)
     for problem in s["problems"][:5]:
         lines.append(f"  problem: {problem}")

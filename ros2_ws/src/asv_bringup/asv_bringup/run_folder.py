@@ -5,7 +5,8 @@
       inputs/           copies of the scenario / vessel / MPC files the nodes loaded
       run.json          status (running, completed, failed, interrupted), reason, nodes, times
       logs/             one log per node (stdout + stderr), logs/ros/ = ROS_LOG_DIR
-      episodes/         episode_NNNN.mcap (one per episode), learning.mcap, recording.json
+      episodes/         episode_NNNN.mcap (one per episode; worker_i/episode_NNNN.mcap with
+                        W > 1 workers), learning.mcap, recording.json
       checkpoint.json   the learner's theta and learning history
       summary.json      built from the above by asv_bringup.report
       figures/          PNG figures (asv_bringup.figures)
@@ -94,7 +95,9 @@ class RunFolder:
             raise NotARunFolder(f"{self.path}: not a run folder: {exc}") from None
 
     def episode_files(self) -> list[Path]:
-        return sorted(self.episodes.glob("episode_*.mcap"))
+        """The episode MCAPs: the single stack's in ``episodes/``, a worker's in
+        ``episodes/<worker>/`` (``worker_3/episode_0004.mcap``)."""
+        return sorted(self.episodes.rglob("episode_*.mcap"))
 
     def learning_files(self) -> list[Path]:
         return sorted(self.episodes.glob("learning*.mcap"))
