@@ -1,12 +1,16 @@
 """The mission runner: ``./asv mission`` (README "Main job").
 
 One run = one run folder (``asv_bringup.run_folder``): the preset is resolved to every node's
-parameters and written to ``config.yaml`` (``asv_bringup.presets``); the recorder, simulator
-and MPC controller start as separate OS processes (``python -m <module> --ros-args
---params-file config.yaml``, logs in ``logs/``); once they are up (the recorder subscribed
-to every topic it records, the controller to the state, the simulator's reset service
-offered) the learner starts and drives the episodes. A monitor node in this process shows
-the progress (``asv_bringup.progress``) and watches for a stall. The run ends when the
+parameters and written to ``config.yaml`` (``asv_bringup.presets``); the recorder and W
+workers -- a simulator and an MPC controller each, in the worker's namespace (``/worker_i``;
+the root namespace when W = 1) -- start as separate OS processes (``python -m <module>
+--ros-args --params-file config.yaml [-r __ns:=/worker_i]``, logs in ``logs/``); once they
+are up (the recorder subscribed to every topic it records, each controller to its state,
+each simulator's reset service offered) the learner starts and hands episodes to idle
+workers. A worker node that dies while another worker is whole is reported (``run.json``
+``workers_lost``) and its partner stopped; the learner runs its episode again elsewhere. With
+W = 1 (or the last worker gone) a dying node fails the run as before. A monitor node in this
+process shows the progress (``asv_bringup.progress``) and watches for a stall. The run ends when the
 learner exits (completed if it reported phase "done"), when a node dies (the others are
 stopped; which one, its exit code and its log tail are reported), on a stall (no state or
 learner status for ``stall_timeout`` s) or on SIGINT/SIGTERM/SIGHUP of the runner. In every
@@ -37,7 +41,9 @@ from asv_bringup.presets import (
     MISSION_NODE,
     NODE_BY_ROLE,
     NODES,
+    WORKER_NODES,
     MissionConfig,
+    NodeSpec,
     ResolvedConfig,
     given_values,
     parse_override,
@@ -49,6 +55,7 @@ from asv_bringup.process_group import ProcessGroup, claim_domain_id, log_tail, r
 from asv_bringup.run_folder import RunFolder, create_run_folder, utc_now
 from asv_learner.learner_node_config import LearnerNodeConfig
 from asv_sim.config_io import ConfigError, from_mapping
+from asv_sim.workers import ROOT, join_name, worker_label
 
 DEFAULT_PRESET = "quick"
 EXIT_CODES = {"completed": 0, "failed": 1, "interrupted": 130}
@@ -76,6 +83,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=[],
         metavar="NODE.PARAM=VALUE",
         help="override one parameter (VALUE is YAML), e.g. asv_learner.updates=1; repeatable",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        metavar="W",
+        help="simulator + controller pairs the episodes run on (default: the machine's cores)",
     )
     parser.add_argument("--seed", type=int, help="seed of the simulator and the learner")
     parser.add_argument("--scenario", help="scenario YAML for the simulator and the controller")
@@ -106,6 +119,8 @@ def _overrides(args: argparse.Namespace) -> list[tuple[str, str, Any]]:
         ]
     if args.stall_timeout is not None:
         out.append((MISSION_NODE, "stall_timeout", args.stall_timeout))
+    if args.workers is not None:
+        out.append((MISSION_NODE, "workers", args.workers))
     if args.no_figures:
         out.append((MISSION_NODE, "figures", False))
     return out
@@ -279,24 +294,42 @@ def _spin_in_thread(executor: Any) -> tuple[threading.Thread, list[BaseException
     return thread, errors
 
 
-def _graph_ready(monitor: Any, params: dict[str, dict[str, Any]]) -> list[str]:
+def _graph_ready(
+    monitor: Any, params: dict[str, dict[str, Any]], namespaces: tuple[str, ...]
+) -> list[str]:
     """What is still missing before the learner may start (empty: ready)."""
     missing = []
 
-    def subscribed(node: str, topic: str) -> bool:
-        name = topic if topic.startswith("/") else "/" + topic
-        return any(i.node_name == node for i in monitor.get_subscriptions_info_by_topic(name))
+    def subscribed(namespace: str, node: str, topic: str) -> bool:
+        name = join_name(namespace, topic.lstrip("/"))
+        return any(
+            i.node_name == node and i.node_namespace == namespace
+            for i in monitor.get_subscriptions_info_by_topic(name)
+        )
 
-    for topic in params["asv_recorder"]["topics"]:
-        if not subscribed("asv_recorder", topic):
-            missing.append(f"asv_recorder on {topic}")
-    if not subscribed("asv_mpc_controller", params["asv_mpc_controller"]["state_topic"]):
-        missing.append("asv_mpc_controller on the state")
-    reset = params["asv_simulator"]["reset_service"]
-    reset = reset if reset.startswith("/") else "/" + reset
-    if reset not in {name for name, _ in monitor.get_service_names_and_types()}:
-        missing.append(f"asv_simulator's {reset} service")
+    from asv_bringup.msg_definitions import carries_episodes, import_type
+
+    recorder = params["asv_recorder"]
+    services = {name for name, _ in monitor.get_service_names_and_types()}
+    for topic, type_name in zip(recorder["topics"], recorder["types"], strict=True):
+        # the recorder records a topic of episodes in every worker's namespace
+        spaces = namespaces if carries_episodes(import_type(type_name)) else (ROOT,)
+        for ns in spaces:
+            if not subscribed(ROOT, "asv_recorder", join_name(ns, topic.lstrip("/"))):
+                missing.append(f"asv_recorder on {join_name(ns, topic.lstrip('/'))}")
+    for ns in namespaces:
+        if not subscribed(ns, "asv_mpc_controller", params["asv_mpc_controller"]["state_topic"]):
+            missing.append(f"{join_name(ns, 'asv_mpc_controller')} on the state")
+        reset = join_name(ns, params["asv_simulator"]["reset_service"].lstrip("/"))
+        if reset not in services:
+            missing.append(f"{join_name(ns, 'asv_simulator')}'s {reset} service")
     return missing
+
+
+def worker_process_name(spec: NodeSpec, namespace: str) -> str:
+    """A worker node's name in the process group, run.json and logs/: ``asv_simulator`` in
+    the root namespace (W = 1), ``worker_3/asv_simulator`` (log ``logs/worker_3/...``)."""
+    return spec.name if namespace == ROOT else f"{worker_label(namespace)}/{spec.name}"
 
 
 class ProcessMission:
@@ -306,6 +339,11 @@ class ProcessMission:
         self.folder, self.resolved, self.domain_id = folder, resolved, domain_id
         env = ros_environment(domain_id, folder.ros_logs, os.environ)
         self.group = ProcessGroup(env, folder.logs, resolved.mission.stop_timeout)
+        self.namespaces = resolved.mission.namespaces
+        self.lost: dict[str, str] = {}  # worker namespace -> why
+        self._worker_of: dict[str, str] = {}  # process name -> its worker's namespace
+        self._lost_nodes: set[str] = set()
+        self.report_line: Callable[[str], None] = print
 
     def nodes(self) -> dict[str, Any]:
         return {
@@ -318,8 +356,16 @@ class ProcessMission:
         }
 
     def _died(self) -> Outcome | None:
+        """A node that exited on its own: a failed run, unless it is a worker's and another
+        worker is whole (then the worker is lost: reported, its partner stopped; the learner
+        runs its episode again on another worker)."""
         for child in self.group.exited():
-            if child.name == NODE_BY_ROLE["learner"].name:
+            if child.name == NODE_BY_ROLE["learner"].name or child.name in self._lost_nodes:
+                continue
+            namespace = self._worker_of.get(child.name)
+            whole = [ns for ns in self.namespaces if ns not in self.lost and self._whole(ns)]
+            if namespace is not None and whole:
+                self._lose_worker(namespace, child)
                 continue
             return Outcome(
                 "failed",
@@ -328,19 +374,50 @@ class ProcessMission:
             )
         return None
 
+    def _whole(self, namespace: str) -> bool:
+        return all(
+            self.group.children[worker_process_name(spec, namespace)].returncode is None
+            for spec in WORKER_NODES
+        )
+
+    def _lose_worker(self, namespace: str, child: Any) -> None:
+        reason = f"{child.name} (pid {child.pid}) died: {child.describe_exit()}"
+        self.lost[namespace] = reason
+        for spec in WORKER_NODES:  # the rest of the worker is of no use: stopped by PID
+            name = worker_process_name(spec, namespace)
+            self._lost_nodes.add(name)
+            if name != child.name:
+                self.group.stop(name)
+        self.report_line(f"worker {namespace} lost: {reason}; the others go on")
+        self.folder.write_status(
+            "running",
+            nodes=self.nodes(),
+            workers_lost=[{"worker": ns, "reason": why} for ns, why in self.lost.items()],
+        )
+
     def run(self, supervisor: Supervisor, report_line: Callable[[str], None]) -> Outcome:
         python, config = sys.executable, self.folder.config
-        for spec in NODES[:-1]:
-            child = self.group.start(spec.name, spec.command(python, config))
+        self.report_line = report_line
+        recorder = NODE_BY_ROLE["recorder"]
+        starts = [(recorder, recorder.name, ROOT)] + [
+            (spec, worker_process_name(spec, ns), ns)
+            for ns in self.namespaces
+            for spec in WORKER_NODES
+        ]
+        for spec, name, ns in starts:
+            child = self.group.start(name, spec.command(python, config, ns))
+            if spec.per_worker:
+                self._worker_of[name] = ns
             self.folder.write_status("running", nodes=self.nodes())  # PIDs known at once
-            report_line(f"started {spec.name} (pid {child.pid})")
+            report_line(f"started {name} (pid {child.pid})")
         ready_since = time.monotonic()
 
         def wait_ready() -> Outcome | None:
             died = self._died()
             if died is not None:
                 return died
-            missing = _graph_ready(supervisor.monitor, self.resolved.params)
+            namespaces = tuple(ns for ns in self.namespaces if ns not in self.lost)
+            missing = _graph_ready(supervisor.monitor, self.resolved.params, namespaces)
             if not missing:
                 return _READY
             if time.monotonic() - ready_since > self.resolved.mission.startup_timeout:
@@ -377,8 +454,9 @@ class ProcessMission:
 class InProcessMission:
     """The nodes in this process, on one MultiThreadedExecutor."""
 
-    def __init__(self, context: Any) -> None:
+    def __init__(self, context: Any, namespaces: tuple[str, ...] = (ROOT,)) -> None:
         self.context = context
+        self.namespaces = namespaces
         self.nodes_by_name: dict[str, Any] = {}
         self.executor: Any = None
         self.errors: list[BaseException] = []
@@ -401,13 +479,16 @@ class InProcessMission:
             "controller": MpcControllerNode,
             "learner": LearnerNode,
         }
-        self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
+        threads = 2 + 2 * len(self.namespaces)  # recorder, learner, and each worker's nodes
+        self.executor = MultiThreadedExecutor(num_threads=threads, context=self.context)
         self.executor.add_node(supervisor.monitor)
         for spec in NODES:  # the learner last: it starts its worker on construction
-            node = classes[spec.role](context=self.context)
-            self.nodes_by_name[spec.name] = node
-            self.executor.add_node(node)
-            report_line(f"created {spec.name}")
+            for ns in self.namespaces if spec.per_worker else (ROOT,):
+                name = worker_process_name(spec, ns)
+                node = classes[spec.role](context=self.context, namespace=ns)
+                self.nodes_by_name[name] = node
+                self.executor.add_node(node)
+                report_line(f"created {name}")
         self.thread, self.errors = _spin_in_thread(self.executor)
         learner = self.nodes_by_name[NODE_BY_ROLE["learner"].name]
 
@@ -461,11 +542,11 @@ def execute(
             signal_handler_options=SignalHandlerOptions.NO,
         )
         display = ProgressDisplay(total, updates, bar=not args.no_progress)
-        monitor = MissionMonitor(context=context)
+        monitor = MissionMonitor(context=context, workers=resolved.mission.namespaces)
         mission: ProcessMission | InProcessMission
         executor, spin_thread = None, None
         if args.in_process:
-            mission = InProcessMission(context)
+            mission = InProcessMission(context, resolved.mission.namespaces)
         else:
             mission = ProcessMission(folder, resolved, domain_id)
             executor = SingleThreadedExecutor(context=context)
@@ -506,6 +587,7 @@ def run(args: argparse.Namespace) -> int:
             "running",
             preset=resolved.mission.preset,
             mode=mode,
+            workers=list(resolved.mission.namespaces),
             domain_id=domain_id,
             command=[sys.executable, "-m", "asv_bringup.mission", *sys.argv[1:]],
             started_utc=utc_now(),
@@ -514,7 +596,7 @@ def run(args: argparse.Namespace) -> int:
         )
         _print(
             f"mission: run folder {folder.path} (preset {resolved.mission.preset}, {mode}, "
-            f"ROS_DOMAIN_ID {domain_id})"
+            f"{resolved.mission.workers} worker(s), ROS_DOMAIN_ID {domain_id})"
         )
         outcome, nodes = execute(args, folder, resolved, domain_id)
     finally:

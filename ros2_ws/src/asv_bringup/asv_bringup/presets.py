@@ -2,22 +2,30 @@
 
 A preset (``config/presets/<name>.yaml``) and a run's ``config.yaml`` have one format, the
 one ``--params-file`` reads: ``node_name: {ros__parameters: {...}}`` with one section per node
-of ``NODES`` plus ``asv_mission`` (the runner's own settings, ``MissionConfig``). A preset
-only states what differs from the nodes' defaults; ``resolve`` turns it into the complete
-parameter set of a run:
+of ``NODES`` plus ``asv_mission`` (the runner's own settings, ``MissionConfig``). The worker
+nodes (simulator, controller) are written as ``/**/asv_simulator``: rcl applies a plain
+``asv_simulator`` key to the root namespace's node only, ``/**/`` to the node in every
+namespace (``/worker_3/asv_simulator``, also one started by hand on another host with the
+run's config.yaml); reading accepts either. A preset only states what differs from the
+nodes' defaults; ``resolve`` turns it into the complete parameter set of a run:
 
 - every declared parameter of every node, defaults filled in from the node's config
   dataclass (the single source of the defaults) and validated by it, so a typo or a bad
   value fails before any process starts, naming node and parameter;
 - the files the nodes load (scenario, vessel, MPC YAML; "" = the shipped default) copied
   into ``<run>/inputs/`` and the parameters pointed at the copies;
-- the run-specific values (recorder run folder, learner checkpoint, exit when done).
+- the run-specific values (recorder run folder, learner checkpoint, exit when done);
+- the workers: ``asv_mission.workers`` (W; 0 = the machine's core count, written resolved) is
+  the one place W is stated; the learner's and the recorder's ``workers`` (namespaces) are
+  derived from it (``asv_sim.workers.mission_namespaces``).
 
 ``<run>/config.yaml`` is the result; ``--config <run>/config.yaml`` reruns it exactly.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import os
 import shutil
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -26,7 +34,15 @@ from typing import Any
 
 import yaml
 
-from asv_sim.config_io import ConfigError, from_mapping, read_yaml_mapping, require, to_mapping
+from asv_sim.config_io import (
+    ConfigError,
+    from_mapping,
+    params_file_node,
+    params_file_section_keys,
+    read_yaml_mapping,
+    require,
+    to_mapping,
+)
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 PRESETS_DIR = PACKAGE_DIR / "config" / "presets"
@@ -43,9 +59,17 @@ class NodeSpec:
     package: str
     executable: str  # console script (ros2 run / launch)
     module: str  # python -m <module>
+    per_worker: bool = False  # one per worker, in the worker's namespace
 
-    def command(self, python: str, params_file: Path) -> list[str]:
-        return [python, "-m", self.module, "--ros-args", "--params-file", str(params_file)]
+    def command(self, python: str, params_file: Path, namespace: str = "/") -> list[str]:
+        """``python -m <module> --ros-args --params-file FILE`` (in ``namespace``)."""
+        argv = [python, "-m", self.module, "--ros-args", "--params-file", str(params_file)]
+        return argv if namespace in ("", "/") else [*argv, "-r", f"__ns:={namespace}"]
+
+    @property
+    def section(self) -> str:
+        """The node's section key in a written params file (see the module docstring)."""
+        return params_file_section_keys(self.name)[2] if self.per_worker else self.name
 
 
 #: The mission's nodes in start order (the recorder first, so it sees episode 1 from step 0;
@@ -54,17 +78,26 @@ NODES: tuple[NodeSpec, ...] = (
     NodeSpec(
         "recorder", "asv_recorder", "asv_bringup", "recorder_node", "asv_bringup.recorder_node"
     ),
-    NodeSpec("simulator", "asv_simulator", "asv_sim", "simulator_node", "asv_sim.simulator_node"),
+    NodeSpec(
+        "simulator",
+        "asv_simulator",
+        "asv_sim",
+        "simulator_node",
+        "asv_sim.simulator_node",
+        per_worker=True,
+    ),
     NodeSpec(
         "controller",
         "asv_mpc_controller",
         "asv_mpc_controller",
         "mpc_controller_node",
         "asv_mpc_controller.controller_node",
+        per_worker=True,
     ),
     NodeSpec("learner", "asv_learner", "asv_learner", "learner_node", "asv_learner.learner_node"),
 )
 NODE_BY_ROLE = {n.role: n for n in NODES}
+WORKER_NODES = tuple(n for n in NODES if n.per_worker)
 
 
 @dataclass(frozen=True)
@@ -72,6 +105,9 @@ class MissionConfig:
     """The runner's own settings (section ``asv_mission`` of the params file)."""
 
     preset: str = "custom"  # name used in the run folder
+    # W: simulator + controller pairs (workers); 0 = the machine's core count (a run's
+    # config.yaml holds the resolved number). 1: the single stack in the root namespace
+    workers: int = 0
     startup_timeout: float = 120.0  # s until every node is up and the first state arrived
     stall_timeout: float = 60.0  # s without any state or learner status: stop, report a stall
     stop_timeout: float = 5.0  # s to wait after each of SIGINT, SIGTERM, SIGKILL
@@ -83,6 +119,20 @@ class MissionConfig:
         require(self.startup_timeout > 0.0, "startup_timeout", "must be > 0")
         require(self.stall_timeout > 0.0, "stall_timeout", "must be > 0")
         require(self.stop_timeout > 0.0, "stop_timeout", "must be > 0")
+        require(0 <= self.workers <= 1024, "workers", "must be in [0, 1024] (0: core count)")
+
+    def resolved(self) -> MissionConfig:
+        """With ``workers`` 0 replaced by the machine's core count."""
+        if self.workers:
+            return self
+        return dataclasses.replace(self, workers=max(1, os.cpu_count() or 1))
+
+    @property
+    def namespaces(self) -> tuple[str, ...]:
+        """The workers' namespaces (``asv_sim.workers.mission_namespaces``)."""
+        from asv_sim.workers import mission_namespaces
+
+        return mission_namespaces(self.resolved().workers)
 
 
 # --- the parameters each node declares -----------------------------------------------------
@@ -215,9 +265,12 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     data = read_yaml_mapping(path, "node sections")
     known = [MISSION_NODE, *(n.name for n in NODES)]
     out: dict[str, dict[str, Any]] = {}
-    for node, section in data.items():
+    for key, section in data.items():
+        node = params_file_node(str(key))
         if node not in known:
-            raise ConfigError(f"{path}: unknown node section {node!r} (known: {known})")
+            raise ConfigError(f"{path}: unknown node section {key!r} (known: {known})")
+        if node in out:
+            raise ConfigError(f"{path}: two sections for node {node!r}")
         if not isinstance(section, Mapping) or set(section) - {ROS_PARAMETERS}:
             raise ConfigError(f"{path}: {node}: expected only a '{ROS_PARAMETERS}' mapping")
         params = section.get(ROS_PARAMETERS) or {}
@@ -228,15 +281,21 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
 
 
 def write_params_file(path: Path, params: Mapping[str, Mapping[str, Any]], header: str) -> Path:
-    """Write ``{node: {dotted: value}}`` as a ``--params-file`` YAML (nested names)."""
-    doc = {node: {ROS_PARAMETERS: nest(values)} for node, values in params.items()}
+    """Write ``{node: {dotted: value}}`` as a ``--params-file`` YAML (nested names; the
+    worker nodes' sections as ``/**/<node>``, see the module docstring)."""
+    keys = {n.name: n.section for n in NODES}
+    doc = {keys.get(node, node): {ROS_PARAMETERS: nest(values)} for node, values in params.items()}
     comment = "".join(f"# {line}\n" for line in header.splitlines())
     path.write_text(comment + yaml.dump(doc, Dumper=_ParamsDumper, sort_keys=False, width=100))
     return path
 
 
 class _ParamsDumper(yaml.SafeDumper):
-    """Block mappings (one parameter a line), flow sequences (an array on its line)."""
+    """Block mappings (one parameter a line), flow sequences (an array on its line), no
+    anchors or aliases (rcl's parser refuses them: "Will not support aliasing")."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
 
 
 _ParamsDumper.add_representer(
@@ -329,10 +388,11 @@ def resolve(
     unknown = sorted(set(given) - {MISSION_NODE, *NODE_PARAMETERS})
     if unknown:
         raise ConfigError(f"unknown node(s) {unknown} (known: {[n.name for n in NODES]})")
-    mission = mission_config(given.get(MISSION_NODE, {}))
+    mission = mission_config(given.get(MISSION_NODE, {})).resolved()
     copies = _InputCopies(inputs_dir) if inputs_dir is not None else None
     params: dict[str, dict[str, Any]] = {MISSION_NODE: to_mapping(mission)}
     inputs: dict[str, str] = {}
+    derived = _derived_from_mission(mission)
     for spec in NODES:
         node = NODE_PARAMETERS[spec.name]
         declared = node.declared()
@@ -343,7 +403,15 @@ def resolve(
             raise ConfigError(
                 f"{spec.name}: unknown parameter(s) {typos} (declared: {sorted(declared)})"
             )
+        for name, value in derived.get(spec.name, {}).items():
+            if name in stated and list(stated[name]) != list(value):
+                raise ConfigError(
+                    f"{spec.name}.{name}: derived from {MISSION_NODE}.workers "
+                    f"(W = {mission.workers}: {list(value)}), got {stated[name]!r}; set "
+                    f"{MISSION_NODE}.workers (--workers) instead"
+                )
         values.update(stated)
+        values.update(derived.get(spec.name, {}))
         for name, shipped in node.files.items():
             try:
                 source = _resolve_file(values[name], shipped(), base)
@@ -361,6 +429,13 @@ def resolve(
     return ResolvedConfig(mission, params, inputs)
 
 
+def _derived_from_mission(mission: MissionConfig) -> dict[str, dict[str, Any]]:
+    """What the runner's settings fix in the nodes' parameters: the workers' namespaces the
+    learner dispatches to and the recorder records."""
+    namespaces = list(mission.namespaces)
+    return {"asv_learner": {"workers": namespaces}, "asv_recorder": {"workers": namespaces}}
+
+
 def given_values(
     config_file: Path, overrides: list[tuple[str, str, Any]]
 ) -> dict[str, dict[str, Any]]:
@@ -372,6 +447,7 @@ def given_values(
 
 
 __all__ = [
+    "WORKER_NODES",
     "MISSION_NODE",
     "NODES",
     "NODE_BY_ROLE",

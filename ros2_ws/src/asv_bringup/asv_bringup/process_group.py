@@ -139,7 +139,8 @@ class ProcessGroup:
     def start(self, name: str, argv: list[str], cwd: Path | None = None) -> Child:
         if name in self.children:
             raise ValueError(f"a child named {name!r} was started already")
-        log_path = self.log_dir / f"{name}.log"
+        log_path = self.log_dir / f"{name}.log"  # a name "worker_3/x": logs/worker_3/x.log
+        log_path.parent.mkdir(parents=True, exist_ok=True)
         with log_path.open("ab") as log:
             process = subprocess.Popen(
                 argv,

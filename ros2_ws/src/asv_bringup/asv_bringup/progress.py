@@ -1,7 +1,9 @@
 """Watching a running mission: a monitor node and the progress display fed from it.
 
 ``MissionMonitor`` subscribes to ``learner_status`` (std_msgs/String, JSON: phase, update,
-episode, of, J), ``vessel_state`` and ``learning_update``; callbacks only update a snapshot
+episode, of, J), every worker's ``vessel_state`` (``<ns>/vessel_state``; with
+``discover_workers`` also those of workers that join: ``asv_sim.workers``) and
+``learning_update``; episodes are counted by (worker, episode); callbacks only update a snapshot
 under a lock, and the runner's main thread reads it (``snapshot()``) for the display and the
 stall check. An exact repeat of the last state (``asv_sim.repeats``: the simulator resends a
 state without a command) is no progress: it neither adds its cost again nor counts as
@@ -19,6 +21,7 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, TextIO
 
@@ -28,6 +31,7 @@ from std_msgs.msg import String
 from asv_msgs.msg import LearningUpdate, VesselState
 from asv_sim.qos import reliable_qos
 from asv_sim.repeats import RepeatFilter
+from asv_sim.workers import ROOT, find_workers, join_name, normalize_namespace
 
 MIN_BAR_COLUMNS = 40  # narrower: plain lines instead of the bar
 
@@ -59,6 +63,7 @@ class Snapshot:
     started: float
     last_activity: float
     first_state: float | None = None
+    worker: str | None = None  # namespace of the newest state's worker
     episode: int | None = None
     step: int = 0
     episode_cost: float = 0.0
@@ -83,14 +88,23 @@ class MissionMonitor(Node):
         state_topic: str = "vessel_state",
         status_topic: str = "learner_status",
         update_topic: str = "learning_update",
+        workers: Sequence[str] = ("",),
+        discover_workers: bool = True,
+        worker_service: str = "reset_episode",
     ) -> None:
         super().__init__(node_name, context=context)
         self._lock = threading.Lock()
         now = time.monotonic()
         self._snap = Snapshot(started=now, last_activity=now)
-        self._done_episodes: set[int] = set()
+        self._done_episodes: set[tuple[str, int]] = set()
+        self._costs: dict[str, tuple[int, float]] = {}  # worker -> (episode, its J so far)
         self._repeats = RepeatFilter()
-        self.create_subscription(VesselState, state_topic, self._on_state, reliable_qos(1000))
+        self._state_topic, self._worker_service = state_topic, worker_service
+        self.workers: list[str] = []
+        for ns in workers:
+            self._watch(normalize_namespace(ns, self.get_namespace()))
+        if discover_workers:
+            self.create_timer(0.5, self._discover)
         # latched like the learner's publishers: a late match still delivers the last status
         latched = reliable_qos(100, latched=True)
         self.create_subscription(String, status_topic, self._on_status, latched)
@@ -100,24 +114,38 @@ class MissionMonitor(Node):
         with self._lock:
             return self._snap
 
-    def _on_state(self, msg: VesselState) -> None:
+    def _watch(self, namespace: str) -> None:
+        topic = join_name(namespace, self._state_topic.lstrip("/"))
+        self.create_subscription(
+            VesselState, topic, lambda m: self._on_state(m, namespace), reliable_qos(1000)
+        )
+        self.workers.append(namespace)
+
+    def _discover(self) -> None:
+        for ns in find_workers(self.get_service_names_and_types(), self._worker_service):
+            if ns not in self.workers:
+                self._watch(ns)
+
+    def _on_state(self, msg: VesselState, worker: str = ROOT) -> None:
         now = time.monotonic()
         with self._lock:
-            if self._repeats.is_repeat("state", msg.episode, msg.step, msg):
+            if self._repeats.is_repeat(f"state {worker}", msg.episode, msg.step, msg):
                 return
             s = self._snap
-            cost = s.episode_cost if msg.episode == s.episode else 0.0
-            cost += float(msg.stage_cost)
+            episode, so_far = self._costs.get(worker, (None, 0.0))
+            cost = (so_far if msg.episode == episode else 0.0) + float(msg.stage_cost)
+            self._costs[worker] = (int(msg.episode), cost)
             changes: dict[str, Any] = dict(
                 last_activity=now,
                 first_state=now if s.first_state is None else s.first_state,
+                worker=worker,
                 episode=int(msg.episode),
                 step=int(msg.step),
                 episode_cost=cost,
                 docking=msg.mode == VesselState.MODE_DOCKING,
             )
-            if msg.done and msg.episode not in self._done_episodes:
-                self._done_episodes.add(int(msg.episode))
+            if msg.done and (worker, msg.episode) not in self._done_episodes:
+                self._done_episodes.add((worker, int(msg.episode)))
                 changes.update(
                     episodes_done=len(self._done_episodes),
                     last_episode_cost=cost,

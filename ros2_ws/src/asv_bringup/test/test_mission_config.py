@@ -82,14 +82,58 @@ def test_resolve__bad_values__name_node_and_parameter(override, message):
     assert message in str(info.value)
 
 
-def test_params_file__roundtrip_and_rcl_layout(tmp_path):
+def test_params_file__roundtrip_and_rcl_layout(tmp_path, ros_domain_id):
     params = resolved("quick").params
     path = write_params_file(tmp_path / "c.yaml", params, "header line")
     text = path.read_text()
     assert text.startswith("# header line\n")
     doc = yaml.safe_load(text)
-    assert doc["asv_mpc_controller"]["ros__parameters"]["exploration"]["std_fraction"] == 0.05
+    # the worker nodes' sections apply in every namespace (rcl: a plain key only in the root)
+    ctrl = doc["/**/asv_mpc_controller"]["ros__parameters"]
+    assert ctrl["exploration"]["std_fraction"] == 0.05
+    assert "asv_learner" in doc and "asv_recorder" in doc
     assert read_params_file(path) == params
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    context = Context()
+    rclpy.init(args=["--ros-args", "--params-file", str(path)], context=context)
+    try:
+        for namespace in ("/", "/worker_3"):
+            node = Node(
+                "asv_mpc_controller",
+                namespace=namespace,
+                context=context,
+                automatically_declare_parameters_from_overrides=True,
+            )
+            assert node.get_parameter("exploration.std_fraction").value == 0.05, namespace
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_params_file__a_plain_and_a_wildcard_section_are_one_node(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "/**/asv_simulator": {"ros__parameters": {"seed": 4}},
+                "asv_learner": {"ros__parameters": {"seed": 4}},
+            }
+        )
+    )
+    assert read_params_file(path) == {"asv_simulator": {"seed": 4}, "asv_learner": {"seed": 4}}
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "/**/asv_simulator": {"ros__parameters": {"seed": 4}},
+                "asv_simulator": {"ros__parameters": {"seed": 5}},
+            }
+        )
+    )
+    with pytest.raises(ConfigError, match="two sections for node 'asv_simulator'"):
+        read_params_file(path)
 
 
 def test_params_file__rejects_unknown_sections(tmp_path):

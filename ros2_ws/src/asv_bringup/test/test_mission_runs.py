@@ -35,8 +35,11 @@ EPISODES = 1 + 3 + 1  # evaluation of theta_0, (pair + evaluation) per update, f
 
 
 def tiny_config(folder: Path, step_cap: int = STEP_CAP, updates: int = 1, **mission_params) -> Path:
+    """The tiny run; one worker (the single stack in the root namespace) unless
+    ``workers`` is given: the tests here check that layout (test_mission_workers: W > 1)."""
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "scenario.yaml").write_text(yaml.safe_dump({"step_cap": step_cap}))
+    mission_params = {"workers": 1, **mission_params}
     doc = {
         "asv_mission": {"ros__parameters": {"preset": "tiny", **mission_params}},
         "asv_simulator": {"ros__parameters": {"scenario_file": "scenario.yaml"}},
