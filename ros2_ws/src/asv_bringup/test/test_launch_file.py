@@ -77,6 +77,36 @@ def stub_launch(monkeypatch):
     return module
 
 
+def launched(opaque, configurations: dict) -> list:
+    """The Node actions the launch file's OpaqueFunction asks for (the learner's last)."""
+    started = opaque.kwargs["function"](types.SimpleNamespace(launch_configurations=configurations))
+    nodes = [a for a in started if type(a).__name__ == "Node"]
+    timers = [a for a in started if type(a).__name__ == "TimerAction"]
+    return nodes + [n for t in timers for n in t.kwargs["actions"]]
+
+
+def test_launch_file__w_workers_in_their_namespaces_with_the_runners_config(stub_launch, tmp_path):
+    description = stub_launch.generate_launch_description()
+    actions = description.args[0]
+    declared = {
+        a.args[0]: a.kwargs["default_value"]
+        for a in actions
+        if type(a).__name__ == "DeclareLaunchArgument"
+    }
+    opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
+    nodes = launched(opaque, {**declared, "workers": "3", "runs_dir": str(tmp_path / "runs")})
+    (run,) = list((tmp_path / "runs").iterdir())
+    pairs = [(n.kwargs["name"], n.kwargs.get("namespace", "/")) for n in nodes]
+    expected = [("asv_recorder", "/")]
+    for i in range(3):
+        expected += [("asv_simulator", f"/worker_{i}"), ("asv_mpc_controller", f"/worker_{i}")]
+    assert pairs == [*expected, ("asv_learner", "/")]
+    params = read_params_file(run / "config.yaml")
+    assert params["asv_mission"]["workers"] == 3
+    assert params["asv_learner"]["workers"] == [f"/worker_{i}" for i in range(3)]
+    assert params["asv_recorder"]["workers"] == params["asv_learner"]["workers"]
+
+
 def test_launch_file__runs_the_nodes_with_the_runners_config_yaml(stub_launch, tmp_path):
     description = stub_launch.generate_launch_description()
     actions = description.args[0]
@@ -89,15 +119,12 @@ def test_launch_file__runs_the_nodes_with_the_runners_config_yaml(stub_launch, t
         if type(a).__name__ == "DeclareLaunchArgument"
     }
     assert declared["preset"] == "quick"
+    assert declared["workers"] == "0"  # the config's W (0: the machine's core count)
     opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
-    context = types.SimpleNamespace(
-        launch_configurations={**declared, "runs_dir": str(tmp_path / "runs")}
-    )
-    started = opaque.kwargs["function"](context)
-    nodes = [a for a in started if type(a).__name__ == "Node"]
-    timers = [a for a in started if type(a).__name__ == "TimerAction"]
-    nodes += [n for t in timers for n in t.kwargs["actions"]]
+    # one worker: the single stack in the root namespace, as the runner starts it
+    nodes = launched(opaque, {**declared, "workers": "1", "runs_dir": str(tmp_path / "runs")})
     assert [n.kwargs["name"] for n in nodes] == [n.name for n in NODES]
+    assert {n.kwargs.get("namespace", "/") for n in nodes} == {"/"}
     (run,) = list((tmp_path / "runs").iterdir())
     config = run / "config.yaml"
     for node in nodes:
