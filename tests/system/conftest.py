@@ -183,9 +183,10 @@ NODE_MODULES = {
 }
 
 
-def params_file(path: Path, node: str, params: dict[str, Any]) -> Path:
-    """Write a ``--params-file`` YAML with one section for ``node``."""
-    path.write_text(yaml.safe_dump({node: {"ros__parameters": params}}))
+def params_file(path: Path, node: str, params: dict[str, Any], key: str | None = None) -> Path:
+    """Write a ``--params-file`` YAML with one section for ``node`` (under ``key``, e.g.
+    ``/**/node`` for a node in a namespace: a plain key applies to the root one only)."""
+    path.write_text(yaml.safe_dump({key or node: {"ros__parameters": params}}))
     return path
 
 
@@ -206,12 +207,17 @@ class Stack:
         self.logs: dict[str, Path] = {}
         self._starts: Counter[str] = Counter()
 
-    def start(self, node: str, **params: Any) -> subprocess.Popen:
-        """Start ``node`` (a key of NODE_MODULES) with ``params`` in its params file."""
-        self._starts[node] += 1
-        tag = f"{node}-{self._starts[node]}"
-        pfile = params_file(self.folder / f"{tag}.yaml", node, params)
+    def start(self, node: str, namespace: str | None = None, **params: Any) -> subprocess.Popen:
+        """Start ``node`` (a key of NODE_MODULES) with ``params`` in its params file, in
+        ``namespace`` if given (``-r __ns:=``; then known as ``<namespace>/<node>``, e.g.
+        ``/worker_1/asv_simulator``, in ``procs`` and ``logs``)."""
+        key = node if namespace is None else f"{namespace}/{node}"
+        self._starts[key] += 1
+        tag = f"{key.strip('/').replace('/', '.')}-{self._starts[key]}"
+        section = None if namespace is None else f"/**/{node}"
+        pfile = params_file(self.folder / f"{tag}.yaml", node, params, section)
         log_path = self.folder / f"{tag}.log"
+        remap = [] if namespace is None else ["-r", f"__ns:={namespace}"]
         with open(log_path, "w") as log:  # the child keeps its own descriptor
             proc = self._ros_process(
                 "-m",
@@ -219,10 +225,11 @@ class Stack:
                 "--ros-args",
                 "--params-file",
                 str(pfile),
+                *remap,
                 stdout=log,
                 stderr=subprocess.STDOUT,
             )
-        self.procs[node], self.logs[node] = proc, log_path
+        self.procs[key], self.logs[key] = proc, log_path
         return proc
 
     def log(self, node: str, tail: int = 3000) -> str:
