@@ -409,3 +409,82 @@ def test_mission__a_stalled_node__is_reported_and_never_hangs(
     status = folder.read_status()
     assert status["status"] == "failed" and status["reason"].startswith("stall"), status
     assert "SIGKILL" in status["nodes"]["asv_simulator"]["exit"]
+
+
+# --- W > 1 workers ---------------------------------------------------------------------------
+def test_mission__in_process__two_workers__consistent_folder_per_worker_files(tmp_path):
+    config = tiny_config(tmp_path, workers=2)
+    runs = tmp_path / "runs"
+    code = mission.main(["--config", str(config), "--runs-dir", str(runs), "--in-process"])
+    assert code == 0
+    folder = only_run(runs)
+    params = read_params_file(folder.config)
+    assert params["asv_mission"]["workers"] == 2
+    assert params["asv_learner"]["workers"] == params["asv_recorder"]["workers"]
+    assert params["asv_learner"]["workers"] == ["/worker_0", "/worker_1"]
+    summary = json.loads(folder.summary.read_text())
+    assert summary["run"]["status"] == "completed" and summary["problems"] == []
+    assert summary["totals"]["episodes"] == EPISODES and summary["totals"]["J_consistent"]
+    files = [str(p.relative_to(folder.episodes)) for p in folder.episode_files()]
+    assert len(files) == EPISODES and all(f.startswith(("worker_0/", "worker_1/")) for f in files)
+    per = summary["workers"]["per_worker"]
+    assert sorted(per) == ["/worker_0", "/worker_1"], per
+    assert sum(w["episodes"] for w in per.values()) == EPISODES
+    for entry in summary["episodes"]:  # real topic names, the worker from them
+        assert entry["messages"] == rosbags_counts(folder.episodes / entry["file"])
+        assert set(entry["messages"]) == {
+            f"{entry['worker']}/{t}"
+            for t in ("vessel_state", "thruster_command", "policy_sensitivity")
+        }
+    (u,) = summary["updates"]
+    assert u["J_consistent"] and len(u["episode_ids"]) == 2
+    assert summary["final_episode"]["evaluation"] is True
+    ckpt = json.loads(folder.checkpoint.read_text())
+    final = ckpt["metadata"]["final_evaluation"]
+    assert (summary["final_episode"]["worker"], summary["final_episode"]["episode"]) == (
+        final["worker"],
+        final["episode"],
+    )
+    assert mission.main(["--config", str(folder.config), "--runs-dir", str(tmp_path / "again"),
+                         "--in-process", "--no-figures"]) == 0  # fmt: skip
+    rerun = json.loads(only_run(tmp_path / "again").checkpoint.read_text())
+    assert rerun["theta"] == ckpt["theta"]  # the config reruns the run: the same theta
+
+
+@pytest.mark.slow
+def test_mission__processes__a_worker_killed_mid_run__the_run_completes_and_names_it(
+    ros, ros_domain_id, tmp_path, cleanup_pids
+):
+    ros_process, ros_context, spin = ros
+    watcher = Node("mission_watcher", context=ros_context)
+    steps: list[int] = []
+    watcher.create_subscription(
+        VesselState, "/worker_1/vessel_state", lambda m: steps.append(m.step), reliable_qos(1000)
+    )
+    spin(watcher)
+    runs = tmp_path / "runs"
+    config = tiny_config(tmp_path, step_cap=60, workers=2, stop_timeout=2.0)
+    doc = yaml.safe_load(config.read_text())
+    doc["asv_learner"]["ros__parameters"]["worker_stall_timeout"] = 3.0
+    config.write_text(yaml.safe_dump(doc))
+    process, log = start_runner(ros_process, config, runs, ros_domain_id)
+    wait_for(lambda: runs.exists() and any(runs.iterdir()), 30, "the run folder")
+    folder = only_run(runs)
+    wait_for(lambda: len(node_pids(folder)) == 6, 90, f"the learner: {log.read_text()}")
+    pids = node_pids(folder)
+    cleanup_pids += pids.values()
+    wait_for(lambda: steps and steps[-1] >= 5, 120, f"worker_1 mid-episode: {log.read_text()}")
+    os.kill(pids["worker_1/asv_simulator"], signal.SIGKILL)
+    assert process.wait(timeout=240) == 0, log.read_text()
+    assert not [p for p in pids.values() if alive(p)]
+    status = folder.read_status()
+    assert status["status"] == "completed", status
+    (lost,) = status["workers_lost"]
+    assert lost["worker"] == "/worker_1" and "SIGKILL" in lost["reason"]
+    assert "SIGKILL" in status["nodes"]["worker_1/asv_simulator"]["exit"]
+    assert "after SIGINT" in status["nodes"]["worker_1/asv_mpc_controller"]["exit"]
+    summary = json.loads(folder.summary.read_text())
+    assert [w["worker"] for w in summary["workers"]["lost"]] == ["/worker_1"]
+    assert summary["totals"]["J_consistent"], summary["updates"]
+    text = log.read_text()
+    assert "worker /worker_1 lost" in text and "run completed" in text
