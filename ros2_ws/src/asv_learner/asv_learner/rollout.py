@@ -68,6 +68,7 @@ class EpisodeOutcome:
     docking_steps: int  # steps in docking mode
     wall_time: float
     episode: Episode | None = field(default=None, repr=False)
+    compute_time: float = 0.0  # s the policy spent solving + sensitivities (ROS-free runs)
 
     @property
     def collided(self) -> bool:
@@ -136,9 +137,11 @@ class _Recorder:
         self.steps: list[tuple[SimState, PolicyOutput, StepResult]] = []
         self.terms = dict.fromkeys(_TERMS, 0.0)
         self.docking_steps = 0
+        self.compute_time = 0.0
 
     def __call__(self, state: SimState, out: PolicyOutput, result: StepResult) -> None:
         self.steps.append((state, out, result))
+        self.compute_time += out.solve_time + out.sensitivity_time
         for name in _TERMS:
             self.terms[name] += float(getattr(result.breakdown, name))
         self.docking_steps += int(result.breakdown.mode == Mode.DOCKING)
@@ -217,6 +220,7 @@ class ClosedLoopRunner:
             docking_steps=recorder.docking_steps,
             wall_time=time.perf_counter() - started,
             episode=recorder.episode() if spec.transitions else None,
+            compute_time=recorder.compute_time,
         )
 
     def run_many(self, specs: Sequence[EpisodeSpec]) -> list[EpisodeOutcome]:
