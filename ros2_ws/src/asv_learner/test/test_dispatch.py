@@ -21,12 +21,13 @@ from asv_learner.dispatch import (
 
 class Pool:
     """Workers as names; ``execute`` squares a job, ``delay`` s per job, and records who
-    ran what; a worker listed in ``fail_on`` raises WorkerLost at that job."""
+    ran what; a worker listed in ``fail_after`` raises WorkerLost at its job after that many
+    it completed."""
 
     def __init__(self, workers: list[str], delay: float = 0.01) -> None:
         self.workers = list(workers)
         self.delay = delay
-        self.fail_on: dict[str, int] = {}
+        self.fail_after: dict[str, int] = {}
         self.ran: list[tuple[str, int]] = []
         self.lock = threading.Lock()
 
@@ -36,9 +37,10 @@ class Pool:
 
     def execute(self, worker: str, index: int, job: int) -> int:
         time.sleep(self.delay)
-        if self.fail_on.get(worker) == index:
-            raise WorkerLost(f"{worker} died at job {index}", details={"partial": index})
         with self.lock:
+            done = sum(1 for w, _ in self.ran if w == worker)
+            if self.fail_after.get(worker) == done:
+                raise WorkerLost(f"{worker} died at job {index}", details={"partial": index})
             self.ran.append((worker, index))
         return job * job
 
@@ -56,17 +58,17 @@ def test_dispatch__results_in_job_order_and_every_worker_takes_jobs():
 
 def test_dispatch__a_lost_workers_job_runs_again_elsewhere_once():
     pool = Pool(["a", "b"])
-    pool.fail_on = {"b": 3}
+    pool.fail_after = {"b": 1}  # b completes one job and dies in its second
     report: DispatchReport[str] = DispatchReport()
     jobs = list(range(10))
     out = dispatch(jobs, pool.execute, pool.available, no_worker_timeout=5.0, report=report)
     assert out == [j * j for j in jobs]
     counts = Counter(i for _, i in pool.ran)
     assert counts == Counter(jobs)  # nothing lost, nothing duplicated
-    assert report.lost == [("b", 3, "b died at job 3")]
-    assert report.ran_on[3] == "a"
-    # b takes no job after it was lost (jobs are taken in order)
-    assert all(i < 3 for w, i in pool.ran if w == "b")
+    ((worker, cut, why),) = report.lost
+    assert worker == "b" and why == f"b died at job {cut}"
+    assert report.ran_on[cut] == "a"  # run again by the other worker
+    assert [w for w, _ in pool.ran].count("b") == 1  # b took no job after it was lost
 
 
 def test_dispatch__a_worker_that_joins_mid_run_takes_the_next_jobs():
@@ -91,7 +93,7 @@ def test_dispatch__a_worker_that_joins_mid_run_takes_the_next_jobs():
 
 def test_dispatch__no_worker_left__raises_naming_the_lost_ones():
     pool = Pool(["a"])
-    pool.fail_on = {"a": 0}
+    pool.fail_after = {"a": 0}
     started = time.monotonic()
     with pytest.raises(NoWorkerLeft, match=r"no worker for 0.3 s \(lost: a \(a died at job 0\)\)"):
         dispatch([1, 2], pool.execute, pool.available, no_worker_timeout=0.3)
