@@ -137,6 +137,7 @@ def main() -> int:
     spin = threading.Thread(target=executor.spin, daemon=True)
     spin.start()
     rows: list[dict] = []
+    ros_cpu: list[float] = []  # this process (learner + probe) during the ROS batches
     try:
         learner._wait_for_peers()
         runner = ClosedLoopRunner(RolloutSetup(scenario_file=str(scenario) if scenario else None))
@@ -156,9 +157,10 @@ def main() -> int:
                         "J": out.cost,
                     }
                 )
-            started = time.perf_counter()
+            started, cpu = time.perf_counter(), time.process_time()
             outs = learner.run_many(specs)
             batch_wall = time.perf_counter() - started
+            ros_cpu.append(time.process_time() - cpu)
             ran_on = {r["tag"]: r["worker"] for r in learner._update_records[-len(specs) :]}
             for f, out in zip(free, outs, strict=True):
                 ns = ran_on[out.spec.tag]
@@ -208,6 +210,10 @@ def main() -> int:
                 sides["controller"].append((t - state) * 1e-9)
                 sides["simulator"].append((following - t) * 1e-9)
     split = {k: float(np.mean(v)) * 1e3 for k, v in sides.items() if v}
+    # messages this process took in during the ROS batches: a state and a policy output per
+    # step, once for the learner and once for the probe
+    ros_steps = sum(r["ros_K"] for r in rows)
+    per_message_us = sum(ros_cpu) / (4 * ros_steps) * 1e6
     steps = sum(r["K"] for r in rows)
     total_free = sum(r["wall"] for r in rows) / steps
     free_compute = sum(r["compute"] for r in rows) / steps
@@ -220,6 +226,10 @@ def main() -> int:
         f"; through the nodes {total_ros * 1e3:.2f} ms/step (controller's solve + sensitivity "
         f"{ros_compute * 1e3:.2f}, rest {(total_ros - ros_compute) * 1e3:.2f}): ratio "
         f"{total_ros / total_free:.3f}; per worker {per_step_compute}; load {os.getloadavg()}"
+    )
+    print(
+        f"learner + probe process: {sum(ros_cpu):.2f} s CPU for {4 * ros_steps} messages taken "
+        f"in: {per_message_us:.0f} us per message"
     )
     print(
         "through the nodes, ms per step between publish times: controller side (state "
@@ -237,6 +247,7 @@ def main() -> int:
                     "ros_ms_per_step": total_ros * 1e3,
                     "free_compute_ms_per_step": free_compute * 1e3,
                     "ros_sides_ms_per_step": split,
+                    "receiver_cpu_us_per_message": per_message_us,
                     "controller_compute_median": per_step_compute,
                     "load": os.getloadavg(),
                 },

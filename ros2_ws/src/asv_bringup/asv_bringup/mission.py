@@ -51,7 +51,13 @@ from asv_bringup.presets import (
     resolve,
     write_params_file,
 )
-from asv_bringup.process_group import ProcessGroup, claim_domain_id, log_tail, ros_environment
+from asv_bringup.process_group import (
+    DISCOVERY_RANGES,
+    ProcessGroup,
+    claim_domain_id,
+    log_tail,
+    ros_environment,
+)
 from asv_bringup.run_folder import RunFolder, create_run_folder, utc_now
 from asv_learner.learner_node_config import LearnerNodeConfig
 from asv_sim.config_io import ConfigError, from_mapping
@@ -100,6 +106,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     parser.add_argument(
         "--domain-id", type=int, help="ROS_DOMAIN_ID to use (default: a free one is claimed)"
+    )
+    parser.add_argument(
+        "--discovery-range",
+        choices=DISCOVERY_RANGES,
+        default="LOCALHOST",
+        help="ROS_AUTOMATIC_DISCOVERY_RANGE of the runner and its nodes (default LOCALHOST; "
+        "SUBNET for workers on other hosts, see README 'Workers')",
     )
     parser.add_argument("--stall-timeout", type=float, help="s without progress before stopping")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -210,8 +223,8 @@ class Outcome:
     details: list[str] = field(default_factory=list)
 
 
-def _ros_env_for_this_process(folder: RunFolder, domain_id: int) -> None:
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+def _ros_env_for_this_process(folder: RunFolder, domain_id: int, discovery: str) -> None:
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
     os.environ.setdefault("ROS_LOG_DIR", str(folder.ros_logs))
 
@@ -335,9 +348,15 @@ def worker_process_name(spec: NodeSpec, namespace: str) -> str:
 class ProcessMission:
     """The nodes as separate OS processes."""
 
-    def __init__(self, folder: RunFolder, resolved: ResolvedConfig, domain_id: int) -> None:
+    def __init__(
+        self,
+        folder: RunFolder,
+        resolved: ResolvedConfig,
+        domain_id: int,
+        discovery_range: str = "LOCALHOST",
+    ) -> None:
         self.folder, self.resolved, self.domain_id = folder, resolved, domain_id
-        env = ros_environment(domain_id, folder.ros_logs, os.environ)
+        env = ros_environment(domain_id, folder.ros_logs, os.environ, discovery_range)
         self.group = ProcessGroup(env, folder.logs, resolved.mission.stop_timeout)
         self.namespaces = resolved.mission.namespaces
         self.lost: dict[str, str] = {}  # worker namespace -> why
@@ -523,7 +542,7 @@ def execute(
     args: argparse.Namespace, folder: RunFolder, resolved: ResolvedConfig, domain_id: int
 ) -> tuple[Outcome, dict[str, Any]]:
     """Start the nodes, supervise them, stop them; the outcome and the nodes' exits."""
-    _ros_env_for_this_process(folder, domain_id)
+    _ros_env_for_this_process(folder, domain_id, args.discovery_range)
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -548,7 +567,7 @@ def execute(
         if args.in_process:
             mission = InProcessMission(context, resolved.mission.namespaces)
         else:
-            mission = ProcessMission(folder, resolved, domain_id)
+            mission = ProcessMission(folder, resolved, domain_id, args.discovery_range)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(monitor)
             spin_thread, _ = _spin_in_thread(executor)
@@ -589,6 +608,7 @@ def run(args: argparse.Namespace) -> int:
             mode=mode,
             workers=list(resolved.mission.namespaces),
             domain_id=domain_id,
+            discovery_range=args.discovery_range,
             command=[sys.executable, "-m", "asv_bringup.mission", *sys.argv[1:]],
             started_utc=utc_now(),
             software=software_versions(),

@@ -82,10 +82,18 @@ def exit_with_parent(sig: signal.Signals = signal.SIGTERM) -> Callable[[], None]
     return preexec
 
 
-def ros_environment(domain_id: int, log_dir: Path, base: Mapping[str, str]) -> dict[str, str]:
-    """The environment of a process that starts rclpy: loopback discovery, its domain, logs."""
+DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT")
+
+
+def ros_environment(
+    domain_id: int, log_dir: Path, base: Mapping[str, str], discovery_range: str = "LOCALHOST"
+) -> dict[str, str]:
+    """The environment of a process that starts rclpy: loopback discovery (or the range
+    asked for: a multi-host run's ``SUBNET``), its domain, logs."""
+    if discovery_range not in DISCOVERY_RANGES:
+        raise ValueError(f"discovery range must be one of {DISCOVERY_RANGES}")
     env = dict(base)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery_range
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_LOG_DIR"] = str(log_dir)
     env["PYTHONUNBUFFERED"] = "1"
@@ -192,6 +200,7 @@ class ProcessGroup:
 
 
 __all__ = [
+    "DISCOVERY_RANGES",
     "Child",
     "ProcessGroup",
     "claim_domain_id",

@@ -93,6 +93,11 @@ def test_ros_environment__localhost_domain_and_log_dir(tmp_path):
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert env["ROS_DOMAIN_ID"] == "42" and env["ROS_LOG_DIR"] == str(tmp_path)
     assert env["KEEP"] == "1"
+    # only when asked for (a multi-host run, README "Workers"; never used by the tests)
+    wide = ros_environment(42, tmp_path, {}, discovery_range="SUBNET")
+    assert wide["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    with pytest.raises(ValueError, match="discovery range"):
+        ros_environment(42, tmp_path, {}, discovery_range="EVERYWHERE")
 
 
 def test_claim_domain_id__two_claims_differ_and_release():

@@ -312,24 +312,28 @@ def test_mission__processes__completes_and_leaves_no_process(
     assert "run completed" in text and "wall time" in text and str(folder.path) in text
 
 
-def _run_until_first_states(ros, ros_domain_id, tmp_path, cleanup_pids, *extra):
-    """Start a runner (long episodes) and return once a watcher in this process has seen
-    episode 1 reach step 5 (on the runner's ROS domain)."""
+def _run_until_first_states(
+    ros, ros_domain_id, tmp_path, cleanup_pids, *extra, config=None, topic="vessel_state", nodes=4
+):
+    """Start a runner (long episodes, or ``config``) and return once a watcher in this process
+    has seen an episode on ``topic`` reach step 5, with the episode still running (on the
+    runner's ROS domain; ``nodes``: how many node processes the run starts)."""
     ros_process, ros_context, spin = ros
     watcher = Node("mission_watcher", context=ros_context)
     steps: list[int] = []
     watcher.create_subscription(
-        VesselState, "vessel_state", lambda m: steps.append(m.step), reliable_qos(1000)
+        VesselState, topic, lambda m: steps.append(m.step), reliable_qos(1000)
     )
     spin(watcher)
     runs = tmp_path / "runs"
-    config = tiny_config(tmp_path, step_cap=400, updates=2, stop_timeout=2.0)
+    if config is None:
+        config = tiny_config(tmp_path, step_cap=400, updates=2, stop_timeout=2.0)
     process, log = start_runner(ros_process, config, runs, ros_domain_id, *extra)
     wait_for(lambda: runs.exists() and any(runs.iterdir()), 30, "the run folder")
     folder = only_run(runs)
-    wait_for(lambda: len(node_pids(folder)) == 4, 90, f"the learner: {log.read_text()}")
+    wait_for(lambda: len(node_pids(folder)) == nodes, 90, f"the learner: {log.read_text()}")
     cleanup_pids += node_pids(folder).values()
-    wait_for(lambda: steps and max(steps) >= 5, 90, f"steps of episode 1: {log.read_text()}")
+    wait_for(lambda: steps and steps[-1] >= 5, 120, f"steps on {topic}: {log.read_text()}")
     return process, log, folder
 
 
@@ -455,25 +459,15 @@ def test_mission__in_process__two_workers__consistent_folder_per_worker_files(tm
 def test_mission__processes__a_worker_killed_mid_run__the_run_completes_and_names_it(
     ros, ros_domain_id, tmp_path, cleanup_pids
 ):
-    ros_process, ros_context, spin = ros
-    watcher = Node("mission_watcher", context=ros_context)
-    steps: list[int] = []
-    watcher.create_subscription(
-        VesselState, "/worker_1/vessel_state", lambda m: steps.append(m.step), reliable_qos(1000)
-    )
-    spin(watcher)
-    runs = tmp_path / "runs"
     config = tiny_config(tmp_path, step_cap=60, workers=2, stop_timeout=2.0)
     doc = yaml.safe_load(config.read_text())
     doc["asv_learner"]["ros__parameters"]["worker_stall_timeout"] = 3.0
     config.write_text(yaml.safe_dump(doc))
-    process, log = start_runner(ros_process, config, runs, ros_domain_id)
-    wait_for(lambda: runs.exists() and any(runs.iterdir()), 30, "the run folder")
-    folder = only_run(runs)
-    wait_for(lambda: len(node_pids(folder)) == 6, 90, f"the learner: {log.read_text()}")
+    process, log, folder = _run_until_first_states(
+        ros, ros_domain_id, tmp_path, cleanup_pids,
+        config=config, topic="/worker_1/vessel_state", nodes=6,
+    )  # fmt: skip
     pids = node_pids(folder)
-    cleanup_pids += pids.values()
-    wait_for(lambda: steps and steps[-1] >= 5, 120, f"worker_1 mid-episode: {log.read_text()}")
     os.kill(pids["worker_1/asv_simulator"], signal.SIGKILL)
     assert process.wait(timeout=240) == 0, log.read_text()
     assert not [p for p in pids.values() if alive(p)]
