@@ -16,27 +16,23 @@ step.
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import numpy as np
+import yaml
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import threading  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
-import yaml  # noqa: E402
-
-from asv_bringup.process_group import ProcessGroup, claim_domain_id, ros_environment  # noqa: E402
-from asv_learner.experiment import evaluation_seeds  # noqa: E402
-from asv_learner.rollout import ClosedLoopRunner, EpisodeSpec, RolloutSetup  # noqa: E402
-from asv_mpc_controller.theta import THETA_0  # noqa: E402
-from asv_sim.workers import join_name, mission_namespaces  # noqa: E402
+from asv_bringup.process_group import ProcessGroup, claim_domain_id, ros_environment
+from asv_learner.experiment import evaluation_seeds
+from asv_learner.rollout import ClosedLoopRunner, EpisodeSpec, RolloutSetup
+from asv_mpc_controller.theta import THETA_0
+from asv_sim.workers import join_name, mission_namespaces
 
 
 def _median(values: list[float]) -> float:

@@ -54,7 +54,7 @@ class Watcher(Node):
             for ns in WORKERS
         ]
 
-    def _keep(self, ns: str):  # noqa: ANN202
+    def _keep(self, ns: str):
         def callback(msg: VesselState) -> None:
             with self.lock:
                 self.states[ns].append((msg.episode, msg.step, msg.done))
@@ -84,13 +84,13 @@ class Watcher(Node):
         return last is not None and last[1] >= min_step and not last[2]
 
 
-def start_workers(stack, scenario: str) -> None:  # noqa: ANN001
+def start_workers(stack, scenario: str) -> None:
     for ns in WORKERS:
         stack.start("asv_simulator", namespace=ns, scenario_file=scenario, resend_period=0.0)
         stack.start("asv_mpc_controller", namespace=ns, scenario_file=scenario)
 
 
-def finish(stack, node: str = "asv_learner") -> int:  # noqa: ANN001
+def finish(stack, node: str = "asv_learner") -> int:
     try:
         return stack.procs[node].wait(timeout=RUN_TIMEOUT)
     except subprocess.TimeoutExpired:
@@ -109,7 +109,7 @@ def recorded_file(run_dir: Path, worker: str, episode: int) -> Path:
     return run_dir / found[0]
 
 
-def relative_error(a, b) -> float:  # noqa: ANN001
+def relative_error(a, b) -> float:
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300)))
 
