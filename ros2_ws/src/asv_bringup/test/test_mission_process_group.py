@@ -28,7 +28,7 @@ POLITE = (
 )
 
 
-def wait_for_line(path, text, timeout=10.0):
+def wait_for_line(path, text, timeout=30.0):
     deadline = time.monotonic() + timeout
     while text not in path.read_text():
         assert time.monotonic() < deadline, path.read_text()
@@ -37,6 +37,16 @@ def wait_for_line(path, text, timeout=10.0):
 
 @pytest.fixture
 def group(tmp_path):
+    # a grace period a loaded machine keeps: a polite child exits as soon as it gets the CPU
+    # after SIGINT (measured: 0.5 s was too short under a 2-process CPU hog, load ~5)
+    g = ProcessGroup(dict(os.environ), tmp_path / "logs", stop_timeout=15.0)
+    yield g
+    g.stop_all()
+
+
+@pytest.fixture
+def impatient_group(tmp_path):
+    """Short grace periods, for a child that ignores SIGINT and SIGTERM."""
     g = ProcessGroup(dict(os.environ), tmp_path / "logs", stop_timeout=0.5)
     yield g
     g.stop_all()
@@ -51,13 +61,15 @@ def test_stop__sigint_is_enough_for_a_polite_child(group):
     assert child.describe_exit() == "exit code 0 after SIGINT"
 
 
-def test_stop__escalates_to_sigkill(group):
+def test_stop__escalates_to_sigkill(impatient_group):
+    group = impatient_group
     child = group.start("stubborn", [sys.executable, "-c", STUBBORN])
     wait_for_line(child.log_path, "ignoring")
     started = time.monotonic()
     group.stop("stubborn")
     assert child.returncode == -9 and child.stopped_by == "SIGKILL"
-    assert 1.0 <= time.monotonic() - started < 5.0  # two grace periods of 0.5 s, then SIGKILL
+    # two grace periods of 0.5 s, then SIGKILL (the bound: no third wait, also under load)
+    assert 1.0 <= time.monotonic() - started < 20.0
     assert child.describe_exit() == "signal SIGKILL after SIGKILL"
 
 

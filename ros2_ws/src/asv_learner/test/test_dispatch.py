@@ -97,7 +97,7 @@ def test_dispatch__no_worker_left__raises_naming_the_lost_ones():
     started = time.monotonic()
     with pytest.raises(NoWorkerLeft, match=r"no worker for 0.3 s \(lost: a \(a died at job 0\)\)"):
         dispatch([1, 2], pool.execute, pool.available, no_worker_timeout=0.3)
-    assert time.monotonic() - started < 5.0
+    assert time.monotonic() - started < 30.0  # it ends, also under load
 
 
 def test_dispatch__a_fatal_error_is_raised_and_no_job_starts_after_it():

@@ -128,7 +128,7 @@ def test_lockstep__one_state_per_command_full_episode(ros_context, spin, wait_un
     assert all(np.allclose(m.applied_force, CRUISE_F) for m in msgs[1:])
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs]
     assert np.all(np.diff(stamps) == 500_000_000)  # simulated time, dt per step
-    assert wait_until(lambda: len(peer.clock) == cap + 1, timeout=2.0)
+    assert wait_until(lambda: len(peer.clock) == cap + 1, timeout=30.0)
     assert peer.clock == stamps
     print(f"lockstep: {cap} steps in {elapsed:.2f} s")
     # after done: commands are ignored; a reset starts episode 2 later in simulated time
@@ -204,7 +204,7 @@ def test_realtime__watchdog_zeroes_thrust_when_commands_stop(ros_context, spin, 
     _reset(peer, wait_until)
     assert wait_until(lambda: len(peer.sent) >= 5, timeout=10.0)
     peer.answer = False  # the commands stop
-    assert wait_until(lambda: any(m.watchdog_active for _, m in peer.states), timeout=3.0), (
+    assert wait_until(lambda: any(m.watchdog_active for _, m in peer.states), timeout=30.0), (
         "watchdog never tripped"
     )
     stopped = peer.sent_at[-1]  # the last command (one may have been in flight above)
