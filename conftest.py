@@ -34,8 +34,9 @@ Fixtures (use them; do not call ``rclpy.init()`` on the global context in tests)
     ``ros_process(*args, **popen_kwargs) -> Popen``: starts ``[sys.executable, *args]`` (e.g.
     ``ros_process("-m", "asv_sim.simulator_node")``) with ``subprocess_env()``; after the test
     it is stopped by its PID (SIGINT, then SIGTERM, then SIGKILL). It gets SIGTERM if this
-    pytest process dies (``asv_bringup.process_group.exit_with_parent``): a killed test run
-    leaves no node behind.
+    pytest process dies, and the default SIGINT and SIGTERM actions whatever this process
+    ignores (``asv_bringup.process_group.node_preexec``): a killed test run leaves no node
+    behind.
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ from typing import IO, Any
 
 import pytest
 
-from asv_bringup.process_group import claim_domain_id, exit_with_parent
+from asv_bringup.process_group import claim_domain_id, node_preexec
 
 REPO_ROOT = Path(__file__).resolve().parent
 
@@ -174,7 +175,7 @@ def ros_process(
 
     def start(*args: str, **popen_kwargs: Any) -> subprocess.Popen[Any]:
         popen_kwargs.setdefault("env", subprocess_env())
-        popen_kwargs.setdefault("preexec_fn", exit_with_parent())
+        popen_kwargs.setdefault("preexec_fn", node_preexec())
         process = subprocess.Popen([sys.executable, *args], **popen_kwargs)
         processes.append(process)
         return process

@@ -82,6 +82,29 @@ def exit_with_parent(sig: signal.Signals = signal.SIGTERM) -> Callable[[], None]
     return preexec
 
 
+SIG_DFL = 0  # <signal.h>: the default action
+
+
+def node_preexec() -> Callable[[], None] | None:
+    """The ``preexec_fn`` of a node process: SIGINT and SIGTERM back to their default action
+    (a runner started with SIGINT ignored — ``nohup``, ``cmd &`` in a script — would pass
+    that on, and a Python child then never sees the SIGINT that stops it), then
+    ``exit_with_parent``."""
+    on_parent_death = exit_with_parent()
+    if on_parent_death is None:
+        return None
+    libc_signal = ctypes.CDLL(None, use_errno=True).signal  # looked up here, not in the child
+    libc_signal.restype = ctypes.c_void_p
+    libc_signal.argtypes = (ctypes.c_int, ctypes.c_void_p)
+
+    def preexec() -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            libc_signal(int(sig), SIG_DFL)
+        on_parent_death()
+
+    return preexec
+
+
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT")
 
 
@@ -158,7 +181,7 @@ class ProcessGroup:
                 env=self.env,
                 cwd=cwd,
                 start_new_session=True,
-                preexec_fn=exit_with_parent(),
+                preexec_fn=node_preexec(),
             )
         child = Child(name, list(argv), log_path, process)
         self.children[name] = child
@@ -206,5 +229,6 @@ __all__ = [
     "claim_domain_id",
     "exit_with_parent",
     "log_tail",
+    "node_preexec",
     "ros_environment",
 ]

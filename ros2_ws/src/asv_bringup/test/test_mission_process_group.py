@@ -38,7 +38,7 @@ def wait_for_line(path, text, timeout=30.0):
 @pytest.fixture
 def group(tmp_path):
     # a grace period a loaded machine keeps: a polite child exits as soon as it gets the CPU
-    # after SIGINT (measured: 0.5 s was too short under a 2-process CPU hog, load ~5)
+    # after SIGINT, so the margin costs nothing when all is well
     g = ProcessGroup(dict(os.environ), tmp_path / "logs", stop_timeout=15.0)
     yield g
     g.stop_all()
@@ -85,6 +85,35 @@ def test_exited__reports_only_unexpected_exits(group):
     assert group.running() == []
     with pytest.raises(ValueError):
         group.start("quick", [sys.executable, "-c", "pass"])
+
+
+IGNORING_RUNNER = """
+import os, signal, sys
+from pathlib import Path
+from asv_bringup.process_group import ProcessGroup
+signal.signal(signal.SIGINT, signal.SIG_IGN)  # as under nohup or `runner &` in a script
+group = ProcessGroup(dict(os.environ), Path(sys.argv[1]), stop_timeout=15.0)
+child = group.start("polite", [sys.executable, "-c", sys.argv[2]])
+while "ready" not in child.log_path.read_text():
+    pass
+group.stop("polite")
+print(child.stopped_by, child.returncode, flush=True)
+"""
+
+
+def test_stop__sigint_works_when_the_runner_ignores_it(tmp_path):
+    """A runner that inherited SIGINT ignored (nohup, a background job of a script) does not
+    pass that on: its children stop on SIGINT (measured: before, they ignored it too and were
+    escalated to SIGKILL)."""
+    out = subprocess.run(
+        [sys.executable, "-c", IGNORING_RUNNER, str(tmp_path / "logs"), POLITE],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
+    assert out.stdout.split() == ["SIGINT", "0"], out.stdout + out.stderr
+    assert "bye" in (tmp_path / "logs" / "polite.log").read_text()
 
 
 def test_children_run_in_their_own_session(group):
