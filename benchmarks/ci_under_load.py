@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -70,6 +71,8 @@ def one_run(index: int, workdir: Path, hog_limit: float, timeout: float) -> dict
                 stderr=subprocess.STDOUT,
                 timeout=timeout,
                 check=False,
+                # as a CI job runs: this script may run in the background (SIGINT ignored)
+                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
             )
         rc = proc.returncode
     except subprocess.TimeoutExpired:
