@@ -73,6 +73,7 @@ from asv_learner.worker_client import Stopped as _Stopped
 from asv_mpc_controller.theta import THETA
 from asv_msgs.msg import LearningUpdate
 from asv_sim.config_io import ConfigError, to_mapping
+from asv_sim.node_signals import sigint_stops_through_rclpy
 from asv_sim.qos import reliable_qos
 from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
 from asv_sim.workers import find_workers, join_name, normalize_namespace, split_name
@@ -632,6 +633,7 @@ class LearnerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the learner; 0 when the run completed or was stopped by SIGINT/SIGTERM."""
+    sigint_stops_through_rclpy()  # before init: rclpy's handler chains to it
     rclpy.init(args=args)
     node: LearnerNode | None = None
     executor = SingleThreadedExecutor()

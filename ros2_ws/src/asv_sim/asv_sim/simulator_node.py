@@ -35,6 +35,7 @@ from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
 from asv_sim.config_io import ConfigError
 from asv_sim.delivery import CurrentPublisher
+from asv_sim.node_signals import sigint_stops_through_rclpy
 from asv_sim.qos import reliable_qos
 from asv_sim.repeats import same_message
 from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
@@ -276,6 +277,7 @@ class SimulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    sigint_stops_through_rclpy()  # before init: rclpy's handler chains to it
     rclpy.init(args=args)
     node = None
     try:
