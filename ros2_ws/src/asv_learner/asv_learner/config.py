@@ -1,8 +1,9 @@
 """Learner configuration: one frozen dataclass whose defaults are the project's defaults.
 
 Defaults follow the paper where it gives a value (m = 10 episodes per update, 13 updates,
-gamma = 1) and SPEC section 5 otherwise. Presets (e.g. ``quick``) are stored as overrides of
-these defaults, never as a second copy of them. ``from_dict``/``from_yaml`` reject unknown
+gamma = 1) and SPEC section 5 otherwise. Presets (``quick``, ``paper``) are the mission
+runner's YAML files (``asv_bringup/config/presets``), the one preset system of the stack; they
+state only what differs from these defaults. ``from_dict``/``from_yaml`` reject unknown
 keys and bad values with a :class:`ConfigError` whose message starts with the field name.
 """
 
@@ -107,9 +108,9 @@ class LearnerConfig:
         return cls(**kwargs)
 
     @classmethod
-    def from_yaml(cls, path: str | Path, *, preset: str | None = None) -> LearnerConfig:
-        """Load a YAML mapping of fields over a preset: the file's ``preset`` key if it has
-        one, else the ``preset`` argument, else the defaults."""
+    def from_yaml(cls, path: str | Path) -> LearnerConfig:
+        """Load a YAML mapping of fields over the defaults. Presets are the mission runner's
+        (``asv_bringup/config/presets/*.yaml``), one preset system for the whole stack."""
         try:
             text = Path(path).read_text(encoding="utf-8")
         except OSError as exc:
@@ -121,21 +122,15 @@ class LearnerConfig:
         data = {} if data is None else data
         if not isinstance(data, Mapping):
             raise ConfigError(f"{path}: expected a mapping at the top level")
-        data = dict(data)
-        name = data.pop("preset", preset)
+        if "preset" in data:
+            raise ConfigError(
+                f"preset: a learner YAML holds fields only; presets are the mission runner's "
+                f"(./asv mission --preset NAME) (in {path})"
+            )
         try:
-            base = {} if name is None else dict(_preset_overrides(name))
-            base.update(data)
-            return cls.from_dict(base)
+            return cls.from_dict(dict(data))
         except ConfigError as exc:
             raise ConfigError(f"{exc} (in {path})") from None
-
-    @classmethod
-    def preset(cls, name: str, **overrides: Any) -> LearnerConfig:
-        """A named preset (``paper`` = the defaults, ``quick`` = tests and the demo)."""
-        data = dict(_preset_overrides(name))
-        data.update(overrides)
-        return cls.from_dict(data)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain (YAML/JSON-friendly) mapping that ``from_dict`` reads back."""
@@ -156,19 +151,6 @@ class LearnerConfig:
             raise ValueError("input_range: every entry must be finite and >= 0")
         factor = self.exploration_std_fraction * self.exploration_decay ** int(update_index)
         return [factor * r for r in ranges]
-
-
-#: Presets as overrides of the defaults (the defaults are the ``paper`` preset).
-PRESETS: dict[str, Mapping[str, Any]] = {
-    "paper": {},
-    "quick": {"episodes_per_update": 2, "updates": 2, "trust_region": 1.0},
-}
-
-
-def _preset_overrides(name: object) -> Mapping[str, Any]:
-    if name not in PRESETS:
-        raise ConfigError(f"preset: unknown preset {name!r} (known: {', '.join(PRESETS)})")
-    return PRESETS[name]  # type: ignore[index]
 
 
 def _coerce(name: str, value: Any, f: dataclasses.Field[Any]) -> Any:
@@ -319,7 +301,6 @@ def default_config() -> LearnerConfig:
 __all__ = [
     "CONTROLLER_THETA_LOWER",
     "CONTROLLER_THETA_UPPER",
-    "PRESETS",
     "STATE_NAMES",
     "THETA_NAMES",
     "ConfigError",

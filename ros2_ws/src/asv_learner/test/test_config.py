@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from asv_learner.config import PRESETS, THETA_NAMES, ConfigError, LearnerConfig
+from asv_learner.config import THETA_NAMES, ConfigError, LearnerConfig
 from asv_learner.lstd import Averaging
 from asv_mpc_controller.theta import THETA, THETA_LOWER, THETA_UPPER
 
@@ -117,15 +117,13 @@ def test_round_trip__to_dict_from_dict() -> None:
     assert LearnerConfig.from_dict(c.to_dict()) == c
 
 
-def test_from_yaml__file_preset_and_errors(tmp_path: Path) -> None:
+def test_from_yaml__fields_over_the_defaults_and_errors(tmp_path: Path) -> None:
     good = tmp_path / "learner.yaml"
     upper = [float(v) for v in THETA_UPPER[:-1]] + [0.9]
-    good.write_text(
-        yaml.safe_dump({"preset": "quick", "learning_rate": 0.02, "theta_upper": upper})
-    )
+    good.write_text(yaml.safe_dump({"learning_rate": 0.02, "theta_upper": upper}))
     c = LearnerConfig.from_yaml(good)
     assert c.learning_rate == 0.02
-    assert c.episodes_per_update == PRESETS["quick"]["episodes_per_update"]
+    assert c.episodes_per_update == LearnerConfig().episodes_per_update
     assert c.theta_upper[-1] == 0.9
     bad = tmp_path / "bad.yaml"
     bad.write_text("gamma: 2.0\n")
@@ -137,16 +135,14 @@ def test_from_yaml__file_preset_and_errors(tmp_path: Path) -> None:
         LearnerConfig.from_yaml(broken)
     with pytest.raises(ConfigError, match="cannot read"):
         LearnerConfig.from_yaml(tmp_path / "missing.yaml")
-    assert LearnerConfig.from_yaml(tmp_path / "learner.yaml", preset="paper").updates == 2
 
 
-def test_presets__are_overrides_of_the_defaults() -> None:
-    assert LearnerConfig.preset("paper") == LearnerConfig()
-    quick = LearnerConfig.preset("quick", learning_rate=0.5)
-    assert quick.learning_rate == 0.5
-    assert quick.episodes_per_update < LearnerConfig().episodes_per_update
-    with pytest.raises(ConfigError, match="^preset: unknown"):
-        LearnerConfig.preset("fast")
+def test_from_yaml__a_preset_key_is_refused_with_where_presets_live(tmp_path: Path) -> None:
+    # one preset system (the mission runner's YAML presets); the core has none of its own
+    path = tmp_path / "learner.yaml"
+    path.write_text(yaml.safe_dump({"preset": "quick", "learning_rate": 0.02}))
+    with pytest.raises(ConfigError, match=r"^preset: .*--preset NAME.*learner.yaml"):
+        LearnerConfig.from_yaml(path)
 
 
 def test_exploration_std__fraction_of_range_decaying() -> None:
