@@ -249,6 +249,22 @@ def test_samples_set_every_field(name):
     assert set(leaf_fields(SAMPLES[name]())) - differs_from_default == set()
 
 
+def test_policy_enums_are_the_messages_constants():
+    """The controller publishes int(SolveStatus) and int(CommandSource): same names, same values."""
+    from asv_mpc_controller.policy import CommandSource, SolveStatus
+    from asv_msgs.msg import PolicySensitivity, ThrusterCommand
+
+    def constants(msg_type, prefix):
+        return {
+            k[len(prefix) :]: getattr(msg_type, k)
+            for k in dir(msg_type)
+            if k.startswith(prefix) and isinstance(getattr(msg_type, k), int)
+        }
+
+    assert constants(PolicySensitivity, "STATUS_") == {s.name: s.value for s in SolveStatus}
+    assert constants(ThrusterCommand, "SOURCE_") == {s.name: s.value for s in CommandSource}
+
+
 @pytest.mark.parametrize("name", SAMPLES)
 def test_serialization_round_trip(name):
     from rclpy.serialization import deserialize_message, serialize_message

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from asv_mpc_controller.policy import SOURCE_MPC, MpcPolicy, PolicyOutput
+from asv_mpc_controller.policy import CommandSource, MpcPolicy, PolicyOutput
 from asv_sim.simulator import SimState, Simulator, StepResult
 
 #: Called with (state s_k, the policy output at s_k, the step's result) after every step.
@@ -79,7 +79,7 @@ def run_episode(
         iters.append(out.iterations)
         fast += int(out.solver_message.endswith("(interior_point)"))
         failures += int(out.status != 0)
-        fallbacks += int(out.source != SOURCE_MPC)
+        fallbacks += int(out.source != CommandSource.MPC)
         result = sim.step(out.force, out.alpha)
         if observer is not None:
             observer(state, out, result)

@@ -28,7 +28,7 @@ from rclpy.parameter import Parameter
 
 from asv_mpc_controller.controller_config import ControllerConfig
 from asv_mpc_controller.mpc_config import load_mpc_config
-from asv_mpc_controller.policy import MpcPolicy, PolicyOutput
+from asv_mpc_controller.policy import MpcPolicy, PolicyOutput, SolveStatus
 from asv_mpc_controller.theta import (
     THETA,
     THETA_0,
@@ -208,11 +208,11 @@ class MpcControllerNode(Node):
             return
         out = self.policy.act(state)
         self.stats["answered"] += 1
-        if out.status != 0:
+        if out.status != SolveStatus.SUCCESS:
             self.stats["solver_failures"] += 1
             self.get_logger().warning(
                 f"solver failure at episode {msg.episode} step {msg.step}: {out.solver_message}"
-                f" -> command source {out.source}",
+                f" -> command source {out.source.name}",
                 throttle_duration_sec=1.0,
             )
         self._publish(msg, out)

@@ -8,6 +8,7 @@ reports its status, iterations and times.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 
@@ -19,20 +20,44 @@ from asv_mpc_controller.theta import THETA_0, validate_theta
 from asv_sim.scenario import Scenario
 from asv_sim.vessel import VesselConfig
 
-SOURCE_MPC, SOURCE_SHIFTED_PLAN, SOURCE_ZERO_THRUST = 0, 1, 2
-STATUS_SUCCESS, STATUS_NOT_CONVERGED, STATUS_NAN, STATUS_EXCEPTION = 0, 1, 2, 3
+
+class CommandSource(IntEnum):
+    """Where a command came from (the values of ThrusterCommand.SOURCE_*)."""
+
+    MPC = 0
+    SHIFTED_PLAN = 1  # the last successful plan, shifted one stage per failed step
+    ZERO_THRUST = 2
+
+
+class SolveStatus(IntEnum):
+    """The MPC solve's outcome (the values of PolicySensitivity.STATUS_*)."""
+
+    SUCCESS = 0
+    NOT_CONVERGED = 1  # an iterate, not optimal (or a forced failure of a fault drill)
+    NAN = 2  # the iterate has NaN/inf
+    EXCEPTION = 3  # the solver raised (an evaluation error): no iterate at all
+
+    @classmethod
+    def of(cls, solution: MpcSolution, forced: bool = False) -> SolveStatus:
+        if solution.success:
+            return cls.SUCCESS
+        if solution.raised:
+            return cls.EXCEPTION
+        if not forced and not solution.finite:
+            return cls.NAN
+        return cls.NOT_CONVERGED
 
 
 @dataclass
 class PolicyOutput:
     force: np.ndarray  # command f (N)
     alpha: np.ndarray  # command alpha (rad)
-    source: int  # SOURCE_*
+    source: CommandSource
     policy_action: np.ndarray  # pi_theta(s) in action coordinates (the fallback's on failure)
     applied_action: np.ndarray  # a = pi + e, projected (== policy_action without exploration)
     sensitivity: np.ndarray  # (n_theta, n_a) grad_theta pi; NaN when invalid
     sensitivity_valid: bool
-    status: int  # STATUS_*
+    status: SolveStatus
     solver_message: str
     iterations: int
     solve_time: float
@@ -108,21 +133,14 @@ class MpcPolicy:
             sol = self.solver.failed_solution("injected failure", state, theta, reference)
         else:
             sol = self.solver.solve(state, theta, reference)
-        if sol.success:
-            status = STATUS_SUCCESS
-        elif sol.raised:
-            status = STATUS_EXCEPTION
-        elif not forced and not sol.finite:
-            status = STATUS_NAN
-        else:
-            status = STATUS_NOT_CONVERGED
+        status = SolveStatus.of(sol, forced)
         sens_time = 0.0
         sens = np.full((theta.size, self.solver.nlp.layout.n_u), np.nan)
         sens_valid = False
         if sol.success:
             self._plan, self._plan_offset = sol, 0
             policy_action = sol.action
-            source = SOURCE_MPC
+            source = CommandSource.MPC
             if self.sensitivity is not None:
                 res = self.sensitivity.compute(sol)
                 sens, sens_valid, sens_time = res.matrix, res.valid, res.compute_time
@@ -133,36 +151,40 @@ class MpcPolicy:
         self.solver.note_applied(applied)
         force, alpha = self.solver.action_to_polar(applied, self._previous_alpha)
         if not (np.all(np.isfinite(force)) and np.all(np.isfinite(alpha))):  # never NaN out
-            force, alpha, source = np.zeros_like(force), self._hold_alpha(), SOURCE_ZERO_THRUST
+            force, alpha, source = (
+                np.zeros_like(force),
+                self._hold_alpha(),
+                CommandSource.ZERO_THRUST,
+            )
         self._previous_alpha = alpha
         return PolicyOutput(
-            force,
-            alpha,
-            source,
-            policy_action,
-            applied,
-            sens,
-            sens_valid,
-            status,
-            sol.status,
-            sol.iterations,
-            sol.solve_time,
-            sens_time,
-            theta.copy(),
-            self.theta_version,
-            sol,
+            force=force,
+            alpha=alpha,
+            source=source,
+            policy_action=policy_action,
+            applied_action=applied,
+            sensitivity=sens,
+            sensitivity_valid=sens_valid,
+            status=status,
+            solver_message=sol.status,
+            iterations=sol.iterations,
+            solve_time=sol.solve_time,
+            sensitivity_time=sens_time,
+            theta=theta.copy(),
+            theta_version=self.theta_version,
+            solution=sol,
         )
 
-    def _fallback_action(self) -> tuple[np.ndarray, int]:
+    def _fallback_action(self) -> tuple[np.ndarray, CommandSource]:
         lay = self.solver.nlp.layout
         if self._plan is not None and self._plan_offset + 1 < lay.horizon:
             self._plan_offset += 1
             u = self._plan.w[lay.control(self._plan_offset)]
-            return self.solver.variables_to_action(u), SOURCE_SHIFTED_PLAN
+            return self.solver.variables_to_action(u), CommandSource.SHIFTED_PLAN
         self._plan = None
         return np.zeros(lay.n_u) if self.config.action_coordinates == "cartesian" else (
             self.solver.polar_to_action(np.zeros(self.vessel.n_thrusters), self._hold_alpha())
-        ), SOURCE_ZERO_THRUST
+        ), CommandSource.ZERO_THRUST
 
     def _hold_alpha(self) -> np.ndarray:
         if self._previous_alpha is not None:

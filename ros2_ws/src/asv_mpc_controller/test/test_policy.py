@@ -8,15 +8,7 @@ import numpy as np
 import pytest
 
 from asv_mpc_controller.exploration import ExplorationConfig, project_action
-from asv_mpc_controller.policy import (
-    SOURCE_MPC,
-    SOURCE_SHIFTED_PLAN,
-    SOURCE_ZERO_THRUST,
-    STATUS_EXCEPTION,
-    STATUS_NOT_CONVERGED,
-    STATUS_SUCCESS,
-    MpcPolicy,
-)
+from asv_mpc_controller.policy import CommandSource, MpcPolicy, SolveStatus
 from asv_mpc_controller.theta import THETA, THETA_0, validate_theta
 from asv_sim.dynamics import cartesian_to_polar, polar_to_cartesian
 
@@ -25,24 +17,24 @@ def test_failure_ladder__shifted_plan_then_zero_thrust(start, vessel, scenario, 
     pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
     s = start.copy()
     ok = pol.act(s)
-    assert ok.status == STATUS_SUCCESS and ok.source == SOURCE_MPC
+    assert ok.status == SolveStatus.SUCCESS and ok.source == CommandSource.MPC
     plan_u1 = pol.solver.variables_to_action(ok.solution.w[pol.solver.nlp.layout.control(1)])
     horizon = mpc_config.horizon
     pol.inject_failures(horizon + 2)
     first = pol.act(s)
-    assert first.status == STATUS_NOT_CONVERGED and first.solver_message == "injected failure"
-    assert first.source == SOURCE_SHIFTED_PLAN
+    assert first.status == SolveStatus.NOT_CONVERGED and first.solver_message == "injected failure"
+    assert first.source == CommandSource.SHIFTED_PLAN
     assert np.allclose(first.policy_action, plan_u1)
     assert not first.sensitivity_valid
     sources = [pol.act(s).source for _ in range(horizon)]
-    assert sources[: horizon - 2] == [SOURCE_SHIFTED_PLAN] * (horizon - 2)
-    assert sources[-1] == SOURCE_ZERO_THRUST
+    assert sources[: horizon - 2] == [CommandSource.SHIFTED_PLAN] * (horizon - 2)
+    assert sources[-1] == CommandSource.ZERO_THRUST
     last = pol.act(s)
-    assert last.source == SOURCE_ZERO_THRUST and np.all(last.force == 0.0)
+    assert last.source == CommandSource.ZERO_THRUST and np.all(last.force == 0.0)
     assert np.all(np.isfinite(last.alpha))
     # recovery after the injected failures
     back = pol.act(s)
-    assert back.status == STATUS_SUCCESS and back.source == SOURCE_MPC
+    assert back.status == SolveStatus.SUCCESS and back.source == CommandSource.MPC
 
 
 def test_policy__refuses_non_finite_state(start, policy, scenario):
@@ -120,10 +112,10 @@ def test_projection__never_leaves_the_admissible_set(vessel) -> None:
 def test_status__an_ipopt_exception_on_a_warm_step_is_an_exception(
     start, vessel, scenario, mpc_config, monkeypatch
 ):
-    """The fast path fails, then IPOPT raises: STATUS_EXCEPTION (not NaN or not converged),
+    """The fast path fails, then IPOPT raises: SolveStatus.EXCEPTION (not NaN or not converged),
     with both reasons in the message, and the command comes from the failure ladder."""
     pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
-    assert pol.act(start.copy()).status == STATUS_SUCCESS  # cold: IPOPT
+    assert pol.act(start.copy()).status == SolveStatus.SUCCESS  # cold: IPOPT
 
     def fast_fails(*_args: object) -> None:
         pol.solver.fast_path.failure = "stalled line search"
@@ -135,6 +127,6 @@ def test_status__an_ipopt_exception_on_a_warm_step_is_an_exception(
     monkeypatch.setattr(pol.solver.fast_path, "solve", fast_fails)
     monkeypatch.setattr(pol.solver, "_solver_warm", ipopt_raises)
     out = pol.act(start.copy())
-    assert out.status == STATUS_EXCEPTION and out.source == SOURCE_SHIFTED_PLAN
+    assert out.status == SolveStatus.EXCEPTION and out.source == CommandSource.SHIFTED_PLAN
     assert out.solver_message.startswith("interior_point: stalled line search; IPOPT: exception")
     assert "nlp_grad_f failed" in out.solver_message
