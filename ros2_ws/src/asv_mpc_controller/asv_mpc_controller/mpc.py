@@ -174,6 +174,15 @@ class MpcSolver:
             guess = self.shifted(_Plan(*guess, plan.p))
         return guess
 
+    def shifted_plan_input(self) -> np.ndarray | None:
+        """The failure ladder's input (scaled NLP units): the last good plan's input for this
+        step, one stage on per step since that plan; None once the plan is used up or when
+        there is none (episode start)."""
+        plan, k = self._last_good, self._steps_since_good
+        if plan is None or not 0 < k < self.nlp.layout.horizon:
+            return None
+        return plan.w[self.nlp.layout.control(k)]
+
     def rollout_guess(self, state: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """Initial guess: roll the model out with the configured forces and alpha = 0."""
         lay, cfg = self.nlp.layout, self.config

@@ -107,8 +107,6 @@ class MpcPolicy:
     def reset_episode(self, episode_index: int = 0, seed: int | None = None) -> None:
         self.solver.reset()
         self._projection = 0.0
-        self._plan: MpcSolution | None = None
-        self._plan_offset = 0
         self._previous_alpha: np.ndarray | None = None
         self.exploration.start_episode(episode_index, seed)
 
@@ -138,7 +136,6 @@ class MpcPolicy:
         sens = np.full((theta.size, self.solver.nlp.layout.n_u), np.nan)
         sens_valid = False
         if sol.success:
-            self._plan, self._plan_offset = sol, 0
             policy_action = sol.action
             source = CommandSource.MPC
             if self.sensitivity is not None:
@@ -176,15 +173,13 @@ class MpcPolicy:
         )
 
     def _fallback_action(self) -> tuple[np.ndarray, CommandSource]:
-        lay = self.solver.nlp.layout
-        if self._plan is not None and self._plan_offset + 1 < lay.horizon:
-            self._plan_offset += 1
-            u = self._plan.w[lay.control(self._plan_offset)]
+        u = self.solver.shifted_plan_input()  # the solver owns the plan (its warm start too)
+        if u is not None:
             return self.solver.variables_to_action(u), CommandSource.SHIFTED_PLAN
-        self._plan = None
-        return np.zeros(lay.n_u) if self.config.action_coordinates == "cartesian" else (
-            self.solver.polar_to_action(np.zeros(self.vessel.n_thrusters), self._hold_alpha())
-        ), CommandSource.ZERO_THRUST
+        if self.config.action_coordinates == "cartesian":
+            return np.zeros(self.solver.nlp.layout.n_u), CommandSource.ZERO_THRUST
+        zero = self.solver.polar_to_action(np.zeros(self.vessel.n_thrusters), self._hold_alpha())
+        return zero, CommandSource.ZERO_THRUST
 
     def _hold_alpha(self) -> np.ndarray:
         if self._previous_alpha is not None:
