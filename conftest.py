@@ -184,3 +184,32 @@ def ros_process(
 
     for process in processes:
         _stop(process)
+
+
+# --- test kinds ------------------------------------------------------------------------------
+#: ``-m unit`` is the fast loop (ROS-free, in-process); ``integration`` starts rclpy in this
+#: process (or builds/imports the interfaces); ``system`` starts node processes.
+TEST_KINDS = ("unit", "integration", "system")
+_PROCESS_FIXTURES = {"ros_process", "subprocess_env", "stack", "load"}
+_ROS_FIXTURES = {"ros_context", "spin", "ros_domain_id"}
+_starts_processes: dict[Path, bool] = {}
+
+
+def kind_of_test(path: Path, fixtures: set[str]) -> str:
+    """The kind of a test from where it lives and what it uses (see ``TEST_KINDS``)."""
+    rel = path.resolve().relative_to(REPO_ROOT).parts
+    if rel[:2] == ("tests", "system") or fixtures & _PROCESS_FIXTURES:
+        return "system"
+    if path not in _starts_processes:  # a test module that runs processes itself
+        _starts_processes[path] = "import subprocess" in path.read_text(encoding="utf-8")
+    if _starts_processes[path]:
+        return "system"
+    if rel[:2] == ("tests", "integration") or fixtures & _ROS_FIXTURES:
+        return "integration"
+    return "unit"
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        kind = kind_of_test(Path(str(item.fspath)), set(getattr(item, "fixturenames", ())))
+        item.add_marker(getattr(pytest.mark, kind))

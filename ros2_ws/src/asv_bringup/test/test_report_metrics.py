@@ -193,6 +193,7 @@ def test_halfplane_polygon__scenario_s_contains_the_dock(inputs):
     assert s.in_safe_region(s.dock_pose[:2])
 
 
+@pytest.mark.slow
 def test_figures__write_every_png_from_synthetic_data(inputs, tmp_path):
     s, v = inputs.scenario, inputs.vessel
     geometry = figures.MapGeometry(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import yaml
 
 from asv_learner.checkpoint import Checkpoint, save_checkpoint
@@ -14,6 +15,7 @@ from asv_learner.learning_loop import episode_seed
 from asv_mpc_controller.theta import THETA_0
 
 
+@pytest.mark.slow
 def test_evaluate__a_run_folder_on_held_out_seeds(tmp_path, capsys) -> None:
     run = tmp_path / "run"
     (run / "inputs").mkdir(parents=True)

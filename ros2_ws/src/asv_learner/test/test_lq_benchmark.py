@@ -154,6 +154,7 @@ def critic_episodes() -> list[Episode]:
     return simulate(rng, CRITIC_THETA, 4000, CRITIC_P, CRITIC_SE, CRITIC_SW)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gamma, wrong_gamma", [(1.0, 0.9), (0.9, 1.0)])
 def test_lstd_critic__matches_lyapunov_value__within_sampling_error(
     critic_episodes: list[Episode], gamma: float, wrong_gamma: float
@@ -300,6 +301,7 @@ def dpg_estimate(episodes: list[Episode]) -> tuple[Array, LstdSolution]:
     return compatible_dpg_gradient(episodes, adv.solution), adv
 
 
+@pytest.mark.slow
 def test_compatible_dpg_gradient__matches_finite_difference_of_j__within_standard_error() -> None:
     rng = np.random.default_rng(7)
     groups = [

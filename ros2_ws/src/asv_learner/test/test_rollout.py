@@ -19,6 +19,7 @@ def runner() -> ClosedLoopRunner:
     return ClosedLoopRunner(SETUP)
 
 
+@pytest.mark.slow
 def test_rollout__same_spec_same_outcome_in_any_order_and_process(runner) -> None:
     a = EpisodeSpec(tuple(THETA_0), seed=3, exploration=EXPLORE, exploration_seed=9)
     other = THETA_0.copy()

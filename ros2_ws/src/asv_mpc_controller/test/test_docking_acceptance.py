@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import pytest
+
 from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.policy import MpcPolicy
 from asv_sim.simulator import Simulator
 
 
+@pytest.mark.slow
 def test_closed_loop__docks_at_theta0__seed_1(vessel, scenario, mpc_config):
     policy = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
     report = run_episode(policy, Simulator(vessel, scenario.config), seed=1)

@@ -109,6 +109,7 @@ def _closed_loop_guesses(vessel, scenario, config, steps: int):
     return out
 
 
+@pytest.mark.slow
 def test_interior_point__kkt_point_and_same_optimum_as_tight_ipopt(
     vessel, scenario, ipopt_config
 ) -> None:
