@@ -5,7 +5,7 @@ Load runs: a test that takes the ``load`` fixture runs once on the machine as it
 whatever else runs on it) and, if marked ``@pytest.mark.hog_runs(n)``, ``n`` more times with a
 CPU hog started by the fixture ("cpu-hog-1", ...): one busy-looping process per core, for at
 most ``HOG_LIMIT`` s, stopped by PID when the test ends. With ``ASV_LOAD_REPEATS=N`` in the
-environment every such test runs N times under the hog instead (README "Load tests")."""
+environment every such test runs N times under the hog instead (docs/usage.md "Load tests")."""
 
 from __future__ import annotations
 

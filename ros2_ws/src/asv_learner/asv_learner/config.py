@@ -1,7 +1,7 @@
 """Learner configuration: one frozen dataclass whose defaults are the project's defaults.
 
 Defaults follow the paper where it gives a value (m = 10 episodes per update, 13 updates,
-gamma = 1) and SPEC section 5 otherwise. Presets (``quick``, ``paper``) are the mission
+gamma = 1) and docs/design.md §5 otherwise. Presets (``quick``, ``paper``) are the mission
 runner's YAML files (``asv_bringup/config/presets``), the one preset system of the stack; they
 state only what differs from these defaults. ``from_dict``/``from_yaml`` reject unknown
 keys and bad values with a :class:`ConfigError` whose message starts with the field name.
@@ -23,7 +23,7 @@ from asv_mpc_controller.theta import THETA, THETA_LOWER, THETA_UPPER
 
 INF = math.inf
 
-#: Order of theta (SPEC section 4, PolicySensitivity.msg), as the controller labels it.
+#: Order of theta (docs/design.md §4, PolicySensitivity.msg), as the controller labels it.
 THETA_NAMES: tuple[str, ...] = tuple(THETA.labels())
 
 #: The controller's admissible theta box (its set-parameters callback rejects anything
@@ -34,7 +34,7 @@ CONTROLLER_THETA_UPPER: tuple[float, ...] = tuple(float(v) for v in THETA_UPPER)
 #: State order of the vessel (VesselState.msg): [x, y, psi, u, v, r].
 STATE_NAMES: tuple[str, ...] = ("x", "y", "psi", "u", "v", "r")
 
-_DOCK_HEADING = math.remainder(8.4, 2.0 * math.pi)  # 8.4 rad wrapped: 2.1168 (SPEC section 2)
+_DOCK_HEADING = math.remainder(8.4, 2.0 * math.pi)  # 8.4 rad wrapped: 2.1168 (docs/design.md §2)
 
 
 class ConfigError(ValueError):
@@ -43,7 +43,7 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class LearnerConfig:
-    """Configuration of the MPC-LSTD-based DPG learner (paper Algorithm 1, SPEC section 5)."""
+    """Configuration of the MPC-LSTD-based DPG learner (paper Algorithm 1, docs/design.md §5)."""
 
     # alpha of eq. new_theta; the paper gives no value: a conservative default
     learning_rate: float = 1e-3

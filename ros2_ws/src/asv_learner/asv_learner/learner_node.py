@@ -1,4 +1,4 @@
-"""Learner node ``asv_learner`` (SPEC section 6): MPC-LSTD-based DPG (Algorithm 1) online.
+"""Learner node ``asv_learner`` (docs/learning.md): MPC-LSTD-based DPG (Algorithm 1) online.
 
 The episodes run on workers: simulator + controller pairs, each in a namespace of its own
 (``workers``: ``""`` = this node's namespace, the single stack of a W = 1 run; a mission with

@@ -1,4 +1,4 @@
-"""Offline learner update from recorded episodes (SPEC section 6, "Record/replay").
+"""Offline learner update from recorded episodes (docs/recording.md, "Offline update").
 
 Reads episode MCAP files written by the recorder node (``asv_bringup.bag_reader``), joins their
 VesselState and PolicySensitivity messages exactly as the online learner does (same collector,

@@ -1,5 +1,5 @@
 """Closed-loop episodes of the MPC policy on the simulator core (ROS-free): the figures the
-acceptance check and the benchmark report (SPEC section 4, "Acceptance at theta_0")."""
+acceptance check and the benchmark report (docs/design.md §4, "Acceptance at theta_0")."""
 
 from __future__ import annotations
 
@@ -39,7 +39,8 @@ class EpisodeReport:
 
     @property
     def accepted(self) -> bool:
-        """SPEC acceptance: docked, no collision, 0 docking steps outside S, no solver failure."""
+        """Acceptance (docs/design.md §4): docked, no collision, 0 docking steps outside S, no
+        solver failure."""
         return (
             self.docked
             and not self.collided

@@ -1,4 +1,4 @@
-"""MPC controller node (SPEC section 6): state in; thruster command and policy sensitivity out.
+"""MPC controller node (docs/mpc.md): state in; thruster command and policy sensitivity out.
 
 theta lives in the ROS parameters theta_l, theta_eta, theta_nu, theta_a, theta_kappa, theta_d,
 theta_g (double arrays), validated in the on-set callback (length, finiteness, bounds; rclpy

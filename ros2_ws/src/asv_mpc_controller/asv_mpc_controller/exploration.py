@@ -1,4 +1,4 @@
-"""Exploration for learning (SPEC section 5): a = pi_theta(s) + e, projected onto the inputs."""
+"""Exploration for learning (docs/design.md §5): a = pi_theta(s) + e, projected onto the inputs."""
 
 from __future__ import annotations
 

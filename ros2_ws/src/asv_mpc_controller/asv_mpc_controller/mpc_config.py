@@ -1,4 +1,4 @@
-"""MPC configuration (SPEC section 4): one frozen dataclass, the single source of defaults."""
+"""MPC configuration (docs/design.md §4): one frozen dataclass, the single source of defaults."""
 
 from __future__ import annotations
 
@@ -64,7 +64,8 @@ class MpcConfig:
     terminal_slack_weights: tuple[float, float, float] = (1.0, 5.0, 5.0)  # omega_f
     delta: float = 1e-3
     force_scale: float = 100.0  # decision variables are f / force_scale (N)
-    # Cartesian only: box on each component = box_factor * f_max (wider than the disc, SPEC)
+    # Cartesian only: box on each component = box_factor * f_max (wider than the disc; see
+    # docs/design.md §4)
     box_factor: float = 1.1
     # Cartesian only: xi is evaluated on f / sqrt(||f||^2 + direction_epsilon^2) (N)
     direction_epsilon: float = 5.0

@@ -162,7 +162,7 @@ class MpcNlp:
             )
 
         def pose_error_sq(eta: ca.SX, weights_sq: ca.SX) -> ca.SX:
-            """||eta - eta_d||^2_W with 2(1 - cos dpsi) for dpsi^2 (SPEC section 2)."""
+            """||eta - eta_d||^2_W with 2(1 - cos dpsi) for dpsi^2 (docs/design.md §2)."""
             e = eta - dock
             return (
                 weights_sq[0] * e[0] ** 2

@@ -1,4 +1,4 @@
-"""SPEC section 4 acceptance at theta_0 for one disturbance seed (the benchmark runs 5)."""
+"""Acceptance at theta_0 (docs/design.md §4) for one disturbance seed (the benchmark runs 5)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""grad_theta pi from the KKT system vs central finite differences of re-solved pi (SPEC 4)."""
+"""grad_theta pi from the KKT system vs central finite differences of re-solved pi (docs/mpc.md)."""
 
 from __future__ import annotations
 

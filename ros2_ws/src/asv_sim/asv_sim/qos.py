@@ -1,4 +1,4 @@
-"""The stack's QoS (SPEC section 6): one definition for every node, the runner and the tests.
+"""The stack's QoS (docs/design.md §6): one definition for every node, the runner and the tests.
 
 State, commands, sensitivities: reliable, keep-last, volatile, deep enough that lockstep never
 drops. The learner's outputs (learning_update, learner_status): the same, transient local, so

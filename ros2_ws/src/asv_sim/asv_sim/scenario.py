@@ -1,4 +1,4 @@
-"""Freight-mission scenario (SPEC section 2): start, dock, Bezier path, obstacles, region S.
+"""Freight-mission scenario (docs/design.md §2): start, dock, Bezier path, obstacles, region S.
 
 Pure numpy; the geometry the simulator, the MPC and the figures share.
 """
@@ -31,7 +31,7 @@ class ObstacleConfig:
 
 @dataclass(frozen=True)
 class StageCostConfig:
-    """RL stage cost L of eq. ``rl cost`` (SPEC section 3)."""
+    """RL stage cost L of eq. ``rl cost`` (docs/design.md §3)."""
 
     obstacle_weights: tuple[float, ...] = (5.0, 8.0, 8.0)  # c_n
     safe_distance: float = 1.0  # d_s

@@ -1,4 +1,4 @@
-"""Simulator settings (SPEC section 6): the single source of the simulator node's defaults.
+"""Simulator settings (docs/simulator.md): the single source of the simulator node's defaults.
 
 Each field's ``metadata`` (description, read_only, range) is what ``asv_sim.ros_params``
 turns into the ROS parameter descriptor; the dataclass validation is what the node's

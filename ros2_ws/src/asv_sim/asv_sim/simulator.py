@@ -181,7 +181,7 @@ class Simulator:
         return self._state
 
     def reference_horizon(self, horizon: int) -> np.ndarray:
-        """P^ref_i, i = 0..N-1, from the current projection (SPEC section 2)."""
+        """P^ref_i, i = 0..N-1, from the current projection (docs/design.md §2)."""
         return self.scenario.reference_horizon(self.state.projection, horizon)
 
     def reference_point(self) -> np.ndarray:

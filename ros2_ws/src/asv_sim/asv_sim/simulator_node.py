@@ -1,4 +1,4 @@
-"""Simulator node (SPEC section 6): wiring of ``Simulator`` to topics, a service and /clock.
+"""Simulator node (docs/simulator.md): wiring of ``Simulator`` to topics, a service and /clock.
 
 lockstep: steps exactly once when the command for the current (episode, step) arrives. A
 command for another episode, a stale or future step, or with NaN/inf is rejected: counted,

@@ -1,4 +1,4 @@
-"""RL stage cost L(s_k, a_k) of eq. ``rl cost`` (SPEC section 3), evaluated on numbers.
+"""RL stage cost L(s_k, a_k) of eq. ``rl cost`` (docs/design.md §3), evaluated on numbers.
 
 Path mode (||eta - eta_d||^2 > d):   L = l + O + xi
 Docking mode (||eta - eta_d||^2 <= d): L = h (- d if continuous_switch) + Gamma + xi

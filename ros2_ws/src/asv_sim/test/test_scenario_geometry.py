@@ -1,4 +1,4 @@
-"""The shipped scenario against SPEC section 2, recomputed from the SPEC's own numbers."""
+"""The shipped scenario against docs/design.md §2, recomputed from its own numbers."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 
 from asv_sim.scenario import Scenario
 
-# SPEC section 2, typed in from the specification (not read from the config)
+# docs/design.md §2, typed in from the design record (not read from the config)
 DOCK = np.array([21.3, 23.3, 8.4])
 HEADING = np.array([math.cos(8.4), math.sin(8.4)])
 CONTROL = np.array([[0.0, 0.0], [10.0, 10.0], DOCK[:2] - 10.0 * HEADING, DOCK[:2]])
@@ -21,7 +21,7 @@ D_SWITCH = 42.5
 
 
 def _bezier(n: int = 20001) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points, tangent headings and arc lengths of the SPEC's cubic Bezier, sampled densely."""
+    """Points, tangent headings and arc lengths of the design's cubic Bezier, sampled densely."""
     t = np.linspace(0.0, 1.0, n)[:, None]
     p0, p1, p2, p3 = CONTROL
     pts = (1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * p1 + 3 * (1 - t) * t**2 * p2 + t**3 * p3

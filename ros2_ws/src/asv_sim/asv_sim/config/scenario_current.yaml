@@ -1,5 +1,5 @@
 # The default scenario with a constant current-like force of a few newtons fixed in NED
-# (SPEC section 1): gives the MPC's theta_a a model mismatch to learn to compensate.
+# (docs/design.md §1): gives the MPC's theta_a a model mismatch to learn to compensate.
 name: current
 disturbance:
   variance: 0.001

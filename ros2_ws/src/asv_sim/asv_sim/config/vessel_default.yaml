@@ -1,6 +1,6 @@
 # Default vessel: Fossen, Sagatun & Sorensen 1996 supply vessel ("Northern Clipper",
 # L = 76.2 m, m = 6000 t) in non-dimensional (bis) form, Froude-scaled by lambda = 10 to
-# m = 6000 kg, L = 7.62 m (the model Martinsen, Lekkas & Gros 2019 use). See SPEC section 1.
+# m = 6000 kg, L = 7.62 m (the model Martinsen, Lekkas & Gros 2019 use). See docs/design.md §1.
 name: northern_clipper_scaled_10
 radius: 1.0            # r0 (m)
 mass: 6000.0           # kg
