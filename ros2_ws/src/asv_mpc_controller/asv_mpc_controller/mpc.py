@@ -64,6 +64,7 @@ class MpcSolver:
     def __init__(self, vessel: VesselConfig, scenario: Scenario, config: MpcConfig) -> None:
         self.nlp = MpcNlp(vessel, scenario, config)
         self.vessel, self.scenario, self.config = vessel, scenario, config
+        self.forces = self.nlp.forces  # the config's force constants, in N for this vessel
         s = config.solver
         problem = {"x": self.nlp.w, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
         self._model = discrete_dynamics(vessel, scenario.config.dt, 1)
@@ -176,8 +177,8 @@ class MpcSolver:
 
     def rollout_guess(self, state: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """Initial guess: roll the model out with the configured forces and alpha = 0."""
-        lay, cfg = self.nlp.layout, self.config
-        force = np.array(cfg.initial_guess_force, dtype=float)
+        lay = self.nlp.layout
+        force = np.array(self.forces.initial_guess_force, dtype=float)
         alpha = np.zeros(self.vessel.n_thrusters)
         for i, t in enumerate(self.vessel.thrusters):
             if t.kind == "tunnel":
@@ -194,7 +195,7 @@ class MpcSolver:
         return w
 
     def _tau(self, u: np.ndarray) -> ca.DM:
-        scale = self.config.force_scale
+        scale = self.forces.force_scale
         if self.config.action_coordinates == "cartesian":
             return thrust_cartesian(self.vessel, ca.DM(u) * scale)
         force, alpha = self.variables_to_polar(u)
@@ -358,12 +359,12 @@ class MpcSolver:
     def variables_to_action(self, u: np.ndarray) -> np.ndarray:
         """Scaled NLP inputs -> action coordinates (forces in N, angles in rad)."""
         a = np.array(u, dtype=float)
-        a[self.force_mask] *= self.config.force_scale
+        a[self.force_mask] *= self.forces.force_scale
         return a
 
     def action_to_variables(self, a: np.ndarray) -> np.ndarray:
         u = np.array(a, dtype=float)
-        u[self.force_mask] /= self.config.force_scale
+        u[self.force_mask] /= self.forces.force_scale
         return u
 
     @property

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from asv_mpc_controller.mpc_config import MpcConfig
+from asv_mpc_controller.mpc_config import MpcConfig, force_constants
 from asv_mpc_controller.theta import THETA
 from asv_sim.dynamics import (
     cartesian_components,
@@ -97,6 +97,7 @@ class MpcNlp:
         self.vessel = vessel
         self.scenario = scenario
         self.config = config
+        self.forces = force_constants(config, vessel)  # the config's fractions, in N
         n = config.horizon
         cartesian = config.action_coordinates == "cartesian"
         n_u = (
@@ -118,7 +119,7 @@ class MpcNlp:
         u_prev = p[lay.p_previous_input]
 
         dt = scenario.config.dt
-        scale = config.force_scale
+        scale = self.forces.force_scale
         dock = ca.DM(scenario.dock_pose)
         cost_cfg: StageCostConfig = scenario.config.stage_cost
         omega = ca.DM(config.slack_weights)
@@ -134,13 +135,13 @@ class MpcNlp:
             """Generalised force and the singular-configuration penalty xi of stage input u."""
             if cartesian:
                 comps = cartesian_components(vessel, u * scale)
-                eps = config.direction_epsilon
                 cos_a, sin_a = [], []
-                for t, (fx, fy) in zip(vessel.thrusters, comps, strict=False):
+                for j, (t, (fx, fy)) in enumerate(zip(vessel.thrusters, comps, strict=False)):
                     if t.kind == "tunnel":
                         cos_a.append(math.cos(t.alpha))
                         sin_a.append(math.sin(t.alpha))
                     else:
+                        eps = self.forces.direction_epsilon[j]
                         norm = ca.sqrt(fx**2 + fy**2 + eps**2)
                         cos_a.append(fx / norm)
                         sin_a.append(fy / norm)
@@ -198,7 +199,7 @@ class MpcNlp:
                     # forbidden sector: direction not within (pi - alpha_max) of its centre
                     half = math.pi - t.alpha_max
                     cx, cy = math.cos(t.forbidden_direction), math.sin(t.forbidden_direction)
-                    eps = config.sector_epsilon / scale
+                    eps = self.forces.sector_epsilon[j] / scale
                     g_list.append(
                         cx * fx + cy * fy - math.cos(half) * ca.sqrt(fx**2 + fy**2 + eps**2)
                     )
@@ -258,30 +259,30 @@ class MpcNlp:
 
     def _input_normaliser(self) -> ca.DM:
         """Per-input factor that maps scaled forces to f / f_max (angles: 0)."""
-        v, c = self.vessel, self.config
+        v, c, scale = self.vessel, self.config, self.forces.force_scale
         out = []
         for t in v.thrusters:
             k = 1 if (t.kind == "tunnel" or c.action_coordinates == "polar") else 2
-            out += [c.force_scale / t.f_max] * k
+            out += [scale / t.f_max] * k
         if c.action_coordinates == "polar":
             out += [0.0] * len(v.azimuth_indices)
         return ca.DM(out)
 
     def _control_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        v, c = self.vessel, self.config
+        v, c, scale = self.vessel, self.config, self.forces.force_scale
         lo, hi = [], []
         if c.action_coordinates == "cartesian":
             for t in v.thrusters:
                 if t.kind == "tunnel":
-                    lo.append(t.f_min / c.force_scale)
-                    hi.append(t.f_max / c.force_scale)
+                    lo.append(t.f_min / scale)
+                    hi.append(t.f_max / scale)
                 else:
-                    b = c.box_factor * t.f_max / c.force_scale
+                    b = c.box_factor * t.f_max / scale
                     lo += [-b, -b]
                     hi += [b, b]
         else:
-            lo = [t.f_min / c.force_scale for t in v.thrusters]
-            hi = [t.f_max / c.force_scale for t in v.thrusters]
+            lo = [t.f_min / scale for t in v.thrusters]
+            hi = [t.f_max / scale for t in v.thrusters]
             for t in v.thrusters:
                 if t.kind == "azimuth":
                     lo.append(t.alpha_bounds[0])

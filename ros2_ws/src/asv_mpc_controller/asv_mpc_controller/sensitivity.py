@@ -54,7 +54,7 @@ class PolicySensitivity:
         self._u0 = np.arange(lay.control(0).start, lay.control(0).stop)
         self._unit_u0 = np.zeros((lay.n_w + lay.n_g, self._u0.size))
         self._unit_u0[self._u0, np.arange(self._u0.size)] = 1.0
-        self._force_scale = np.where(solver.force_mask, solver.config.force_scale, 1.0)
+        self._force_scale = np.where(solver.force_mask, solver.forces.force_scale, 1.0)
         self._equality = nlp.lbg == nlp.ubg
         # The stage-0 obstacle constraints involve only the measured state (fixed by s_0 = s_k)
         # and their slacks sigma_0, which appear nowhere else: this block is decoupled from

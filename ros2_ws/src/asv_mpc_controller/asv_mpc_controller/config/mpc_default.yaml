@@ -1,5 +1,8 @@
 # Default MPC (SPEC section 4). Missing fields take asv_mpc_controller.mpc_config.MpcConfig's
-# defaults (the single source of truth).
+# defaults (the single source of truth). Force constants (force_scale_fraction,
+# direction_epsilon_fraction, sector_epsilon_fraction, initial_guess_force_fraction) are
+# fractions of the vessel's f_max, resolved per vessel; the former newton fields (force_scale,
+# direction_epsilon, sector_epsilon, initial_guess_force) are refused with the new name.
 horizon: 60
 action_coordinates: cartesian
 terminal_denominator: measured
