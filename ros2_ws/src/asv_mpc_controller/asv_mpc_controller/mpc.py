@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -220,6 +221,21 @@ class MpcSolver:
         lam_g[N_STATE : N_STATE + (n - 1) * gw] = sol.lam_g[N_STATE + gw : N_STATE + n * gw]
         return w, lam_g, lam_w
 
+    def with_measured_state(self, w: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """A copy of the guess ``w`` with s_0 = ``state`` and its predicted headings shifted
+        by the multiple of 2 pi that makes them continuous with the measured heading: the
+        simulator wraps psi to (-pi, pi], and a plan that crosses +-pi would otherwise start
+        with a 2 pi jump between s_0 and s_1 that no solver closes (measured: CyberShip II
+        overshooting the dock heading past pi, 10 failed solves in a row)."""
+        lay = self.nlp.layout
+        w = w.copy()
+        turns = round((state[2] - w[lay.state(0).start + 2]) / (2 * math.pi))
+        if turns:
+            psi = [lay.state(i).start + 2 for i in range(lay.horizon + 1)]
+            w[psi] += 2 * math.pi * turns
+        w[lay.state(0)] = state
+        return w
+
     # --- solve ----------------------------------------------------------------------------
     def solve(
         self,
@@ -228,7 +244,6 @@ class MpcSolver:
         reference: np.ndarray,
         guess: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> MpcSolution:
-        lay = self.nlp.layout
         p = self.nlp.parameters(theta, state, reference, self.previous_input)
         args = {
             "p": p,
@@ -241,8 +256,7 @@ class MpcSolver:
             guess = self.warm_start()
         if guess is not None:
             w0, lam_g0, lam_w0 = guess
-            w0 = w0.copy()
-            w0[lay.state(0)] = state
+            w0 = self.with_measured_state(w0, state)
             solver = self._solver_warm
             args.update({"x0": w0, "lam_g0": lam_g0, "lam_x0": lam_w0})
         else:

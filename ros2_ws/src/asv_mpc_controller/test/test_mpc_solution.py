@@ -94,3 +94,22 @@ def test_codegen__same_optimum_as_the_symbolic_nlp(start, vessel, scenario, tigh
     a = _solve(solvers[False], scenario, THETA_0, start.copy())
     b = _solve(solvers[True], scenario, THETA_0, start.copy())
     assert np.allclose(a.w, b.w, atol=1e-7) and abs(a.cost - b.cost) < 1e-8 * abs(a.cost)
+
+
+def test_warm_start__headings_follow_the_measured_heading_across_pi(vessel, scenario, mpc_config):
+    """The simulator wraps psi to (-pi, pi]: a plan predicted past +pi is shifted by -2 pi
+    when the measured heading has wrapped (else s_0 -> s_1 jumps by 2 pi), and left alone
+    otherwise."""
+    solver = MpcSolver(vessel, scenario, mpc_config)
+    lay = solver.nlp.layout
+    w = np.zeros(lay.n_w)
+    psi = [lay.state(i).start + 2 for i in range(lay.horizon + 1)]
+    w[psi] = np.linspace(3.10, 3.40, lay.horizon + 1)
+    state = np.array([1.0, 2.0, 3.12 - 2 * np.pi, 0.1, 0.0, 0.02])
+    out = solver.with_measured_state(w, state)
+    np.testing.assert_array_equal(out[lay.state(0)], state)
+    np.testing.assert_allclose(out[psi[1:]], w[psi[1:]] - 2 * np.pi)
+    assert np.all(np.abs(np.diff(out[psi])) < 0.1)
+    same = solver.with_measured_state(w, np.array([1.0, 2.0, 3.12, 0.1, 0.0, 0.02]))
+    np.testing.assert_array_equal(same[psi[1:]], w[psi[1:]])
+    assert w[psi[0]] == 3.10  # the guess itself is not modified
