@@ -5,6 +5,13 @@ obstacle clearance ratios, docking steps outside S, solver failures and terminal
 the timing of (solve + sensitivity) per step: median, p95, max, iterations, and the total.
 
     .venv/bin/python benchmarks/mpc_closed_loop.py --seeds 0 1 2 3 4
+
+CyberShip II on its scaled scenario (README, "CyberShip II"):
+
+    .venv/bin/python benchmarks/mpc_closed_loop.py --seeds 0 \
+        --vessel ros2_ws/src/asv_sim/asv_sim/config/vessel_cybership2.yaml \
+        --scenario ros2_ws/src/asv_sim/asv_sim/config/scenario_cybership2.yaml \
+        --length-scale 1.255/7.62
 """
 
 from __future__ import annotations
@@ -18,10 +25,17 @@ import numpy as np
 from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.mpc_config import MpcConfig, load_mpc_config
 from asv_mpc_controller.policy import MpcPolicy
+from asv_mpc_controller.theta import theta_0_for_length_scale
 from asv_sim.config_io import from_mapping, to_mapping
 from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.simulator import Simulator
 from asv_sim.vessel import load_vessel
+
+
+def _ratio(text: str) -> float:
+    """A number or a ratio ``A/B`` of two numbers."""
+    num, _, den = text.partition("/")
+    return float(num) / float(den) if den else float(num)
 
 
 def main() -> None:
@@ -36,6 +50,13 @@ def main() -> None:
         default=[],
         metavar="FIELD=JSON",
         help="override MpcConfig fields, e.g. solver='{\"tol\": 1e-6}'",
+    )
+    ap.add_argument(
+        "--length-scale",
+        type=_ratio,
+        default=None,
+        help="theta_0 for a scenario scaled by this number or ratio A/B (theta_0_for_length_scale;"
+        " 1.255/7.62 for scenario_cybership2.yaml); default: theta_0",
     )
     ap.add_argument("--no-sensitivity", action="store_true")
     ap.add_argument("--max-steps", type=int, default=None)
@@ -60,6 +81,7 @@ def main() -> None:
         vessel,
         Scenario(scenario_cfg, vessel.radius),
         cfg,
+        theta=None if args.length_scale is None else theta_0_for_length_scale(args.length_scale),
         compute_sensitivity=not args.no_sensitivity,
     )
     build = time.perf_counter() - t0

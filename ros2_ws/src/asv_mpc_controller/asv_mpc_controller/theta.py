@@ -79,6 +79,20 @@ THETA_SCALE = _expand(5)
 THETA_SCALE[THETA.slices()["theta_a"].stop - 1] = 3.5 * 5.0  # yaw: the lever arm x the force
 
 
+def theta_0_for_length_scale(length_scale: float) -> np.ndarray:
+    """theta_0 for a scenario whose lengths are ``length_scale`` times the default's (e.g.
+    config/scenario_cybership2.yaml: 1.255 / 7.62): theta_l / length_scale, so that the stage
+    cost theta_l^2 ||p - P^ref||^2 (m^2) keeps its weight against xi and the slacks. The rest
+    is unchanged: theta_eta, theta_nu and theta_kappa weigh terms divided by the terminal
+    weight's ||eta_k - eta_d||^2 + delta (largely scale-free), theta_d and theta_g are
+    dimensionless, theta_a is ~0 N."""
+    if not length_scale > 0.0:
+        raise ValueError(f"length_scale must be > 0, got {length_scale}")
+    theta = THETA_0.copy()
+    theta[THETA.slices()["theta_l"]] /= length_scale
+    return validate_theta(theta)
+
+
 def to_normalized(theta: np.ndarray) -> np.ndarray:
     """z = (theta - theta_0) / scale: the coordinates the learner steps in."""
     return (np.asarray(theta, dtype=float) - THETA_0) / THETA_SCALE
