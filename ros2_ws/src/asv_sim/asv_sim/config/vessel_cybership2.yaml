@@ -1,7 +1,8 @@
 # CyberShip II (Skjetne, Smogeli & Fossen 2004, 1:70 scale supply vessel, m = 23.8 kg,
 # L = 1.255 m), linear damping only, with a bow tunnel and two aft azimuths laid out like the
-# default vessel. Shows that a second vessel drops in without code changes; the default
-# scenario's geometry is far too large for it.
+# default vessel. Shows that a second vessel drops in without code changes (the MPC's force
+# constants are fractions of f_max); the default scenario's geometry is far too large for it:
+# config/scenario_cybership2.yaml is that mission scaled to this vessel (README, "CyberShip II").
 name: cybership_ii
 radius: 0.7
 mass_matrix:
