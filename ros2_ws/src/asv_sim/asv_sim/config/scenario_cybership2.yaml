@@ -5,8 +5,9 @@
 # - lengths x k = 1.255 / 7.62 = 0.16470 (start, path, dock, S's b, projection window);
 #   headings and S's unit normals unchanged;
 # - speeds x sqrt(k) = 0.40583 (Froude): start and reference speed 0.4 -> 0.16233 m/s, the
-#   docking speed tolerance 0.05 -> 0.020292 m/s; dt stays 0.5 s (CyberShip II's time
-#   constants, surge 36 s and yaw 1.5 s, are no faster than the default vessel's 28 s, 3.7 s);
+#   docking speed tolerance 0.05 -> 0.020292 m/s; dt stays 0.5 s (CyberShip II is not
+#   Froude-similar: the time constants of M^-1 D are 1.6, 36, 39 s against the default's
+#   3.6, 14, 28 s, not 0.41 x those, and 1.6 s is well within RK4 at 0.5 s);
 # - obstacles: radii x k, each centre moved along the path normal so that the path keeps the
 #   default's clearance 1.15 (r_n + r0) with this vessel's r0 = 0.7 m (the scaled centres alone
 #   would put the path inside r_n + r0: r0 is 0.7 m, not 1.0 m x k);
