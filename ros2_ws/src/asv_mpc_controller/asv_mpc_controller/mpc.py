@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -64,6 +65,7 @@ class MpcSolver:
     def __init__(self, vessel: VesselConfig, scenario: Scenario, config: MpcConfig) -> None:
         self.nlp = MpcNlp(vessel, scenario, config)
         self.vessel, self.scenario, self.config = vessel, scenario, config
+        self.forces = self.nlp.forces  # the config's force constants, in N for this vessel
         s = config.solver
         problem = {"x": self.nlp.w, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
         self._model = discrete_dynamics(vessel, scenario.config.dt, 1)
@@ -185,8 +187,8 @@ class MpcSolver:
 
     def rollout_guess(self, state: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """Initial guess: roll the model out with the configured forces and alpha = 0."""
-        lay, cfg = self.nlp.layout, self.config
-        force = np.array(cfg.initial_guess_force, dtype=float)
+        lay = self.nlp.layout
+        force = np.array(self.forces.initial_guess_force, dtype=float)
         alpha = np.zeros(self.vessel.n_thrusters)
         for i, t in enumerate(self.vessel.thrusters):
             if t.kind == "tunnel":
@@ -203,7 +205,7 @@ class MpcSolver:
         return w
 
     def _tau(self, u: np.ndarray) -> ca.DM:
-        scale = self.config.force_scale
+        scale = self.forces.force_scale
         if self.config.action_coordinates == "cartesian":
             return thrust_cartesian(self.vessel, ca.DM(u) * scale)
         force, alpha = self.variables_to_polar(u)
@@ -228,6 +230,21 @@ class MpcSolver:
         lam_g[N_STATE : N_STATE + (n - 1) * gw] = sol.lam_g[N_STATE + gw : N_STATE + n * gw]
         return w, lam_g, lam_w
 
+    def with_measured_state(self, w: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """A copy of the guess ``w`` with s_0 = ``state`` and its predicted headings shifted
+        by the multiple of 2 pi that makes them continuous with the measured heading: the
+        simulator wraps psi to (-pi, pi], and a plan that crosses +-pi would otherwise start
+        with a 2 pi jump between s_0 and s_1 that no solver closes (measured: CyberShip II
+        overshooting the dock heading past pi, 10 failed solves in a row)."""
+        lay = self.nlp.layout
+        w = w.copy()
+        turns = round((state[2] - w[lay.state(0).start + 2]) / (2 * math.pi))
+        if turns:
+            psi = [lay.state(i).start + 2 for i in range(lay.horizon + 1)]
+            w[psi] += 2 * math.pi * turns
+        w[lay.state(0)] = state
+        return w
+
     # --- solve ----------------------------------------------------------------------------
     def solve(
         self,
@@ -236,7 +253,6 @@ class MpcSolver:
         reference: np.ndarray,
         guess: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> MpcSolution:
-        lay = self.nlp.layout
         p = self.nlp.parameters(theta, state, reference, self.previous_input)
         args = {
             "p": p,
@@ -249,8 +265,7 @@ class MpcSolver:
             guess = self.warm_start()
         if guess is not None:
             w0, lam_g0, lam_w0 = guess
-            w0 = w0.copy()
-            w0[lay.state(0)] = state
+            w0 = self.with_measured_state(w0, state)
             solver = self._solver_warm
             args.update({"x0": w0, "lam_g0": lam_g0, "lam_x0": lam_w0})
         else:
@@ -367,12 +382,12 @@ class MpcSolver:
     def variables_to_action(self, u: np.ndarray) -> np.ndarray:
         """Scaled NLP inputs -> action coordinates (forces in N, angles in rad)."""
         a = np.array(u, dtype=float)
-        a[self.force_mask] *= self.config.force_scale
+        a[self.force_mask] *= self.forces.force_scale
         return a
 
     def action_to_variables(self, a: np.ndarray) -> np.ndarray:
         u = np.array(a, dtype=float)
-        u[self.force_mask] /= self.config.force_scale
+        u[self.force_mask] /= self.forces.force_scale
         return u
 
     @property
