@@ -15,10 +15,10 @@ import time
 
 import numpy as np
 
+from asv_common.config_io import from_mapping, to_mapping
 from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.mpc_config import MpcConfig, load_mpc_config
 from asv_mpc_controller.policy import MpcPolicy
-from asv_sim.config_io import from_mapping, to_mapping
 from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.simulator import Simulator
 from asv_sim.vessel import load_vessel

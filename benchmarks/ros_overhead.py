@@ -29,10 +29,10 @@ import numpy as np
 import yaml
 
 from asv_bringup.process_group import ProcessGroup, claim_domain_id, ros_environment
+from asv_common.workers import join_name, mission_namespaces
 from asv_learner.experiment import evaluation_seeds
 from asv_learner.rollout import ClosedLoopRunner, EpisodeSpec, RolloutSetup
 from asv_mpc_controller.theta import THETA_0
-from asv_sim.workers import join_name, mission_namespaces
 
 
 def _median(values: list[float]) -> float:
@@ -90,9 +90,9 @@ def main() -> int:
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
+    from asv_common.qos import reliable_qos
     from asv_learner.learner_node import LearnerNode
     from asv_msgs.msg import PolicySensitivity, VesselState
-    from asv_sim.qos import reliable_qos
 
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)

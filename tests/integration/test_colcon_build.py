@@ -22,6 +22,7 @@ pytestmark = pytest.mark.slow  # a full colcon build: about a minute on 2 cores
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 EXECUTABLES = {
+    "asv_common": [],  # a library: no console scripts, but indexed and installed
     "asv_sim": ["simulator_node"],
     "asv_mpc_controller": ["mpc_controller_node", "check_sensitivity"],
     "asv_learner": ["learner_node"],

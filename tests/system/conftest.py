@@ -33,11 +33,11 @@ from rclpy.qos import (
 )
 
 from asv_bringup.process_group import exit_with_parent
+from asv_common.qos import reliable_qos
+from asv_common.repeats import RepeatFilter
 from asv_mpc_controller.theta import THETA
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
-from asv_sim.qos import reliable_qos
-from asv_sim.repeats import RepeatFilter
 
 
 class Probe(Node):
@@ -45,7 +45,7 @@ class Probe(Node):
     the controller's theta parameter events; calls reset_episode and set_parameters.
 
     Like every consumer of the stack, it keeps an exact repeat of a stream's last message
-    (the stack resends what a subscriber may have missed, ``asv_sim.repeats``) once:
+    (the stack resends what a subscriber may have missed, ``asv_common.repeats``) once:
     ``repeats`` counts them per topic. A message of an (episode, step) already held with
     another content is kept, and shows up as a duplicate step in the tests' checks."""
 

@@ -1,7 +1,7 @@
 """The simulator and the MPC controller as separate OS processes (SPEC section 6), with the
 product's default settings: nothing here waits for the simulator's publisher to be matched
 with the controller's subscription (the stack itself makes sure a late match loses nothing,
-``asv_sim.delivery``); the probe waits only for its own subscriptions to be matched.
+``asv_common.delivery``); the probe waits only for its own subscriptions to be matched.
 
 ``load``: with ASV_LOAD_REPEATS each test runs under a CPU hog (tests/system/conftest.py,
 README "Load tests"), the full episode also in the default suite."""

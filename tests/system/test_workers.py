@@ -18,12 +18,12 @@ from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from asv_common.qos import reliable_qos
 from asv_learner.checkpoint import load_checkpoint
 from asv_learner.learner_node_config import LearnerNodeConfig
 from asv_learner.offline import offline_update
 from asv_mpc_controller.theta import THETA, THETA_0
 from asv_msgs.msg import VesselState
-from asv_sim.qos import reliable_qos
 
 WORKERS = ["/worker_0", "/worker_1"]
 RUN_TIMEOUT = 180.0  # s: a bound for each learner run here (they take 10-40 s)

@@ -14,7 +14,7 @@ Topic names stay as recorded (what rosbag2 would record: ``/vessel_state`` for t
 stack, ``/worker_3/vessel_state`` for a worker's episode). Readers that want "the states" of
 a file, whichever worker recorded it, ask :func:`messages_of` / :func:`episode_worker` with
 the relative name (``vessel_state``): a relative name matches a recorded topic by its last
-segments (``asv_sim.workers.name_matches``), and a file holds one worker's topics.
+segments (``asv_common.workers.name_matches``), and a file holds one worker's topics.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ from mcap.records import (
 from mcap.stream_reader import CRCValidationError, breakup_chunk
 
 from asv_bringup.msg_definitions import MessageDefinitionError, full_definition, import_type
-from asv_sim.workers import ROOT, name_matches, topic_namespace
+from asv_common.workers import ROOT, name_matches, topic_namespace
 
 MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 _KNOWN_OPCODES = {int(op) for op in Opcode}

@@ -14,7 +14,7 @@ once it has ended (its ``done`` state was recorded, or a later episode started) 
 ``flush_period`` seconds (so a crash loses at most that much of a slow episode), counts
 everything and writes ``recording.json``. An exact repeat of a topic's last message (same
 episode, step and content: the stack resends what a subscriber may have missed, see
-``asv_sim.repeats``) is counted (``repeats_not_written``), not written again. A second,
+``asv_common.repeats``) is counted (``repeats_not_written``), not written again. A second,
 different start of an episode id (its first state, step 0, again: a restarted simulator
 numbers its episodes from 1 again: a step-0 message of a ``start_topics`` topic, or any
 step-0 message of an id whose file is closed) closes the file of the earlier episode with that
@@ -46,8 +46,8 @@ from typing import Any, BinaryIO
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from asv_bringup.msg_definitions import full_definition
-from asv_sim.repeats import RepeatFilter
-from asv_sim.workers import ROOT, worker_label
+from asv_common.repeats import RepeatFilter
+from asv_common.workers import ROOT, worker_label
 
 COMPRESSIONS = {
     "none": CompressionType.NONE,

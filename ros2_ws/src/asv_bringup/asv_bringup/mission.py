@@ -59,9 +59,9 @@ from asv_bringup.process_group import (
     ros_environment,
 )
 from asv_bringup.run_folder import RunFolder, create_run_folder, utc_now
+from asv_common.config_io import ConfigError, from_mapping
+from asv_common.workers import ROOT, join_name, worker_label
 from asv_learner.learner_node_config import LearnerNodeConfig
-from asv_sim.config_io import ConfigError, from_mapping
-from asv_sim.workers import ROOT, join_name, worker_label
 
 DEFAULT_PRESET = "quick"
 EXIT_CODES = {"completed": 0, "failed": 1, "interrupted": 130}

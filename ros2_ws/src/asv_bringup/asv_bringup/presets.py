@@ -17,7 +17,7 @@ nodes' defaults; ``resolve`` turns it into the complete parameter set of a run:
 - the run-specific values (recorder run folder, learner checkpoint, exit when done);
 - the workers: ``asv_mission.workers`` (W; 0 = the machine's core count, written resolved) is
   the one place W is stated; the learner's and the recorder's ``workers`` (namespaces) are
-  derived from it (``asv_sim.workers.mission_namespaces``).
+  derived from it (``asv_common.workers.mission_namespaces``).
 
 ``<run>/config.yaml`` is the result; ``--config <run>/config.yaml`` reruns it exactly.
 """
@@ -34,7 +34,7 @@ from typing import Any
 
 import yaml
 
-from asv_sim.config_io import (
+from asv_common.config_io import (
     ConfigError,
     from_mapping,
     params_file_node,
@@ -129,8 +129,8 @@ class MissionConfig:
 
     @property
     def namespaces(self) -> tuple[str, ...]:
-        """The workers' namespaces (``asv_sim.workers.mission_namespaces``)."""
-        from asv_sim.workers import mission_namespaces
+        """The workers' namespaces (``asv_common.workers.mission_namespaces``)."""
+        from asv_common.workers import mission_namespaces
 
         return mission_namespaces(self.resolved().workers)
 
@@ -197,7 +197,7 @@ def _shipped_mpc() -> Path:
 @dataclass(frozen=True)
 class NodeParameters:
     """A node's declared parameters: its config dataclass (names, defaults, validation, the
-    same ``asv_sim.ros_params`` mapping the node uses) plus parameters declared beside it."""
+    same ``asv_common.ros_params`` mapping the node uses) plus parameters declared beside it."""
 
     config_class: Callable[[], type[Any]]
     extra: Callable[[], dict[str, Any]] = dict
@@ -206,14 +206,14 @@ class NodeParameters:
     files: Mapping[str, Callable[[], Path]] = field(default_factory=dict)
 
     def declared(self) -> dict[str, Any]:
-        from asv_sim.ros_params import parameter_fields
+        from asv_common.ros_params import parameter_fields
 
         out = {p.name: p.default for p in parameter_fields(self.config_class())}
         out.update(self.extra())
         return out
 
     def check(self, values: Mapping[str, Any]) -> None:
-        from asv_sim.ros_params import config_from_values, parameter_fields
+        from asv_common.ros_params import config_from_values, parameter_fields
 
         cls = self.config_class()
         config_from_values(cls, parameter_fields(cls), values)

@@ -2,10 +2,10 @@
 
 ``MissionMonitor`` subscribes to ``learner_status`` (std_msgs/String, JSON: phase, update,
 episode, of, J), every worker's ``vessel_state`` (``<ns>/vessel_state``; with
-``discover_workers`` also those of workers that join: ``asv_sim.workers``) and
+``discover_workers`` also those of workers that join: ``asv_common.workers``) and
 ``learning_update``; episodes are counted by (worker, episode); callbacks only update a snapshot
 under a lock, and the runner's main thread reads it (``snapshot()``) for the display and the
-stall check. An exact repeat of the last state (``asv_sim.repeats``: the simulator resends a
+stall check. An exact repeat of the last state (``asv_common.repeats``: the simulator resends a
 state without a command) is no progress: it neither adds its cost again nor counts as
 activity, so a stalled controller is still a stall. ``ProgressDisplay`` is a tqdm bar over
 the episodes of the run on a terminal at least ``MIN_BAR_COLUMNS`` wide, and one plain line
@@ -28,10 +28,10 @@ from typing import Any, TextIO
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from asv_common.qos import reliable_qos
+from asv_common.repeats import RepeatFilter
+from asv_common.workers import ROOT, find_workers, join_name, normalize_namespace
 from asv_msgs.msg import LearningUpdate, VesselState
-from asv_sim.qos import reliable_qos
-from asv_sim.repeats import RepeatFilter
-from asv_sim.workers import ROOT, find_workers, join_name, normalize_namespace
 
 MIN_BAR_COLUMNS = 40  # narrower: plain lines instead of the bar
 

@@ -1,6 +1,6 @@
 """Recorder settings: the single source of the recorder node's parameters and defaults.
 
-Field ``metadata`` becomes the ROS parameter descriptor (``asv_sim.ros_params``); the
+Field ``metadata`` becomes the ROS parameter descriptor (``asv_common.ros_params``); the
 ``__post_init__`` checks are what the node's set-parameters callback runs.
 """
 
@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from asv_bringup.msg_definitions import MessageDefinitionError, split_type
-from asv_sim.config_io import parameter_meta as _meta
-from asv_sim.config_io import require
-from asv_sim.workers import check_namespaces
+from asv_common.config_io import parameter_meta as _meta
+from asv_common.config_io import require
+from asv_common.workers import check_namespaces
 
 DEFAULT_TOPICS = ("vessel_state", "thruster_command", "policy_sensitivity", "learning_update")
 DEFAULT_TYPES = (

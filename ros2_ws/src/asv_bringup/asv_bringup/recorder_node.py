@@ -46,11 +46,11 @@ from asv_bringup.msg_definitions import (
     import_type,
 )
 from asv_bringup.recorder_config import RecorderConfig
-from asv_sim.config_io import ConfigError
-from asv_sim.qos import reliable_qos
-from asv_sim.repeats import same_message
-from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
-from asv_sim.workers import ROOT, find_workers, join_name, normalize_namespace
+from asv_common.config_io import ConfigError
+from asv_common.qos import reliable_qos
+from asv_common.repeats import same_message
+from asv_common.ros_params import ConfigParameters, reject_unknown_overrides
+from asv_common.workers import ROOT, find_workers, join_name, normalize_namespace
 
 Extractor = Callable[[bytes], tuple[int | None, int | None, bool]]
 

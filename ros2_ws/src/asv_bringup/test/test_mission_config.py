@@ -21,9 +21,9 @@ from asv_bringup.presets import (
     write_params_file,
 )
 from asv_bringup.run_folder import create_run_folder
+from asv_common.config_io import ConfigError
 from asv_learner.learner_node_config import LearnerNodeConfig
 from asv_mpc_controller.theta import THETA_0
-from asv_sim.config_io import ConfigError
 from asv_sim.sim_config import SimulatorConfig
 
 

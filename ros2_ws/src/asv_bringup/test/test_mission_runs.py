@@ -25,8 +25,8 @@ from asv_bringup.bag_reader import read_episode
 from asv_bringup.figures import FILES
 from asv_bringup.presets import read_params_file
 from asv_bringup.run_folder import RunFolder
+from asv_common.qos import reliable_qos
 from asv_msgs.msg import VesselState
-from asv_sim.qos import reliable_qos
 
 STEP_CAP = 12
 # 12-step episodes never dock, so the safety check (which needs docking) is off

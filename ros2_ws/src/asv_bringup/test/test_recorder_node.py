@@ -17,8 +17,8 @@ from rosbags.highlevel import AnyReader
 
 from asv_bringup.bag_reader import read_raw
 from asv_bringup.recorder_node import RecorderNode, header_episode_step
+from asv_common.qos import reliable_qos
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, ThrusterCommand, VesselState
-from asv_sim.qos import reliable_qos
 
 TYPES = {
     "vessel_state": VesselState,
@@ -190,7 +190,7 @@ def test_recorder__parameters__declared_and_validated(ros_context, tmp_path):
 
 
 def test_recorder__mismatched_types__rejected(ros_context, tmp_path):
-    from asv_sim.config_io import ConfigError
+    from asv_common.config_io import ConfigError
 
     with pytest.raises(ConfigError, match="types"):
         RecorderNode(

@@ -12,8 +12,8 @@ from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 
 from asv_bringup.bag_reader import BagReadError, read_episode, read_raw
+from asv_common.qos import reliable_qos
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, ThrusterCommand, VesselState
-from asv_sim.qos import reliable_qos
 
 TYPES = {
     "vessel_state": VesselState,

@@ -15,9 +15,9 @@ from asv_bringup.bag_reader import episode_worker, messages_of, read_episode, re
 from asv_bringup.recorder_node import RecorderNode
 from asv_bringup.replay import select_topics
 from asv_bringup.report import read_episode_file
+from asv_common.qos import reliable_qos
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
-from asv_sim.qos import reliable_qos
 
 TOPICS = {
     "vessel_state": VesselState,

@@ -13,8 +13,8 @@ from rclpy.serialization import serialize_message
 from asv_bringup.bag_reader import read_raw
 from asv_bringup.mcap_episode_writer import McapEpisodeWriter
 from asv_bringup.replay import Replayer, select_topics
+from asv_common.qos import reliable_qos
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
-from asv_sim.qos import reliable_qos
 
 TOPICS = {
     "/vessel_state": "asv_msgs/msg/VesselState",

@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
+from asv_common.config_io import params_file_section
 from asv_learner.checkpoint import load_checkpoint
 from asv_learner.experiment import heldout_comparison
 from asv_learner.rollout import ParallelRunner, RolloutSetup
 from asv_mpc_controller.theta import THETA, THETA_0
-from asv_sim.config_io import params_file_section
 
 
 def _run_settings(run: Path) -> tuple[np.ndarray, int, str | None]:

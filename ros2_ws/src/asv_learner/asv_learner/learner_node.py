@@ -49,6 +49,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
+from asv_common.config_io import ConfigError, to_mapping
+from asv_common.node_signals import sigint_stops_through_rclpy
+from asv_common.qos import reliable_qos
+from asv_common.ros_params import ConfigParameters, reject_unknown_overrides
+from asv_common.workers import find_workers, join_name, normalize_namespace, split_name
 from asv_learner.checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
 from asv_learner.dispatch import (
     DispatchReport,
@@ -72,11 +77,6 @@ from asv_learner.worker_client import LearnerError, WorkerClient, episode_key
 from asv_learner.worker_client import Stopped as _Stopped
 from asv_mpc_controller.theta import THETA
 from asv_msgs.msg import LearningUpdate
-from asv_sim.config_io import ConfigError, to_mapping
-from asv_sim.node_signals import sigint_stops_through_rclpy
-from asv_sim.qos import reliable_qos
-from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
-from asv_sim.workers import find_workers, join_name, normalize_namespace, split_name
 
 DISCOVERY_PERIOD = 0.5  # s between two looks at the graph for workers that joined
 

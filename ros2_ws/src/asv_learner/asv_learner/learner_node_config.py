@@ -6,7 +6,7 @@ defaults from it (one source); only ROS-friendly encodings differ (``0`` = "no l
 name). Two node defaults deliberately differ from the core's paper defaults, see
 ``max_relative_change`` below. theta's projection box is always the controller's
 (``asv_mpc_controller.theta.THETA_LOWER/THETA_UPPER``), so it is not a parameter here.
-Field ``metadata`` becomes the ROS parameter descriptor (``asv_sim.ros_params``); the
+Field ``metadata`` becomes the ROS parameter descriptor (``asv_common.ros_params``); the
 ``__post_init__`` checks (which build the core config) are what the set-parameters callback runs.
 """
 
@@ -17,21 +17,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from asv_learner.config import ConfigError as CoreConfigError
-from asv_learner.config import LearnerConfig
-from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
-from asv_learner.experiment import ExperimentConfig, StepRule
-from asv_mpc_controller.exploration import ExplorationConfig
-from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
-from asv_sim.config_io import (
+from asv_common.config_io import (
     ConfigError,
     from_mapping,
     params_file_section,
     read_yaml_mapping,
     require,
 )
-from asv_sim.config_io import parameter_meta as _meta
-from asv_sim.workers import check_namespaces
+from asv_common.config_io import parameter_meta as _meta
+from asv_common.workers import check_namespaces
+from asv_learner.config import ConfigError as CoreConfigError
+from asv_learner.config import LearnerConfig
+from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
+from asv_learner.experiment import ExperimentConfig, StepRule
+from asv_mpc_controller.exploration import ExplorationConfig
+from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 
 _CORE = LearnerConfig()
 NODE_NAME = "asv_learner"

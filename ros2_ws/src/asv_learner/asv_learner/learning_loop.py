@@ -23,10 +23,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asv_common.repeats import RepeatFilter
 from asv_learner.performance import episode_performance
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_learner.transitions import Episode, ExclusionReason, TransitionAssembler
-from asv_sim.repeats import RepeatFilter
 
 FloatArray = NDArray[np.float64]
 
@@ -137,7 +137,7 @@ class EpisodeCollector:
     Callbacks call :meth:`on_state` / :meth:`on_sensitivity`; a worker waits for an episode
     with :meth:`wait_episode`. The theta of each episode's first policy output is kept, so a
     batch can be checked against the theta it was meant to be collected with. An exact repeat
-    of a stream's last message (``asv_sim.repeats``: the stack resends a message a subscriber
+    of a stream's last message (``asv_common.repeats``: the stack resends a message a subscriber
     may have missed) is one message: counted in ``repeats``, not given to the assembler.
     """
 

@@ -24,13 +24,13 @@ from typing import Any
 
 import numpy as np
 
+from asv_common.config_io import from_mapping, to_mapping
 from asv_learner.performance import discounted_return
 from asv_learner.transitions import Episode, TransitionAssembler
 from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.exploration import Exploration, ExplorationConfig
 from asv_mpc_controller.mpc_config import MpcConfig, load_mpc_config
 from asv_mpc_controller.policy import MpcPolicy, PolicyOutput
-from asv_sim.config_io import from_mapping, to_mapping
 from asv_sim.scenario import Scenario, ScenarioConfig, load_scenario_config
 from asv_sim.simulator import SimState, Simulator, StepResult
 from asv_sim.stage_cost import Mode, StageCostBreakdown

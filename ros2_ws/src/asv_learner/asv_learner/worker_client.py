@@ -30,6 +30,8 @@ from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
+from asv_common.qos import reliable_qos
+from asv_common.workers import ROOT, join_name
 from asv_learner.dispatch import WorkerLost
 from asv_learner.learner_node_config import LearnerNodeConfig
 from asv_learner.learning_loop import (
@@ -45,8 +47,6 @@ from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.theta import THETA
 from asv_msgs.msg import PolicySensitivity, VesselState
 from asv_msgs.srv import ResetEpisode
-from asv_sim.qos import reliable_qos
-from asv_sim.workers import ROOT, join_name
 
 
 class LearnerError(RuntimeError):

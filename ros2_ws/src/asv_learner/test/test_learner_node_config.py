@@ -9,12 +9,12 @@ import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from asv_common.config_io import ConfigError
+from asv_common.ros_params import ConfigParameters
 from asv_learner.config import LearnerConfig
 from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
 from asv_learner.learner_node_config import LearnerNodeConfig, load_node_config
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
-from asv_sim.config_io import ConfigError
-from asv_sim.ros_params import ConfigParameters
 
 
 def test_defaults__the_critic_mirrors_the_core_and_the_estimators_are_built() -> None:

@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from asv_common.config_io import parameter_meta as _meta
+from asv_common.config_io import require
 from asv_mpc_controller.exploration import ExplorationConfig
-from asv_sim.config_io import parameter_meta as _meta
-from asv_sim.config_io import require
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ solve and its version appears in the PolicySensitivity message. A state with NaN
 old episode or with a step not after the last answered one is refused, counted and logged.
 
 Lockstep: the answer (sensitivity, command) to the newest state is current
-(``asv_sim.delivery``): published again, unchanged, to a subscription matched after it was
+(``asv_common.delivery``): published again, unchanged, to a subscription matched after it was
 published, and when the state it answers arrives again unchanged (the simulator resends a
 state whose command it did not get): the repeat is answered with the same messages, not
 solved again and not refused.
@@ -26,6 +26,16 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from asv_common.config_io import ConfigError
+from asv_common.delivery import CurrentPublisher
+from asv_common.node_signals import sigint_stops_through_rclpy
+from asv_common.qos import reliable_qos
+from asv_common.repeats import same_message
+from asv_common.ros_params import (
+    ConfigParameters,
+    declare_checked,
+    reject_unknown_overrides,
+)
 from asv_mpc_controller.controller_config import ControllerConfig
 from asv_mpc_controller.mpc_config import load_mpc_config
 from asv_mpc_controller.policy import MpcPolicy, PolicyOutput
@@ -37,16 +47,6 @@ from asv_mpc_controller.theta import (
     validate_theta,
 )
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
-from asv_sim.config_io import ConfigError
-from asv_sim.delivery import CurrentPublisher
-from asv_sim.node_signals import sigint_stops_through_rclpy
-from asv_sim.qos import reliable_qos
-from asv_sim.repeats import same_message
-from asv_sim.ros_params import (
-    ConfigParameters,
-    declare_checked,
-    reject_unknown_overrides,
-)
 from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.vessel import load_vessel
 

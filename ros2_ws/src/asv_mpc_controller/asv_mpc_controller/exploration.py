@@ -8,7 +8,7 @@ from typing import Literal
 
 import numpy as np
 
-from asv_sim.config_io import require
+from asv_common.config_io import require
 from asv_sim.dynamics import cartesian_to_polar, polar_to_cartesian
 from asv_sim.vessel import VesselConfig
 

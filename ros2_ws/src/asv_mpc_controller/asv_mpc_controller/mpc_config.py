@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from asv_sim.config_io import config_path, load_yaml, require
+from asv_common.config_io import config_path, load_yaml, require
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 

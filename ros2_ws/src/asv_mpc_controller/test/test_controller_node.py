@@ -13,11 +13,11 @@ from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from asv_common.qos import reliable_qos
+from asv_common.repeats import RepeatFilter
 from asv_mpc_controller.controller_node import MpcControllerNode
 from asv_mpc_controller.theta import THETA, THETA_0
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
-from asv_sim.qos import reliable_qos
-from asv_sim.repeats import RepeatFilter
 from asv_sim.simulator_node import SimulatorNode
 
 

@@ -1,6 +1,6 @@
 """Simulator settings (SPEC section 6): the single source of the simulator node's defaults.
 
-Each field's ``metadata`` (description, read_only, range) is what ``asv_sim.ros_params``
+Each field's ``metadata`` (description, read_only, range) is what ``asv_common.ros_params``
 turns into the ROS parameter descriptor; the dataclass validation is what the node's
 set-parameters callback runs.
 """
@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from asv_sim.config_io import load_yaml, require
-from asv_sim.config_io import parameter_meta as _meta
+from asv_common.config_io import load_yaml, require
+from asv_common.config_io import parameter_meta as _meta
 
 
 @dataclass(frozen=True)

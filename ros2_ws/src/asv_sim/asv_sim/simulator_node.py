@@ -4,7 +4,7 @@ lockstep: steps exactly once when the command for the current (episode, step) ar
 command for another episode, a stale or future step, or with NaN/inf is rejected: counted,
 logged, not applied, and nothing is published (the controller may resend for the same step;
 the state never sees NaN). Simulated time is monotonic across episodes and goes on /clock.
-The state waiting for its command is current (``asv_sim.delivery``): it is published again,
+The state waiting for its command is current (``asv_common.delivery``): it is published again,
 unchanged, to a subscription matched after it was published (a controller whose subscription
 this process matched late would otherwise never get the episode's first state) and after
 ``resend_period`` s without a valid command (e.g. a restarted controller). An exact repeat of
@@ -31,14 +31,14 @@ from rclpy.parameter import Parameter
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
+from asv_common.config_io import ConfigError
+from asv_common.delivery import CurrentPublisher
+from asv_common.node_signals import sigint_stops_through_rclpy
+from asv_common.qos import reliable_qos
+from asv_common.repeats import same_message
+from asv_common.ros_params import ConfigParameters, reject_unknown_overrides
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
-from asv_sim.config_io import ConfigError
-from asv_sim.delivery import CurrentPublisher
-from asv_sim.node_signals import sigint_stops_through_rclpy
-from asv_sim.qos import reliable_qos
-from asv_sim.repeats import same_message
-from asv_sim.ros_params import ConfigParameters, reject_unknown_overrides
 from asv_sim.scenario import load_scenario_config
 from asv_sim.sim_config import SimulatorConfig
 from asv_sim.simulator import SimState, Simulator, StepResult

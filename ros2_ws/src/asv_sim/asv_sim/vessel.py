@@ -13,7 +13,7 @@ from typing import Literal
 
 import numpy as np
 
-from asv_sim.config_io import ConfigError, config_path, load_yaml, require
+from asv_common.config_io import ConfigError, config_path, load_yaml, require
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from asv_sim.config_io import ConfigError
+from asv_common.config_io import ConfigError
 from asv_sim.scenario import load_scenario_config
 from asv_sim.sim_config import SimulatorConfig, load_simulator_config
 from asv_sim.vessel import load_vessel

@@ -16,10 +16,10 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from asv_common.qos import reliable_qos
+from asv_common.repeats import RepeatFilter
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
-from asv_sim.qos import reliable_qos
-from asv_sim.repeats import RepeatFilter
 from asv_sim.simulator import derive_seed
 from asv_sim.simulator_node import SimulatorNode
 

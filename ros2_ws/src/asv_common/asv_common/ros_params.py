@@ -32,7 +32,7 @@ from rclpy.exceptions import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from asv_sim.config_io import ConfigError, from_mapping, to_mapping
+from asv_common.config_io import ConfigError, from_mapping, to_mapping
 
 T = TypeVar("T")
 _SCALARS: dict[Any, Parameter.Type] = {

@@ -10,9 +10,8 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from asv_sim.config_io import ConfigError, require
-from asv_sim.ros_params import ConfigParameters, parameter_fields
-from asv_sim.sim_config import SimulatorConfig
+from asv_common.config_io import ConfigError, require
+from asv_common.ros_params import ConfigParameters, parameter_fields
 
 
 @dataclass(frozen=True)
@@ -147,11 +146,3 @@ def test_unsupported_type__needs_exclude(ros_context):
         assert bound.names == ["a"] and bound.config == WithOptional(a=1.0, b=4)
     finally:
         node.destroy_node()
-
-
-def test_simulator_config__declares_every_field_with_its_metadata():
-    fields = {p.name: p for p in parameter_fields(SimulatorConfig)}
-    assert set(fields) == set(SimulatorConfig.__dataclass_fields__)
-    assert fields["mode"].descriptor.read_only and not fields["seed"].descriptor.read_only
-    assert not fields["watchdog_timeout"].descriptor.read_only
-    assert fields["qos_depth"].descriptor.integer_range[0].from_value == 100

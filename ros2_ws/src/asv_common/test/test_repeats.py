@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
+from asv_common.repeats import RepeatFilter, same_message
 from asv_msgs.msg import PolicySensitivity, VesselState
-from asv_sim.repeats import RepeatFilter, same_message
 
 
 def state(step: int, x: float = 0.0, frame: str = "ned") -> VesselState:

@@ -1,6 +1,6 @@
 """Delivery in the lockstep loop: a message a subscriber missed is published again, unchanged.
 
-The stack's topics are reliable and volatile (``asv_sim.qos``): a message reaches exactly the
+The stack's topics are reliable and volatile (``asv_common.qos``): a message reaches exactly the
 subscriptions its publisher is matched with when it is published. Matching happens in each
 process on its own, after discovery: a subscription that another process already sees in
 the graph may not be matched with the publisher yet (under CPU load for a second or more),
@@ -12,7 +12,7 @@ the controller's answer to it) and publishes it again, unchanged, when a subscri
 matches after it was published (the publisher's ``matched`` event) and when the node asks
 (``resend()``: the simulator after ``resend_period`` without a command, the controller when
 the state it answered arrives again). Consumers treat these exact repeats as one message
-(``asv_sim.repeats``).
+(``asv_common.repeats``).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Exact repeats: a message published again unchanged (same episode, step and content).
 
 The lockstep loop publishes a message again, unchanged, where a subscriber may have missed
-it (``asv_sim.delivery``): the simulator's current state to a subscription matched after it
+it (``asv_common.delivery``): the simulator's current state to a subscription matched after it
 was published and after ``resend_period`` without a command; the controller's current answer
 likewise, and when the state it answered arrives again. Every consumer treats such an exact
 repeat as the one message it repeats (``RepeatFilter``): counted as a repeat, not used or

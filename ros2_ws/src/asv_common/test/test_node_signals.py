@@ -9,7 +9,7 @@ SCRIPT = """
 import os, signal, sys, time
 import rclpy
 import rclpy.logging
-from asv_sim.node_signals import sigint_stops_through_rclpy
+from asv_common.node_signals import sigint_stops_through_rclpy
 if sys.argv[1] == "fixed":
     sigint_stops_through_rclpy()
 rclpy.init()
