@@ -29,6 +29,7 @@ import numpy as np
 import yaml
 
 from asv_bringup.process_group import ProcessGroup, claim_domain_id, ros_environment
+from asv_common import names
 from asv_common.workers import join_name, mission_namespaces
 from asv_learner.experiment import evaluation_seeds
 from asv_learner.rollout import ClosedLoopRunner, EpisodeSpec, RolloutSetup
@@ -111,10 +112,10 @@ def main() -> int:
             published[ns][("state", msg.episode, msg.step)] = info["source_timestamp"]
 
         probe.create_subscription(
-            PolicySensitivity, join_name(ns, "policy_sensitivity"), keep, reliable_qos(1000)
+            PolicySensitivity, join_name(ns, names.POLICY_SENSITIVITY), keep, reliable_qos(1000)
         )
         probe.create_subscription(
-            VesselState, join_name(ns, "vessel_state"), keep_state, reliable_qos(1000)
+            VesselState, join_name(ns, names.VESSEL_STATE), keep_state, reliable_qos(1000)
         )
     learner = LearnerNode(
         context=context,

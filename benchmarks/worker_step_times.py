@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from asv_bringup.bag_reader import BagReadError, episode_worker, messages_of, read_episode
+from asv_common import names
 
 
 def run_figures(folder: Path) -> dict:
@@ -34,8 +35,8 @@ def run_figures(folder: Path) -> dict:
             damaged.append(f"{path.name}: {exc}")
             continue
         worker = episode_worker(topics)
-        states = messages_of(topics, "vessel_state")
-        outputs = messages_of(topics, "policy_sensitivity")
+        states = messages_of(topics, names.VESSEL_STATE)
+        outputs = messages_of(topics, names.POLICY_SENSITIVITY)
         if len(states) < 2 or not outputs:
             continue
         episodes[worker] += 1

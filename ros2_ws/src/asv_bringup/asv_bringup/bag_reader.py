@@ -44,6 +44,7 @@ from mcap.records import (
 from mcap.stream_reader import CRCValidationError, breakup_chunk
 
 from asv_bringup.msg_definitions import MessageDefinitionError, full_definition, import_type
+from asv_common import names
 from asv_common.workers import ROOT, name_matches, topic_namespace
 
 MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
@@ -313,7 +314,7 @@ def messages_of(topics: Mapping[str, list[Any]], name: str) -> list[Any]:
     return list(topics[found[0]]) if found else []
 
 
-def episode_worker(topics: Iterable[str], name: str = "vessel_state") -> str:
+def episode_worker(topics: Iterable[str], name: str = names.VESSEL_STATE) -> str:
     """The worker (namespace) whose topic ``name`` an episode file holds: ``/`` for the single
     stack's ``/vessel_state``, ``/worker_3`` for ``/worker_3/vessel_state``; ``/`` if absent."""
     found = matching_topics(topics, name)

@@ -28,6 +28,7 @@ from typing import Any, TextIO
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from asv_common import names
 from asv_common.qos import reliable_qos
 from asv_common.repeats import RepeatFilter
 from asv_common.workers import ROOT, find_workers, join_name, normalize_namespace
@@ -85,12 +86,12 @@ class MissionMonitor(Node):
         *,
         context: Any = None,
         node_name: str = "asv_mission_monitor",
-        state_topic: str = "vessel_state",
-        status_topic: str = "learner_status",
-        update_topic: str = "learning_update",
+        state_topic: str = names.VESSEL_STATE,
+        status_topic: str = names.LEARNER_STATUS,
+        update_topic: str = names.LEARNING_UPDATE,
         workers: Sequence[str] = ("",),
         discover_workers: bool = True,
-        worker_service: str = "reset_episode",
+        worker_service: str = names.RESET_EPISODE,
     ) -> None:
         super().__init__(node_name, context=context)
         self._lock = threading.Lock()

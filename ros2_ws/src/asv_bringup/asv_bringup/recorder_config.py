@@ -10,16 +10,22 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from asv_bringup.msg_definitions import MessageDefinitionError, split_type
+from asv_common import names
 from asv_common.config_io import parameter_meta as _meta
 from asv_common.config_io import require
 from asv_common.workers import check_namespaces
 
-DEFAULT_TOPICS = ("vessel_state", "thruster_command", "policy_sensitivity", "learning_update")
+DEFAULT_TOPICS = (
+    names.VESSEL_STATE,
+    names.THRUSTER_COMMAND,
+    names.POLICY_SENSITIVITY,
+    names.LEARNING_UPDATE,
+)
 DEFAULT_TYPES = (
-    "asv_msgs/msg/VesselState",
-    "asv_msgs/msg/ThrusterCommand",
-    "asv_msgs/msg/PolicySensitivity",
-    "asv_msgs/msg/LearningUpdate",
+    names.VESSEL_STATE_TYPE,
+    names.THRUSTER_COMMAND_TYPE,
+    names.POLICY_SENSITIVITY_TYPE,
+    names.LEARNING_UPDATE_TYPE,
 )
 
 
@@ -86,7 +92,7 @@ class RecorderConfig:
         ),
     )
     worker_service: str = field(
-        default="reset_episode",
+        default=names.RESET_EPISODE,
         metadata=_meta("service a worker offers in its namespace (how workers are found)"),
     )
     learning_file: str = field(

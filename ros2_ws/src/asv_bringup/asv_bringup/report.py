@@ -40,14 +40,15 @@ import numpy as np
 
 from asv_bringup.presets import read_params_file
 from asv_bringup.run_folder import NotARunFolder, RunFolder, write_json
+from asv_common import names
 
 # relative names: they match the recorded topic in whichever worker's namespace it is
 # (``/vessel_state``, ``/worker_3/vessel_state``; ``bag_reader.messages_of``)
 STATE, COMMAND, SENSITIVITY, UPDATE = (
-    "vessel_state",
-    "thruster_command",
-    "policy_sensitivity",
-    "learning_update",
+    names.VESSEL_STATE,
+    names.THRUSTER_COMMAND,
+    names.POLICY_SENSITIVITY,
+    names.LEARNING_UPDATE,
 )
 J_TOLERANCE = 1e-6  # relative, recorded J vs the learner's episode_costs
 FOLDER_FILES = ("config.yaml", "run.json", "checkpoint.json")  # listed when they exist

@@ -23,9 +23,10 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Sequence
 
+from asv_common import names
+
 ROOT = "/"
 WORKER_PREFIX = "worker_"
-RESET_SERVICE_TYPE = "asv_msgs/srv/ResetEpisode"
 _TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
@@ -131,13 +132,13 @@ def worker_label(namespace: str) -> str:
 
 
 def find_workers(
-    services: Iterable[tuple[str, Sequence[str]]], reset_service: str = "reset_episode"
+    services: Iterable[tuple[str, Sequence[str]]], reset_service: str = names.RESET_EPISODE
 ) -> list[str]:
     """The namespaces offering ``<namespace>/<reset_service>`` of type ResetEpisode in the
     graph's services (``Node.get_service_names_and_types()``), sorted."""
     found = set()
     for name, types in services:
-        if RESET_SERVICE_TYPE not in types:
+        if names.RESET_EPISODE_TYPE not in types:
             continue
         parts = split_name(name, reset_service)
         if parts is not None and parts[1] == reset_service.strip("/"):
@@ -146,7 +147,6 @@ def find_workers(
 
 
 __all__ = [
-    "RESET_SERVICE_TYPE",
     "ROOT",
     "WORKER_PREFIX",
     "check_namespace",

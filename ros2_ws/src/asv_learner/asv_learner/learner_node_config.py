@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from asv_common import names
 from asv_common.config_io import (
     ConfigError,
     from_mapping,
@@ -178,14 +179,16 @@ class LearnerNodeConfig:
         default="asv_mpc_controller",
         metadata=_meta("node name of the MPC controller (in each worker's namespace)"),
     )
-    reset_service: str = field(default="reset_episode", metadata=_meta("ResetEpisode service"))
-    state_topic: str = field(default="vessel_state", metadata=_meta("VesselState input"))
+    reset_service: str = field(default=names.RESET_EPISODE, metadata=_meta("ResetEpisode service"))
+    state_topic: str = field(default=names.VESSEL_STATE, metadata=_meta("VesselState input"))
     sensitivity_topic: str = field(
-        default="policy_sensitivity", metadata=_meta("PolicySensitivity input")
+        default=names.POLICY_SENSITIVITY, metadata=_meta("PolicySensitivity input")
     )
-    update_topic: str = field(default="learning_update", metadata=_meta("LearningUpdate output"))
+    update_topic: str = field(
+        default=names.LEARNING_UPDATE, metadata=_meta("LearningUpdate output")
+    )
     status_topic: str = field(
-        default="learner_status", metadata=_meta("std_msgs/String JSON progress output")
+        default=names.LEARNER_STATUS, metadata=_meta("std_msgs/String JSON progress output")
     )
     qos_depth: int = field(
         default=1000, metadata=_meta("reliable keep-last depth of the inputs", range=(1000, 10**6))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from asv_common import names
 from asv_common.config_io import parameter_meta as _meta
 from asv_common.config_io import require
 from asv_mpc_controller.exploration import ExplorationConfig
@@ -19,10 +20,12 @@ class ControllerConfig:
     vessel_file: str = field(default="", metadata=_meta("vessel YAML ('' = shipped default)"))
     scenario_file: str = field(default="", metadata=_meta("scenario YAML ('' = shipped default)"))
     mpc_file: str = field(default="", metadata=_meta("MPC YAML ('' = shipped default)"))
-    state_topic: str = field(default="vessel_state", metadata=_meta("VesselState input"))
-    command_topic: str = field(default="thruster_command", metadata=_meta("ThrusterCommand out"))
+    state_topic: str = field(default=names.VESSEL_STATE, metadata=_meta("VesselState input"))
+    command_topic: str = field(
+        default=names.THRUSTER_COMMAND, metadata=_meta("ThrusterCommand out")
+    )
     sensitivity_topic: str = field(
-        default="policy_sensitivity", metadata=_meta("PolicySensitivity output")
+        default=names.POLICY_SENSITIVITY, metadata=_meta("PolicySensitivity output")
     )
     qos_depth: int = field(
         default=100, metadata=_meta("reliable keep-last depth", range=(1, 100000))

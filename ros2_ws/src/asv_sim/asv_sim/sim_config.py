@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from asv_common import names
 from asv_common.config_io import load_yaml, require
 from asv_common.config_io import parameter_meta as _meta
 
@@ -60,9 +61,11 @@ class SimulatorConfig:
         default=True, metadata=_meta("lockstep: publish the simulated time on /clock")
     )
     frame_id: str = field(default="ned", metadata=_meta("header frame_id of the state"))
-    state_topic: str = field(default="vessel_state", metadata=_meta("VesselState topic"))
-    command_topic: str = field(default="thruster_command", metadata=_meta("ThrusterCommand topic"))
-    reset_service: str = field(default="reset_episode", metadata=_meta("ResetEpisode service"))
+    state_topic: str = field(default=names.VESSEL_STATE, metadata=_meta("VesselState topic"))
+    command_topic: str = field(
+        default=names.THRUSTER_COMMAND, metadata=_meta("ThrusterCommand topic")
+    )
+    reset_service: str = field(default=names.RESET_EPISODE, metadata=_meta("ResetEpisode service"))
     clock_topic: str = field(default="/clock", metadata=_meta("Clock topic (lockstep)"))
     resend_period: float = field(
         default=2.0,
