@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from asv_bringup.bag_reader import BagReadError, episode_worker, messages_of, read_episode
 from asv_common import names
+from asv_recording.bag_reader import BagReadError, episode_worker, messages_of, read_episode
 
 
 def run_figures(folder: Path) -> dict:

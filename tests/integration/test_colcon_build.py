@@ -26,7 +26,8 @@ EXECUTABLES = {
     "asv_sim": ["simulator_node"],
     "asv_mpc_controller": ["mpc_controller_node", "check_sensitivity"],
     "asv_learner": ["learner_node"],
-    "asv_bringup": ["mission", "recorder_node", "replay"],
+    "asv_recording": ["recorder_node"],
+    "asv_bringup": ["mission", "replay"],
 }
 
 

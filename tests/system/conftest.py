@@ -179,7 +179,7 @@ NODE_MODULES = {
     "asv_simulator": "asv_sim.simulator_node",
     "asv_mpc_controller": "asv_mpc_controller.controller_node",
     "asv_learner": "asv_learner.learner_node",
-    "asv_recorder": "asv_bringup.recorder_node",
+    "asv_recorder": "asv_recording.recorder_node",
 }
 
 

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 
-from asv_bringup.mcap_episode_writer import McapEpisodeWriter
 from asv_common.qos import reliable_qos
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
+from asv_recording.mcap_episode_writer import McapEpisodeWriter
 from asv_sim.scenario import load_scenario_config
 from asv_sim.simulator import Simulator
 from asv_sim.vessel import load_vessel

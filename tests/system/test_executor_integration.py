@@ -9,9 +9,9 @@ import numpy as np
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 
-from asv_bringup.recorder_node import RecorderNode
 from asv_learner.learner_node import LearnerNode
 from asv_mpc_controller.controller_node import MpcControllerNode
+from asv_recording.recorder_node import RecorderNode
 from asv_sim.simulator_node import SimulatorNode
 
 CAP, EPISODES = 12, 2

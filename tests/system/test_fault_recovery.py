@@ -12,10 +12,10 @@ from collections import Counter
 import numpy as np
 from rclpy.parameter import Parameter
 
-from asv_bringup.bag_reader import read_episode
 from asv_learner.checkpoint import CheckpointError, load_checkpoint
 from asv_mpc_controller.theta import THETA, THETA_0
 from asv_msgs.msg import ThrusterCommand
+from asv_recording.bag_reader import read_episode
 
 LEARNER = {  # the paper's estimator, no evaluation episodes: m episodes per update
     "estimator": "lstd_dpg",

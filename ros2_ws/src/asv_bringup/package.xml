@@ -3,7 +3,7 @@
 <package format="3">
   <name>asv_bringup</name>
   <version>0.1.0</version>
-  <description>Mission runner, episode recorder (MCAP, rosbag2 layout) and replay for the ASV stack.</description>
+  <description>Mission runner, replay of recorded episodes and the run report for the ASV stack.</description>
   <maintainer email="asv-maintainers@example.com">ASV maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>asv_msgs</exec_depend>
   <exec_depend>asv_common</exec_depend>
+  <exec_depend>asv_recording</exec_depend>
   <exec_depend>asv_sim</exec_depend>
   <exec_depend>asv_mpc_controller</exec_depend>
   <exec_depend>asv_learner</exec_depend>

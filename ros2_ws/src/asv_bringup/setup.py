@@ -25,12 +25,11 @@ setup(
     zip_safe=False,
     maintainer="ASV maintainers",
     maintainer_email="asv-maintainers@example.com",
-    description="Mission runner, MCAP episode recorder and replay for the ASV stack",
+    description="Mission runner, replay and run report for the ASV stack",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "mission = asv_bringup.mission:main",
-            "recorder_node = asv_bringup.recorder_node:main",
             "replay = asv_bringup.replay:main",
         ],
     },

@@ -1,3 +1,3 @@
-"""asv_bringup: Mission runner, episode recorder (MCAP, rosbag2 layout) and replay
-for the ASV stack.
+"""asv_bringup: Mission runner, replay of recorded episodes and the run report for the
+ASV stack.
 """

@@ -320,7 +320,7 @@ def _graph_ready(
             for i in monitor.get_subscriptions_info_by_topic(name)
         )
 
-    from asv_bringup.msg_definitions import carries_episodes, import_type
+    from asv_recording.msg_definitions import carries_episodes, import_type
 
     recorder = params["asv_recorder"]
     services = {name for name, _ in monitor.get_service_names_and_types()}
@@ -487,9 +487,9 @@ class InProcessMission:
     def run(self, supervisor: Supervisor, report_line: Callable[[str], None]) -> Outcome:
         from rclpy.executors import MultiThreadedExecutor
 
-        from asv_bringup.recorder_node import RecorderNode
         from asv_learner.learner_node import LearnerNode
         from asv_mpc_controller.controller_node import MpcControllerNode
+        from asv_recording.recorder_node import RecorderNode
         from asv_sim.simulator_node import SimulatorNode
 
         classes = {

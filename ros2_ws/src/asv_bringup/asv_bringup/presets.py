@@ -76,7 +76,7 @@ class NodeSpec:
 #: the learner last, it starts the episodes). They are stopped in the reverse order.
 NODES: tuple[NodeSpec, ...] = (
     NodeSpec(
-        "recorder", "asv_recorder", "asv_bringup", "recorder_node", "asv_bringup.recorder_node"
+        "recorder", "asv_recorder", "asv_recording", "recorder_node", "asv_recording.recorder_node"
     ),
     NodeSpec(
         "simulator",
@@ -149,7 +149,7 @@ def _controller_config() -> type[Any]:
 
 
 def _recorder_config() -> type[Any]:
-    from asv_bringup.recorder_config import RecorderConfig
+    from asv_recording.recorder_config import RecorderConfig
 
     return RecorderConfig
 

@@ -18,7 +18,7 @@ from collections import Counter
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from asv_bringup.bag_reader import (
+from asv_recording.bag_reader import (
     BagReadError,
     RawEpisode,
     matching_topics,
@@ -136,7 +136,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from asv_bringup.recorder_node import ensure_ros_env
+    from asv_recording.recorder_node import ensure_ros_env
 
     ensure_ros_env()
     import rclpy

@@ -143,7 +143,7 @@ def _arr(values: list[Any], width: int | None = None) -> np.ndarray:
 
 
 def read_episode_file(path: Path, episodes_dir: Path | None = None) -> Episode:
-    from asv_bringup.bag_reader import (
+    from asv_recording.bag_reader import (
         BagReadError,
         episode_worker,
         messages_of,
@@ -246,7 +246,7 @@ def episode_metrics(ep: Episode, inputs: RunInputs) -> dict[str, Any]:
 # --- learning --------------------------------------------------------------------------------
 def read_updates(folder: RunFolder) -> tuple[list[tuple[int, Any]], dict[str, int], list[str]]:
     """LearningUpdate messages with their receive times, message counts, problems."""
-    from asv_bringup.bag_reader import BagReadError, messages_of, read_episode
+    from asv_recording.bag_reader import BagReadError, messages_of, read_episode
 
     updates: list[tuple[int, Any]] = []
     counts: Counter[str] = Counter()

@@ -46,7 +46,7 @@ def _nodes(context: Any) -> list[Any]:
     namespaces = resolved.mission.namespaces
     print(f"[mission.launch.py] run folder {folder.path}, workers {list(namespaces)}")
     recorder = Node(
-        package="asv_bringup",
+        package="asv_recording",
         executable="recorder_node",
         name="asv_recorder",
         parameters=params,

@@ -21,12 +21,12 @@ from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 
 from asv_bringup import mission, report
-from asv_bringup.bag_reader import read_episode
 from asv_bringup.figures import FILES
 from asv_bringup.presets import read_params_file
 from asv_bringup.run_folder import RunFolder
 from asv_common.qos import reliable_qos
 from asv_msgs.msg import VesselState
+from asv_recording.bag_reader import read_episode
 
 STEP_CAP = 12
 # 12-step episodes never dock, so the safety check (which needs docking) is off

@@ -11,13 +11,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosbags.highlevel import AnyReader
 
-from asv_bringup.bag_reader import episode_worker, messages_of, read_episode, read_raw
-from asv_bringup.recorder_node import RecorderNode
 from asv_bringup.replay import select_topics
 from asv_bringup.report import read_episode_file
 from asv_common.qos import reliable_qos
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
+from asv_recording.bag_reader import episode_worker, messages_of, read_episode, read_raw
+from asv_recording.recorder_node import RecorderNode
 
 TOPICS = {
     "vessel_state": VesselState,

@@ -10,11 +10,12 @@ import pytest
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 
-from asv_bringup.bag_reader import read_raw
-from asv_bringup.mcap_episode_writer import McapEpisodeWriter
+from asv_bringup import replay
 from asv_bringup.replay import Replayer, select_topics
 from asv_common.qos import reliable_qos
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
+from asv_recording.bag_reader import read_raw
+from asv_recording.mcap_episode_writer import McapEpisodeWriter
 
 TOPICS = {
     "/vessel_state": "asv_msgs/msg/VesselState",
@@ -115,3 +116,16 @@ def test_replay_cli__fast_topic_selection(ros_context, spin, wait_until, ros_pro
     assert wait_until(lambda: listener.count() == 25)
     assert listener.got["/thruster_command"] == sent["/thruster_command"]
     assert listener.got["/vessel_state"] == []
+
+
+def test_replay_cli__damaged_file__message_and_exit_1(tmp_path, capsys):
+    path = tmp_path / "episode_0003.mcap"
+    recorded(path, 40)
+    data = path.read_bytes()
+    bad = tmp_path / "damaged.mcap"
+    bad.write_bytes(data[: len(data) // 2])
+    assert replay.main([str(bad), "--fast"]) == 1
+    err = capsys.readouterr().err
+    assert f"replay: error: {bad}: incomplete" in err and "Traceback" not in err
+    assert replay.main([str(tmp_path / "nope.mcap")]) == 1
+    assert "cannot read" in capsys.readouterr().err

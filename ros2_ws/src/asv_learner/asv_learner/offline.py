@@ -1,6 +1,6 @@
 """Offline learner update from recorded episodes (SPEC section 6, "Record/replay").
 
-Reads episode MCAP files written by the recorder node (``asv_bringup.bag_reader``), joins their
+Reads episode MCAP files written by the recorder node (``asv_recording.bag_reader``), joins their
 VesselState and PolicySensitivity messages exactly as the online learner does (same collector,
 same screening; per file and worker, so the episodes of a run with W > 1 workers join as the
 online learner joined them, by (worker, episode, step)), and computes what the online update
@@ -62,7 +62,7 @@ def read_episodes(paths: Iterable[str | Path], config: LearnerNodeConfig) -> lis
     """The episodes of the files, in the order of the files (within a file by episode id),
     joined from their VesselState and PolicySensitivity messages with the online learner's
     collector: one collector per file and worker, so ids of different workers never mix."""
-    from asv_bringup.bag_reader import episode_worker, messages_of, read_episode
+    from asv_recording.bag_reader import episode_worker, messages_of, read_episode
 
     out: list[RecordedEpisode] = []
     for path in paths:

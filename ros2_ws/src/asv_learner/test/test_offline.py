@@ -10,7 +10,6 @@ import pytest
 import yaml
 from rclpy.parameter import Parameter
 
-from asv_bringup.recorder_node import RecorderNode
 from asv_common.config_io import ConfigError
 from asv_learner.checkpoint import load_checkpoint
 from asv_learner.learner_node import LearnerNode
@@ -18,6 +17,7 @@ from asv_learner.learner_node_config import LearnerNodeConfig, load_node_config
 from asv_learner.offline import offline_update
 from asv_mpc_controller.controller_node import MpcControllerNode
 from asv_mpc_controller.theta import THETA_0
+from asv_recording.recorder_node import RecorderNode
 from asv_sim.simulator_node import SimulatorNode
 
 STEP_CAP = 12

@@ -10,16 +10,16 @@ from mcap.reader import make_reader
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 
-from asv_bringup.bag_reader import read_episode, read_raw
-from asv_bringup.mcap_episode_writer import EpisodeRecorder, McapEpisodeWriter
-from asv_bringup.msg_definitions import (
+from asv_msgs.msg import ThrusterCommand, VesselState
+from asv_recording.bag_reader import read_episode, read_raw
+from asv_recording.mcap_episode_writer import EpisodeRecorder, McapEpisodeWriter
+from asv_recording.msg_definitions import (
     SEPARATOR,
     MessageDefinitionError,
     field_types,
     full_definition,
     msg_text,
 )
-from asv_msgs.msg import ThrusterCommand, VesselState
 
 TOPICS = {"/vessel_state": "asv_msgs/msg/VesselState", "/cmd": "asv_msgs/msg/ThrusterCommand"}
 

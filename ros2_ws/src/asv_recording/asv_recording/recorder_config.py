@@ -9,11 +9,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from asv_bringup.msg_definitions import MessageDefinitionError, split_type
 from asv_common import names
 from asv_common.config_io import parameter_meta as _meta
 from asv_common.config_io import require
 from asv_common.workers import check_namespaces
+from asv_recording.msg_definitions import MessageDefinitionError, split_type
 
 DEFAULT_TOPICS = (
     names.VESSEL_STATE,

@@ -43,9 +43,9 @@ from mcap.records import (
 )
 from mcap.stream_reader import CRCValidationError, breakup_chunk
 
-from asv_bringup.msg_definitions import MessageDefinitionError, full_definition, import_type
 from asv_common import names
 from asv_common.workers import ROOT, name_matches, topic_namespace
+from asv_recording.msg_definitions import MessageDefinitionError, full_definition, import_type
 
 MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 _KNOWN_OPCODES = {int(op) for op in Opcode}

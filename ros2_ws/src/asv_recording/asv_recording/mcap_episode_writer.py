@@ -45,9 +45,9 @@ from typing import Any, BinaryIO
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
-from asv_bringup.msg_definitions import full_definition
 from asv_common.repeats import RepeatFilter
 from asv_common.workers import ROOT, worker_label
+from asv_recording.msg_definitions import full_definition
 
 COMPRESSIONS = {
     "none": CompressionType.NONE,
@@ -55,6 +55,7 @@ COMPRESSIONS = {
     "lz4": CompressionType.LZ4,
 }
 MESSAGE_OVERHEAD = 31  # bytes of a Message record besides its data
+# the writer named in every file's header: unchanged since the recorder moved out of asv_bringup
 LIBRARY = f"asv_bringup recorder; {LIBRARY_IDENTIFIER}"
 
 

@@ -1,4 +1,4 @@
-"""The recorder as a child process (python -m asv_bringup.recorder_node): SIGKILL mid-episode
+"""The recorder as a child process (python -m asv_recording.recorder_node): SIGKILL mid-episode
 keeps the closed episodes intact and the open one's complete chunks; SIGTERM closes all."""
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 
-from asv_bringup.bag_reader import BagReadError, read_episode, read_raw
 from asv_common.qos import reliable_qos
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, ThrusterCommand, VesselState
+from asv_recording.bag_reader import BagReadError, read_episode, read_raw
 
 TYPES = {
     "vessel_state": VesselState,
@@ -45,7 +45,7 @@ class Peer:
         self.log = open(tmp_path / "recorder.log", "w")
         self.process = ros_process(
             "-m",
-            "asv_bringup.recorder_node",
+            "asv_recording.recorder_node",
             "--ros-args",
             "-p",
             f"run_dir:={self.run_dir}",

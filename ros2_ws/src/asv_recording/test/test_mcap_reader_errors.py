@@ -7,10 +7,9 @@ import random
 import pytest
 from rclpy.serialization import serialize_message
 
-from asv_bringup import replay
-from asv_bringup.bag_reader import BagReadError, read_episode, read_raw
-from asv_bringup.mcap_episode_writer import McapEpisodeWriter
 from asv_msgs.msg import PolicySensitivity, VesselState
+from asv_recording.bag_reader import BagReadError, read_episode, read_raw
+from asv_recording.mcap_episode_writer import McapEpisodeWriter
 
 TOPICS = {"/vessel_state": "asv_msgs/msg/VesselState", "/ps": "asv_msgs/msg/PolicySensitivity"}
 STEPS = 40
@@ -100,13 +99,3 @@ def test_not_mcap_and_missing(tmp_path):
         read_raw(damaged(tmp_path / "x", b"hello world, not mcap", "text.mcap"))
     with pytest.raises(BagReadError, match="cannot read"):
         read_raw(tmp_path / "missing.mcap")
-
-
-def test_replay_cli__damaged_file__message_and_exit_1(recording, capsys):
-    data = recording.read_bytes()
-    bad = damaged(recording, data[: len(data) // 2])
-    assert replay.main([str(bad), "--fast"]) == 1
-    err = capsys.readouterr().err
-    assert f"replay: error: {bad}: incomplete" in err and "Traceback" not in err
-    assert replay.main([str(bad.parent / "nope.mcap")]) == 1
-    assert "cannot read" in capsys.readouterr().err

@@ -15,10 +15,10 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 
-from asv_bringup.bag_reader import read_raw
-from asv_bringup.recorder_node import RecorderNode, header_episode_step
 from asv_common.qos import reliable_qos
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, ThrusterCommand, VesselState
+from asv_recording.bag_reader import read_raw
+from asv_recording.recorder_node import RecorderNode, header_episode_step
 
 TYPES = {
     "vessel_state": VesselState,

@@ -8,7 +8,7 @@ episode's file closes ``grace_period`` s after the episode ended (its ``done`` s
 later episode's first message) and its last message; messages arriving later are counted
 as late, not written. An exact repeat of a topic's last message (the stack resends what a
 subscriber may have missed) is counted, not written twice; a restarted simulator's episode
-with an id recorded before gets a file of its own (``asv_bringup.mcap_episode_writer``).
+with an id recorded before gets a file of its own (``asv_recording.mcap_episode_writer``).
 ``recording.json`` in the run folder is rewritten at every close and at shutdown.
 SIGINT/SIGTERM: ``main`` stops spinning, drains the messages already delivered to the
 subscriptions (until quiet for 0.2 s, at most 3 s), then closes every open file; a second
@@ -38,19 +38,19 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 
-from asv_bringup.mcap_episode_writer import EpisodeRecorder
-from asv_bringup.msg_definitions import (
-    MessageDefinitionError,
-    carries_episodes,
-    full_definition,
-    import_type,
-)
-from asv_bringup.recorder_config import RecorderConfig
 from asv_common.config_io import ConfigError
 from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
 from asv_common.ros_params import ConfigParameters, reject_unknown_overrides
 from asv_common.workers import ROOT, find_workers, join_name, normalize_namespace
+from asv_recording.mcap_episode_writer import EpisodeRecorder
+from asv_recording.msg_definitions import (
+    MessageDefinitionError,
+    carries_episodes,
+    full_definition,
+    import_type,
+)
+from asv_recording.recorder_config import RecorderConfig
 
 Extractor = Callable[[bytes], tuple[int | None, int | None, bool]]
 
