@@ -8,16 +8,19 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>asv_msgs</exec_depend>
   <exec_depend>asv_common</exec_depend>
-  <exec_depend>asv_recording</exec_depend>
   <exec_depend>asv_sim</exec_depend>
   <exec_depend>asv_mpc_controller</exec_depend>
+  <exec_depend>asv_recording</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <!-- installed with pip at requirements.txt's version (docker/Dockerfile skips the key) -->
+  <test_depend>python3-scipy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -12,8 +12,13 @@
   <!-- the recorded types (imported by name, their .msg files read from share/) -->
   <exec_depend>asv_msgs</exec_depend>
   <exec_depend>asv_common</exec_depend>
+  <!-- pip only (requirements.txt; docker/Dockerfile pip-installs it and skips the key) -->
+  <exec_depend>mcap</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-numpy</test_depend>
+  <!-- pip only (requirements.txt; docker/Dockerfile pip-installs it and skips the key) -->
+  <test_depend>rosbags</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
