@@ -136,7 +136,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from asv_recording.recorder_node import ensure_ros_env
+    from asv_common.ros_env import ensure_ros_env
 
     ensure_ros_env()
     import rclpy

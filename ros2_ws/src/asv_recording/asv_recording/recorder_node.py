@@ -18,10 +18,8 @@ same request: a dying parent's death signal comes once per thread it had).
 
 from __future__ import annotations
 
-import os
 import signal
 import struct
-import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -41,6 +39,7 @@ from rclpy.signals import SignalHandlerOptions
 from asv_common.config_io import ConfigError
 from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
+from asv_common.ros_env import ensure_ros_env
 from asv_common.ros_params import ConfigParameters, reject_unknown_overrides
 from asv_common.workers import ROOT, find_workers, join_name, normalize_namespace
 from asv_recording.mcap_episode_writer import EpisodeRecorder
@@ -68,13 +67,6 @@ class _Stream:
 
 SIGNAL_REPEAT_WINDOW = 1.0  # s: a second SIGINT/SIGTERM later than this forces the exit
 _HEADER_EPISODE_STEP = [("header", "std_msgs/Header"), ("episode", "uint32"), ("step", "uint32")]
-
-
-def ensure_ros_env() -> None:
-    """Defaults a process needs before rclpy starts: LOCALHOST discovery and a log dir."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    if not any(os.environ.get(name) for name in ("ROS_LOG_DIR", "ROS_HOME", "HOME")):
-        os.environ["ROS_LOG_DIR"] = str(Path(tempfile.gettempdir()) / "ros_log")
 
 
 def header_episode_step(data: bytes) -> tuple[int, int]:
@@ -353,7 +345,7 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
 
 
-__all__ = ["RecorderNode", "ensure_ros_env", "header_episode_step", "main", "make_extractor"]
+__all__ = ["RecorderNode", "header_episode_step", "main", "make_extractor"]
 
 if __name__ == "__main__":
     main()
