@@ -59,9 +59,9 @@ from asv_bringup.process_group import (
     ros_environment,
 )
 from asv_bringup.run_folder import RunFolder, create_run_folder, utc_now
+from asv_common.config_io import ConfigError, from_mapping
+from asv_common.workers import ROOT, join_name, worker_label
 from asv_learner.learner_node_config import LearnerNodeConfig
-from asv_sim.config_io import ConfigError, from_mapping
-from asv_sim.workers import ROOT, join_name, worker_label
 
 DEFAULT_PRESET = "quick"
 EXIT_CODES = {"completed": 0, "failed": 1, "interrupted": 130}
@@ -320,7 +320,7 @@ def _graph_ready(
             for i in monitor.get_subscriptions_info_by_topic(name)
         )
 
-    from asv_bringup.msg_definitions import carries_episodes, import_type
+    from asv_recording.msg_definitions import carries_episodes, import_type
 
     recorder = params["asv_recorder"]
     services = {name for name, _ in monitor.get_service_names_and_types()}
@@ -487,9 +487,9 @@ class InProcessMission:
     def run(self, supervisor: Supervisor, report_line: Callable[[str], None]) -> Outcome:
         from rclpy.executors import MultiThreadedExecutor
 
-        from asv_bringup.recorder_node import RecorderNode
         from asv_learner.learner_node import LearnerNode
         from asv_mpc_controller.controller_node import MpcControllerNode
+        from asv_recording.recorder_node import RecorderNode
         from asv_sim.simulator_node import SimulatorNode
 
         classes = {

@@ -40,14 +40,15 @@ import numpy as np
 
 from asv_bringup.presets import read_params_file
 from asv_bringup.run_folder import NotARunFolder, RunFolder, write_json
+from asv_common import names
 
 # relative names: they match the recorded topic in whichever worker's namespace it is
 # (``/vessel_state``, ``/worker_3/vessel_state``; ``bag_reader.messages_of``)
 STATE, COMMAND, SENSITIVITY, UPDATE = (
-    "vessel_state",
-    "thruster_command",
-    "policy_sensitivity",
-    "learning_update",
+    names.VESSEL_STATE,
+    names.THRUSTER_COMMAND,
+    names.POLICY_SENSITIVITY,
+    names.LEARNING_UPDATE,
 )
 J_TOLERANCE = 1e-6  # relative, recorded J vs the learner's episode_costs
 FOLDER_FILES = ("config.yaml", "run.json", "checkpoint.json")  # listed when they exist
@@ -142,7 +143,7 @@ def _arr(values: list[Any], width: int | None = None) -> np.ndarray:
 
 
 def read_episode_file(path: Path, episodes_dir: Path | None = None) -> Episode:
-    from asv_bringup.bag_reader import (
+    from asv_recording.bag_reader import (
         BagReadError,
         episode_worker,
         messages_of,
@@ -245,7 +246,7 @@ def episode_metrics(ep: Episode, inputs: RunInputs) -> dict[str, Any]:
 # --- learning --------------------------------------------------------------------------------
 def read_updates(folder: RunFolder) -> tuple[list[tuple[int, Any]], dict[str, int], list[str]]:
     """LearningUpdate messages with their receive times, message counts, problems."""
-    from asv_bringup.bag_reader import BagReadError, messages_of, read_episode
+    from asv_recording.bag_reader import BagReadError, messages_of, read_episode
 
     updates: list[tuple[int, Any]] = []
     counts: Counter[str] = Counter()

@@ -6,7 +6,7 @@ defaults from it (one source); only ROS-friendly encodings differ (``0`` = "no l
 name). Two node defaults deliberately differ from the core's paper defaults, see
 ``max_relative_change`` below. theta's projection box is always the controller's
 (``asv_mpc_controller.theta.THETA_LOWER/THETA_UPPER``), so it is not a parameter here.
-Field ``metadata`` becomes the ROS parameter descriptor (``asv_sim.ros_params``); the
+Field ``metadata`` becomes the ROS parameter descriptor (``asv_common.ros_params``); the
 ``__post_init__`` checks (which build the core config) are what the set-parameters callback runs.
 """
 
@@ -17,21 +17,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from asv_learner.config import ConfigError as CoreConfigError
-from asv_learner.config import LearnerConfig
-from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
-from asv_learner.experiment import ExperimentConfig, StepRule
-from asv_mpc_controller.exploration import ExplorationConfig
-from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
-from asv_sim.config_io import (
+from asv_common import names
+from asv_common.config_io import (
     ConfigError,
     from_mapping,
     params_file_section,
     read_yaml_mapping,
     require,
 )
-from asv_sim.config_io import parameter_meta as _meta
-from asv_sim.workers import check_namespaces
+from asv_common.config_io import parameter_meta as _meta
+from asv_common.workers import check_namespaces
+from asv_learner.config import ConfigError as CoreConfigError
+from asv_learner.config import LearnerConfig
+from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
+from asv_learner.experiment import ExperimentConfig, StepRule
+from asv_mpc_controller.exploration import ExplorationConfig
+from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 
 _CORE = LearnerConfig()
 NODE_NAME = "asv_learner"
@@ -178,14 +179,16 @@ class LearnerNodeConfig:
         default="asv_mpc_controller",
         metadata=_meta("node name of the MPC controller (in each worker's namespace)"),
     )
-    reset_service: str = field(default="reset_episode", metadata=_meta("ResetEpisode service"))
-    state_topic: str = field(default="vessel_state", metadata=_meta("VesselState input"))
+    reset_service: str = field(default=names.RESET_EPISODE, metadata=_meta("ResetEpisode service"))
+    state_topic: str = field(default=names.VESSEL_STATE, metadata=_meta("VesselState input"))
     sensitivity_topic: str = field(
-        default="policy_sensitivity", metadata=_meta("PolicySensitivity input")
+        default=names.POLICY_SENSITIVITY, metadata=_meta("PolicySensitivity input")
     )
-    update_topic: str = field(default="learning_update", metadata=_meta("LearningUpdate output"))
+    update_topic: str = field(
+        default=names.LEARNING_UPDATE, metadata=_meta("LearningUpdate output")
+    )
     status_topic: str = field(
-        default="learner_status", metadata=_meta("std_msgs/String JSON progress output")
+        default=names.LEARNER_STATUS, metadata=_meta("std_msgs/String JSON progress output")
     )
     qos_depth: int = field(
         default=1000, metadata=_meta("reliable keep-last depth of the inputs", range=(1000, 10**6))

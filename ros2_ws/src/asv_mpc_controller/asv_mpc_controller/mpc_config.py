@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from asv_sim.config_io import ConfigError, config_path, from_mapping, read_yaml_mapping, require
+from asv_common.config_io import ConfigError, config_path, from_mapping, read_yaml_mapping, require
 from asv_sim.vessel import VesselConfig
 
 PACKAGE_DIR = Path(__file__).resolve().parent

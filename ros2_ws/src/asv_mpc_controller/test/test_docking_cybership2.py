@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from asv_common.config_io import config_path
 from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.policy import MpcPolicy
 from asv_mpc_controller.theta import THETA, THETA_0, theta_0_for_length_scale
-from asv_sim.config_io import config_path
 from asv_sim.scenario import PACKAGE_DIR as SIM_DIR
 from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.simulator import Simulator

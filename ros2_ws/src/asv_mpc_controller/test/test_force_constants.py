@@ -7,13 +7,13 @@ import dataclasses
 
 import pytest
 
+from asv_common.config_io import ConfigError, config_path
 from asv_mpc_controller.mpc_config import (
     RETIRED_FIELDS,
     MpcConfig,
     force_constants,
     load_mpc_config,
 )
-from asv_sim.config_io import ConfigError, config_path
 from asv_sim.vessel import PACKAGE_DIR as SIM_DIR
 from asv_sim.vessel import load_vessel
 

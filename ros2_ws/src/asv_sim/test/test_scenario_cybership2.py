@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from asv_sim.config_io import config_path
+from asv_common.config_io import config_path
 from asv_sim.scenario import PACKAGE_DIR, Scenario, load_scenario_config
 from asv_sim.stage_cost import StageCost
 

@@ -14,7 +14,7 @@ Topic names stay as recorded (what rosbag2 would record: ``/vessel_state`` for t
 stack, ``/worker_3/vessel_state`` for a worker's episode). Readers that want "the states" of
 a file, whichever worker recorded it, ask :func:`messages_of` / :func:`episode_worker` with
 the relative name (``vessel_state``): a relative name matches a recorded topic by its last
-segments (``asv_sim.workers.name_matches``), and a file holds one worker's topics.
+segments (``asv_common.workers.name_matches``), and a file holds one worker's topics.
 """
 
 from __future__ import annotations
@@ -43,8 +43,9 @@ from mcap.records import (
 )
 from mcap.stream_reader import CRCValidationError, breakup_chunk
 
-from asv_bringup.msg_definitions import MessageDefinitionError, full_definition, import_type
-from asv_sim.workers import ROOT, name_matches, topic_namespace
+from asv_common import names
+from asv_common.workers import ROOT, name_matches, topic_namespace
+from asv_recording.msg_definitions import MessageDefinitionError, full_definition, import_type
 
 MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 _KNOWN_OPCODES = {int(op) for op in Opcode}
@@ -313,7 +314,7 @@ def messages_of(topics: Mapping[str, list[Any]], name: str) -> list[Any]:
     return list(topics[found[0]]) if found else []
 
 
-def episode_worker(topics: Iterable[str], name: str = "vessel_state") -> str:
+def episode_worker(topics: Iterable[str], name: str = names.VESSEL_STATE) -> str:
     """The worker (namespace) whose topic ``name`` an episode file holds: ``/`` for the single
     stack's ``/vessel_state``, ``/worker_3`` for ``/worker_3/vessel_state``; ``/`` if absent."""
     found = matching_topics(topics, name)
