@@ -26,7 +26,7 @@ def test_kinds__by_place_fixtures_and_processes(kind_of_test) -> None:
     assert kind_of_test(policy, {"ros_context"}) == "integration"
     assert kind_of_test(policy, {"ros_process"}) == "system"
     # a module that starts processes itself (subprocess) is a system test whatever its fixtures
-    assert kind_of_test(SRC / "asv_sim" / "test" / "test_node_signals.py", set()) == "system"
+    assert kind_of_test(SRC / "asv_common" / "test" / "test_node_signals.py", set()) == "system"
     assert kind_of_test(REPO / "tests" / "system" / "test_bad_input.py", set()) == "system"
     assert kind_of_test(REPO / "tests" / "integration" / "test_colcon_build.py", set()) == "system"
     assert kind_of_test(Path(__file__), set()) == "unit"
