@@ -8,9 +8,10 @@ folder and its ``config.yaml`` come from ``asv_bringup.mission.prepare_run`` (th
 own resolution of the preset), and every node gets ``--params-file <run>/config.yaml``.
 ``workers`` (default: the config's ``asv_mission.workers``, 0 = the machine's core count) is
 W: one simulator and one controller per worker, in namespace ``/worker_i`` (the root
-namespace when W = 1), as the runner starts them. The learner starts ``learner_delay`` s
-after the others (the runner instead waits until the
-recorder and controller are subscribed); when it exits, the launch shuts down. There is no
+namespace when W = 1), as the runner starts them: the nodes, their packages, executables and
+order are the runner's own list, ``asv_bringup.presets.NODES``. The learner starts
+``learner_delay`` s after the others (the runner instead waits until the recorder and
+controller are subscribed); when it exits, the launch shuts down. There is no
 progress bar, stall watch or report here: afterwards, ``python -m asv_bringup.report <run>``
 writes summary.json and the figures.
 """
@@ -32,6 +33,7 @@ from launch_ros.actions import Node
 
 def _nodes(context: Any) -> list[Any]:
     from asv_bringup.mission import prepare_run
+    from asv_bringup.presets import NODES
 
     conf = context.launch_configurations
     config = conf.get("config") or None
@@ -45,42 +47,34 @@ def _nodes(context: Any) -> list[Any]:
     params = [str(folder.config)]
     namespaces = resolved.mission.namespaces
     print(f"[mission.launch.py] run folder {folder.path}, workers {list(namespaces)}")
-    recorder = Node(
-        package="asv_recording",
-        executable="recorder_node",
-        name="asv_recorder",
-        parameters=params,
-        output="screen",
-    )
-    pairs = []
-    for namespace in namespaces:  # one simulator + controller per worker, in its namespace
-        simulator = Node(
-            package="asv_sim",
-            executable="simulator_node",
-            name="asv_simulator",
-            namespace=namespace,
+
+    def node(spec: Any, namespace: str | None = None, **extra: Any) -> Any:
+        where = {} if namespace is None else {"namespace": namespace}
+        return Node(
+            package=spec.package,
+            executable=spec.executable,
+            name=spec.name,
             parameters=params,
             output="screen",
+            **where,
+            **extra,
         )
-        controller = Node(
-            package="asv_mpc_controller",
-            executable="mpc_controller_node",
-            name="asv_mpc_controller",
-            namespace=namespace,
-            parameters=params,
-            output="screen",
-        )
-        pairs += [simulator, controller]
-    learner = Node(
-        package="asv_learner",
-        executable="learner_node",
-        name="asv_learner",
-        parameters=params,
-        output="screen",
-        on_exit=Shutdown(reason="the learner finished"),
-    )
-    delay = float(conf.get("learner_delay") or 3.0)
-    return [recorder, *pairs, TimerAction(period=delay, actions=[learner])]
+
+    # the runner's node list (asv_bringup.presets.NODES), in its start order: per-worker nodes
+    # once per worker in its namespace, the learner last and after a delay
+    started: list[Any] = []
+    worker_specs = [spec for spec in NODES if spec.per_worker]
+    for spec in NODES:
+        if spec.per_worker:  # each worker's pair together, at the first per-worker node
+            if spec is worker_specs[0]:
+                started += [node(w, ns) for ns in namespaces for w in worker_specs]
+        elif spec.role == "learner":
+            learner = node(spec, on_exit=Shutdown(reason="the learner finished"))
+            delay = float(conf.get("learner_delay") or 3.0)
+            started.append(TimerAction(period=delay, actions=[learner]))
+        else:
+            started.append(node(spec))
+    return started
 
 
 def generate_launch_description() -> LaunchDescription:

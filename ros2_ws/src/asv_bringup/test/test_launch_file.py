@@ -1,11 +1,10 @@
-"""launch/mission.launch.py names the runner's executables and parameter file.
+"""launch/mission.launch.py starts the runner's nodes (``presets.NODES``) with its parameter file.
 
-launch / launch_ros are not installable here: the file is checked by parsing it, and by
-running it against stand-in ``launch`` modules that record what it asks for."""
+launch / launch_ros are not installable here: the file is run against stand-in ``launch``
+modules that record what it asks for."""
 
 from __future__ import annotations
 
-import ast
 import importlib.util
 import re
 import sys
@@ -25,30 +24,6 @@ def console_scripts(package: str) -> dict[str, str]:
     """executable -> module of a package's setup.py console_scripts."""
     text = (SRC / package / "setup.py").read_text()
     return {m[0]: m[1] for m in re.findall(r'"(\w+) = ([\w.]+):main"', text)}
-
-
-def launch_nodes_by_ast() -> list[dict[str, str]]:
-    tree = ast.parse(LAUNCH_FILE.read_text(), filename=str(LAUNCH_FILE))
-    found = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "Node":
-            kw = {k.arg: k.value for k in node.keywords}
-            entry = {k: v.value for k, v in kw.items() if isinstance(v, ast.Constant)}
-            params = kw["parameters"]
-            entry["parameters"] = params.id if isinstance(params, ast.Name) else ast.dump(params)
-            found.append(entry)
-    return found
-
-
-def test_launch_file__same_nodes_and_executables_as_the_runner():
-    nodes = launch_nodes_by_ast()
-    expected = {(n.package, n.executable, n.name) for n in NODES}
-    assert {(n["package"], n["executable"], n["name"]) for n in nodes} == expected
-    assert len(nodes) == len(NODES)
-    # every node gets the one parameter list (the run's config.yaml)
-    assert {n["parameters"] for n in nodes} == {"params"}
-    for spec in NODES:  # the console script launch starts runs the module the runner runs
-        assert console_scripts(spec.package)[spec.executable] == spec.module
 
 
 class Recorder:
@@ -83,6 +58,22 @@ def launched(opaque, configurations: dict) -> list:
     nodes = [a for a in started if type(a).__name__ == "Node"]
     timers = [a for a in started if type(a).__name__ == "TimerAction"]
     return nodes + [n for t in timers for n in t.kwargs["actions"]]
+
+
+def test_launch_file__the_runners_nodes_packages_and_executables(stub_launch, tmp_path):
+    description = stub_launch.generate_launch_description()
+    actions = description.args[0]
+    declared = {
+        a.args[0]: a.kwargs["default_value"]
+        for a in actions
+        if type(a).__name__ == "DeclareLaunchArgument"
+    }
+    opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
+    nodes = launched(opaque, {**declared, "workers": "1", "runs_dir": str(tmp_path / "runs")})
+    started = [(n.kwargs["package"], n.kwargs["executable"], n.kwargs["name"]) for n in nodes]
+    assert started == [(n.package, n.executable, n.name) for n in NODES]
+    for spec in NODES:  # the console script launch starts runs the module the runner runs
+        assert console_scripts(spec.package)[spec.executable] == spec.module
 
 
 def test_launch_file__w_workers_in_their_namespaces_with_the_runners_config(stub_launch, tmp_path):
