@@ -60,16 +60,20 @@ def launched(opaque, configurations: dict) -> list:
     return nodes + [n for t in timers for n in t.kwargs["actions"]]
 
 
-def test_launch_file__the_runners_nodes_packages_and_executables(stub_launch, tmp_path):
-    description = stub_launch.generate_launch_description()
-    actions = description.args[0]
+def launch_with(stub_launch, runs_dir: Path, workers: str) -> list:
+    """The Node actions of the launch file run with its declared defaults and these values."""
+    actions = stub_launch.generate_launch_description().args[0]
     declared = {
         a.args[0]: a.kwargs["default_value"]
         for a in actions
         if type(a).__name__ == "DeclareLaunchArgument"
     }
     opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
-    nodes = launched(opaque, {**declared, "workers": "1", "runs_dir": str(tmp_path / "runs")})
+    return launched(opaque, {**declared, "workers": workers, "runs_dir": str(runs_dir)})
+
+
+def test_launch_file__the_runners_nodes_packages_and_executables(stub_launch, tmp_path):
+    nodes = launch_with(stub_launch, tmp_path / "runs", "1")
     started = [(n.kwargs["package"], n.kwargs["executable"], n.kwargs["name"]) for n in nodes]
     assert started == [(n.package, n.executable, n.name) for n in NODES]
     for spec in NODES:  # the console script launch starts runs the module the runner runs
@@ -77,15 +81,7 @@ def test_launch_file__the_runners_nodes_packages_and_executables(stub_launch, tm
 
 
 def test_launch_file__w_workers_in_their_namespaces_with_the_runners_config(stub_launch, tmp_path):
-    description = stub_launch.generate_launch_description()
-    actions = description.args[0]
-    declared = {
-        a.args[0]: a.kwargs["default_value"]
-        for a in actions
-        if type(a).__name__ == "DeclareLaunchArgument"
-    }
-    opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
-    nodes = launched(opaque, {**declared, "workers": "3", "runs_dir": str(tmp_path / "runs")})
+    nodes = launch_with(stub_launch, tmp_path / "runs", "3")
     (run,) = list((tmp_path / "runs").iterdir())
     pairs = [(n.kwargs["name"], n.kwargs.get("namespace", "/")) for n in nodes]
     expected = [("asv_recorder", "/")]
