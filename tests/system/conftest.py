@@ -303,7 +303,7 @@ def assert_recorded_as_probed(run_dir: Path, probe: Probe, episodes: list[int]) 
         }
         entry = summary["episodes"][str(ep)]
         assert entry["closed"] and entry["done_recorded"], entry
-        assert entry["step_gaps"] == entry["step_repeats"] == entry["late_not_written"] == {}
+        assert entry["step_gaps"] == entry["step_repeats"] == entry["late_written_apart"] == {}
         got = rosbags_messages(run_dir / entry["file"])
         counts = {topic: len(msgs) for topic, msgs in seen.items()}
         assert {topic: len(msgs) for topic, msgs in got.items()} == counts == entry["counts"]
@@ -313,7 +313,7 @@ def assert_recorded_as_probed(run_dir: Path, probe: Probe, episodes: list[int]) 
             assert list(bag.eta) == list(mine.eta) and bag.stage_cost == mine.stage_cost
         for bag, mine in zip(got["/policy_sensitivity"], seen["/policy_sensitivity"], strict=True):
             assert np.array_equal(bag.policy_sensitivity, mine.policy_sensitivity, equal_nan=True)
-    assert summary["late_not_written"] == summary["lost_in_middleware"] == {}, summary
+    assert summary["late_written_apart"] == summary["lost_in_middleware"] == {}, summary
     assert summary["errors"] == {}, summary
     return summary
 

@@ -245,18 +245,17 @@ def test_simulator_restarted_mid_run__learner_excludes_the_cut_episode_and_finis
             steps = [m.step for _, m in messages]
             assert steps == sorted(set(steps)), (path.name, topic, steps)  # one episode each
             recorded[topic].update(key(m) for _, m in messages)
-    # Every message the probe saw is in a file, or counted late by the recorder: a message that
-    # arrives after its episode's file closed (grace_period after the episode ended: e.g. the
-    # cold-start answer to an episode the learner gave up at step 0, answered seconds late on
-    # an overloaded machine) is counted in recording.json, never silently dropped.
+    # a message that arrives after its episode's file closed (grace_period after the episode
+    # ended: e.g. the cold-start answer to an episode the learner gave up at step 0, seconds
+    # late on an overloaded machine) is kept apart, in late_episode_NNNN.mcap
     summary = json.loads((run_dir / "recording.json").read_text())
-    late = summary["late_not_written"]
+    late = summary["late_written_apart"]
+    for path in sorted(run_dir.glob("late_episode_*.mcap")):
+        for topic, messages in read_episode(path).items():
+            recorded[topic].update(key(m) for _, m in messages)
     for topic, seen in zip(TOPICS, probe.snapshot(), strict=True):
-        probed, kept = Counter(key(m) for m in seen), recorded[f"/{topic}"]
-        assert not kept - probed, (topic, "recorded, never seen by the probe", kept - probed)
-        missing = probed - kept
-        assert sum(missing.values()) == late.get(f"/{topic}", 0), (topic, missing, summary)
+        assert recorded[f"/{topic}"] == Counter(key(m) for m in seen), (topic, summary)
     print(
         f"\nsimulator restart: learner finished {elapsed:.1f} s after the kill; recorded "
-        f"{[f.name for f in files]}; late, not written: {late}"
+        f"{[f.name for f in files]}; late, kept apart: {late}"
     )

@@ -664,7 +664,7 @@ def _recording_summary(recording: dict[str, Any] | None) -> dict[str, Any] | Non
         "closed": recording.get("closed"),
         "step_gaps": total("step_gaps"),
         "step_repeats": total("step_repeats"),
-        "late_not_written": sum((recording.get("late_not_written") or {}).values()),
+        "late_written_apart": sum((recording.get("late_written_apart") or {}).values()),
         "lost_in_middleware": sum((recording.get("lost_in_middleware") or {}).values()),
         "errors": recording.get("errors") or {},
         "received": recording.get("received") or {},
@@ -829,7 +829,7 @@ def format_summary(s: dict[str, Any]) -> str:
         f"    learner: gaps {learner.get('gaps', '-')}, duplicates "
         f"{learner.get('duplicates', '-')}; recorder: step gaps {rec.get('step_gaps', '-')}, "
         f"repeats {rec.get('step_repeats', '-')}, lost {rec.get('lost_in_middleware', '-')}, "
-        f"late {rec.get('late_not_written', '-')}"
+        f"late {rec.get('late_written_apart', '-')}"
     )
     workers = s.get("workers") or {}
     per = workers.get("per_worker") or {}

@@ -131,7 +131,7 @@ def check_complete_folder(folder: RunFolder, episodes: int, updates: int) -> dic
     assert summary["final_episode"]["episode"] == episodes
     assert summary["checkpoint"]["matches_last_update"] is True
     recording = summary["recording"]
-    assert recording["lost_in_middleware"] == recording["late_not_written"] == 0
+    assert recording["lost_in_middleware"] == recording["late_written_apart"] == 0
     return summary
 
 

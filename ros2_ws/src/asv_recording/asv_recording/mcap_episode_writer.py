@@ -162,6 +162,7 @@ class EpisodeFile:
     step_repeats: Counter[str] = field(default_factory=Counter)
     repeats: Counter[str] = field(default_factory=Counter)
     late: Counter[str] = field(default_factory=Counter)
+    late_writer: McapEpisodeWriter | None = None  # late_episode_NNNN.mcap, opened on demand
     first_log_ns: int | None = None
     last_log_ns: int | None = None
 
@@ -178,7 +179,8 @@ class EpisodeFile:
             "step_gaps": dict(self.step_gaps),
             "step_repeats": dict(self.step_repeats),
             "repeats_not_written": dict(self.repeats),
-            "late_not_written": dict(self.late),
+            "late_written_apart": dict(self.late),
+            "late_file": None if self.late_writer is None else self.late_writer.path.name,
             "first_log_time_ns": self.first_log_ns,
             "last_log_time_ns": self.last_log_ns,
         }
@@ -260,7 +262,8 @@ class EpisodeRecorder:
         worker: str = ROOT,
     ) -> str:
         """Record one message; returns "written", "repeat" (an exact repeat of the topic's
-        last message: counted, not written), "late" (its episode's file is closed) or "error"
+        last message: counted, not written), "late" (its episode's file is closed: written apart,
+        to ``late_episode_NNNN.mcap``) or "error"
         (the write failed; counted in ``errors``). A step-0 message (not a repeat) of a topic
         whose step 0 the episode id's recording already holds starts a new recording of
         the id if the topic is a start topic or the id's file is closed: the simulator
@@ -289,7 +292,10 @@ class EpisodeRecorder:
                 and (topic in self.start_topics or ep.writer.closed)
             ):
                 ep = self._open(worker, episode, now, reused=ep)
-            if ep.writer.closed:
+            if ep.writer.closed:  # kept apart: the episode's own file is final
+                late = self._late_writer(ep)
+                late.write(topic, data, log_time_ns, publish_time_ns)
+                late.flush()  # rare messages: each one on disk
                 ep.late[topic] += 1
                 self.late[topic] += 1
                 return "late"
@@ -356,6 +362,20 @@ class EpisodeRecorder:
         self.episodes[(worker, episode)] = ep
         self.files.append(ep)
         return ep
+
+    def _late_writer(self, ep: EpisodeFile) -> McapEpisodeWriter:
+        """``[<worker>/]late_episode_NNNN.mcap``: the messages of ``ep`` that arrived after its
+        file closed (readers of episode files, ``episode_*.mcap``, do not take it for one)."""
+        if ep.late_writer is None:
+            prefix = "" if ep.worker == ROOT else f"{worker_label(ep.worker)}/"
+            ep.late_writer = McapEpisodeWriter(
+                self._free_path(f"{prefix}late_episode_{ep.episode:04d}"),
+                self.worker_topics.get(ep.worker, {}),
+                chunk_size=self.chunk_size,
+                compression=self.compression,
+                definitions=self._definitions,
+            )
+        return ep.late_writer
 
     def _other_writer(self) -> McapEpisodeWriter:
         if self.other is None:
@@ -424,6 +444,12 @@ class EpisodeRecorder:
         for ep in self.files:
             if not ep.writer.closed:
                 self._close(ep, "shutdown")
+            if ep.late_writer is not None and not ep.late_writer.closed:
+                meta = {"episode": str(ep.episode), "worker": ep.worker, "late_of": ep.file}
+                try:
+                    ep.late_writer.close(meta)
+                except OSError as exc:
+                    self.errors[f"{ep.late_writer.path.name}: close: {exc}"] += 1
         if self.other is not None:
             self.other.close()
         self.closed = True
@@ -446,7 +472,7 @@ class EpisodeRecorder:
             },
             "received": dict(self.received),
             "repeats_not_written": dict(self.repeats),
-            "late_not_written": dict(self.late),
+            "late_written_apart": dict(self.late),
             "lost_in_middleware": dict(self.lost),
             "errors": dict(self.errors),
             "closed": self.closed,

@@ -6,8 +6,9 @@ straight from the CDR bytes when the type starts with ``Header header, uint32 ep
 uint32 step``; types with a ``done`` field (VesselState) are deserialized to read it. An
 episode's file closes ``grace_period`` s after the episode ended (its ``done`` state, or a
 later episode's first message) and its last message; messages arriving later are counted
-as late, not written. An exact repeat of a topic's last message (the stack resends what a
-subscriber may have missed) is counted, not written twice; a restarted simulator's episode
+as late and written apart, to ``late_episode_NNNN.mcap`` beside it (nothing is dropped).
+An exact repeat of a topic's last message (the stack resends what a subscriber may have
+missed) is counted, not written twice; a restarted simulator's episode
 with an id recorded before gets a file of its own (``asv_recording.mcap_episode_writer``).
 ``recording.json`` in the run folder is rewritten at every close and at shutdown.
 SIGINT/SIGTERM: ``main`` stops spinning, drains the messages already delivered to the

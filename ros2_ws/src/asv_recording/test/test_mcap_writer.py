@@ -180,7 +180,7 @@ def test_episode_recorder__routing_grace_late_and_summary(tmp_path):
     assert stats == rec.stats
     ep1, ep2, ep3 = (stats["episodes"][k] for k in ("1", "2", "3"))
     assert ep1["counts"] == {"/vessel_state": 3, "/cmd": 3} and ep1["close_reason"] == "done"
-    assert ep1["step_gaps"] == {"/cmd": 3} and ep1["late_not_written"] == {"/cmd": 1}
+    assert ep1["step_gaps"] == {"/cmd": 3} and ep1["late_written_apart"] == {"/cmd": 1}
     assert ep2["close_reason"] == "later episode started" and not ep2["done_recorded"]
     assert ep3["close_reason"] == "shutdown" and ep3["file"] == "episode_0003.mcap"
     assert stats["learning"] == {
@@ -188,8 +188,12 @@ def test_episode_recorder__routing_grace_late_and_summary(tmp_path):
         "counts": {"/learning_update": 1},
         "closed": True,
     }
-    assert stats["late_not_written"] == {"/cmd": 1} and stats["errors"] == {}
+    assert stats["late_written_apart"] == {"/cmd": 1} and stats["errors"] == {}
     assert read_raw(tmp_path / "episode_0001.mcap").counts() == {"/vessel_state": 3, "/cmd": 3}
+    # the late message is kept apart, not dropped
+    assert ep1["late_file"] == "late_episode_0001.mcap" and ep2["late_file"] is None
+    late = read_raw(tmp_path / "late_episode_0001.mcap")
+    assert late.counts() == {"/vessel_state": 0, "/cmd": 1}  # every topic has its channel
     assert "episode 2: episode_0002.mcap closed (later episode started)" in rec.summary()
 
 
@@ -271,7 +275,7 @@ def test_episode_recorder__simulator_restart__reused_ids_recorded_in_files_of_th
     rec.close()
     stats = rec.stats
     assert list(stats["episodes"]) == ["1", "2", "1-1", "2-1"]
-    assert stats["late_not_written"] == {} and stats["repeats_not_written"] == {"/cmd": 1}
+    assert stats["late_written_apart"] == {} and stats["repeats_not_written"] == {"/cmd": 1}
     expected = {"1": (4, 3), "2": (3, 2), "1-1": (3, 2), "2-1": (4, 3)}
     for key, (states, commands) in expected.items():
         entry = stats["episodes"][key]

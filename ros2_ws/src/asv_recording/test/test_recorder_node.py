@@ -118,11 +118,19 @@ def test_recorder__two_episodes__rosbags_decodes_every_message(
     stats = recorder.stats
     assert stats["episodes"]["1"]["close_reason"] == "done"
     pubs["thruster_command"].publish(ThrusterCommand(episode=1, step=99))  # after its close
-    assert wait_until(lambda: recorder.stats["late_not_written"] == {"/thruster_command": 1})
+    assert wait_until(lambda: recorder.stats["late_written_apart"] == {"/thruster_command": 1})
     recorder.close()
 
     files = sorted(p.name for p in run_dir.iterdir())
-    assert files == ["episode_0001.mcap", "episode_0002.mcap", "learning.mcap", "recording.json"]
+    assert files == [
+        "episode_0001.mcap",
+        "episode_0002.mcap",
+        "late_episode_0001.mcap",  # the message after episode 1's close, kept apart
+        "learning.mcap",
+        "recording.json",
+    ]
+    late = rosbags_messages(run_dir / "late_episode_0001.mcap")
+    assert [(m.episode, m.step) for m in late["/thruster_command"]] == [(1, 99)]
     summary = json.loads((run_dir / "recording.json").read_text())
     for episode, name in ((1, "episode_0001.mcap"), (2, "episode_0002.mcap")):
         expected = [(f"/{t}", m) for t, m in sent if getattr(m, "episode", None) == episode]
@@ -139,7 +147,7 @@ def test_recorder__two_episodes__rosbags_decodes_every_message(
     assert list(learning) == ["/learning_update"] and len(learning["/learning_update"]) == 1
     assert_same(learning_update(1), learning["/learning_update"][0])
     assert summary["learning"]["counts"] == {"/learning_update": 1}
-    assert summary["late_not_written"] == {"/thruster_command": 1}
+    assert summary["late_written_apart"] == {"/thruster_command": 1}
     assert summary["lost_in_middleware"] == {} and summary["errors"] == {}
     assert summary["episodes"]["2"]["step_gaps"] == {}
     raw = read_raw(run_dir / "episode_0002.mcap")
