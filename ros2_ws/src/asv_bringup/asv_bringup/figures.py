@@ -277,34 +277,42 @@ def _mark_switch(axes: Sequence[plt.Axes], ep: FinalEpisode) -> None:
     axes[0].legend(fontsize=7, loc="best")
 
 
+def _three_panels(
+    ep: FinalEpisode, series: np.ndarray, names: tuple[str, str, str], title: str, path: Path
+) -> Path:
+    """Three stacked panels of ``series[:, i]`` over time, the switch marked (Figs. 5 and 6)."""
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True)
+    for i, name in enumerate(names):
+        ax = axes[i]
+        ax.plot(ep.t, series[:, i])
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t (s)")
+    _mark_switch(axes, ep)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def plot_final_episode(ep: FinalEpisode, folder: Path) -> list[Path]:
     """Figs. 5-7: pose error, velocities, thruster forces and angles with their bounds."""
-    out = []
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True)
-    for i, name in enumerate(("x - x_d (m)", "y - y_d (m)", "psi - psi_d (rad)")):
-        ax = axes[i]
-        ax.plot(ep.t, ep.pose_error[:, i])
-        ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_ylabel(name)
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("t (s)")
-    _mark_switch(axes, ep)
-    fig.suptitle(f"Pose error eta - eta_d: {ep.title}")
-    fig.tight_layout()
-    out.append(_save(fig, folder / FILES["pose_error"]))
-
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True)
-    for i, name in enumerate(("u (m/s)", "v (m/s)", "r (rad/s)")):
-        ax = axes[i]
-        ax.plot(ep.t, ep.nu[:, i])
-        ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_ylabel(name)
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("t (s)")
-    _mark_switch(axes, ep)
-    fig.suptitle(f"Velocities nu: {ep.title}")
-    fig.tight_layout()
-    out.append(_save(fig, folder / FILES["velocities"]))
+    out = [
+        _three_panels(
+            ep,
+            ep.pose_error,
+            ("x - x_d (m)", "y - y_d (m)", "psi - psi_d (rad)"),
+            f"Pose error eta - eta_d: {ep.title}",
+            folder / FILES["pose_error"],
+        ),
+        _three_panels(
+            ep,
+            ep.nu,
+            ("u (m/s)", "v (m/s)", "r (rad/s)"),
+            f"Velocities nu: {ep.title}",
+            folder / FILES["velocities"],
+        ),
+    ]
 
     n = ep.force.shape[1] if ep.force.ndim == 2 else 0
     fig, axes = plt.subplots(n, 2, figsize=(11, 2.3 * max(n, 1)), sharex=True, squeeze=False)
