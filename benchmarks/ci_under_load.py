@@ -62,24 +62,26 @@ def one_run(index: int, workdir: Path, hog_limit: float, timeout: float) -> dict
     hog = start_hog(hog_limit)
     started = time.monotonic()
     try:
-        with log.open("w") as out:
-            proc = subprocess.run(
-                ["bash", ".ci/run"],
-                cwd=clone,
-                env=env,
-                stdout=out,
-                stderr=subprocess.STDOUT,
-                timeout=timeout,
-                check=False,
-                # as a CI job runs: this script may run in the background (SIGINT ignored)
-                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-            )
-        rc = proc.returncode
-    except subprocess.TimeoutExpired:
-        rc = -1
-    wall = time.monotonic() - started
-    load = os.getloadavg()
-    hog_held = stop_hog(hog)
+        try:
+            with log.open("w") as out:
+                proc = subprocess.run(
+                    ["bash", ".ci/run"],
+                    cwd=clone,
+                    env=env,
+                    stdout=out,
+                    stderr=subprocess.STDOUT,
+                    timeout=timeout,
+                    check=False,
+                    # as a CI job runs: this script may run in the background (SIGINT ignored)
+                    preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+                )
+            rc = proc.returncode
+        except subprocess.TimeoutExpired:
+            rc = -1
+        wall = time.monotonic() - started
+        load = os.getloadavg()
+    finally:  # the hog stops with this script, also when it is interrupted
+        hog_held = stop_hog(hog)
     tail = log.read_text(errors="replace").splitlines()[-3:]
     return {
         "run": index,
