@@ -189,14 +189,13 @@ def ros_process(
 # --- test kinds ------------------------------------------------------------------------------
 #: ``-m unit`` is the fast loop (ROS-free, in-process); ``integration`` starts rclpy in this
 #: process (or builds/imports the interfaces); ``system`` starts node processes.
-TEST_KINDS = ("unit", "integration", "system")
 _PROCESS_FIXTURES = {"ros_process", "subprocess_env", "stack", "load"}
 _ROS_FIXTURES = {"ros_context", "spin", "ros_domain_id"}
 _starts_processes: dict[Path, bool] = {}
 
 
 def kind_of_test(path: Path, fixtures: set[str]) -> str:
-    """The kind of a test from where it lives and what it uses (see ``TEST_KINDS``)."""
+    """The kind of a test (unit, integration or system) from where it lives and what it uses."""
     rel = path.resolve().relative_to(REPO_ROOT).parts
     if rel[:2] == ("tests", "system") or fixtures & _PROCESS_FIXTURES:
         return "system"

@@ -19,7 +19,9 @@ different start of an episode id (its first state, step 0, again: a restarted si
 numbers its episodes from 1 again: a step-0 message of a ``start_topics`` topic, or any
 step-0 message of an id whose file is closed) closes the file of the earlier episode with that
 id and records the new one in a file of its own (``episode_NNNN-1.mcap``, ``recording.json``
-key ``"N-1"``), so nothing of it is lost. ROS-free: the caller extracts episode, step and done.
+key ``"N-1"``), so nothing of it is lost. A message of an episode whose file has closed is
+written apart, to ``late_episode_NNNN.mcap`` (``late_written_apart``). ROS-free: the caller
+extracts episode, step and done.
 
 Workers: an episode is named by (worker, episode id), the worker being the namespace of the
 simulator + controller pair whose topics carried it (``/`` for the single stack of a W = 1
@@ -343,14 +345,10 @@ class EpisodeRecorder:
             restarted = reused is not None  # every episode of the earlier simulator ended
             if (restarted or other.episode < episode) and other.ended_at is None:
                 other.ended_at = now
-        path = self._free_path(f"{prefix}episode_{episode:04d}")
-        writer = McapEpisodeWriter(
-            path,
-            self.worker_topics.get(worker, {}),
-            chunk_size=self.chunk_size,
-            compression=self.compression,
-            definitions=self._definitions,
+        writer = self._new_writer(
+            f"{prefix}episode_{episode:04d}", self.worker_topics.get(worker, {})
         )
+        path = writer.path
         ep = EpisodeFile(
             episode=episode,
             writer=writer,
@@ -368,26 +366,25 @@ class EpisodeRecorder:
         file closed (readers of episode files, ``episode_*.mcap``, do not take it for one)."""
         if ep.late_writer is None:
             prefix = "" if ep.worker == ROOT else f"{worker_label(ep.worker)}/"
-            ep.late_writer = McapEpisodeWriter(
-                self._free_path(f"{prefix}late_episode_{ep.episode:04d}"),
-                self.worker_topics.get(ep.worker, {}),
-                chunk_size=self.chunk_size,
-                compression=self.compression,
-                definitions=self._definitions,
+            ep.late_writer = self._new_writer(
+                f"{prefix}late_episode_{ep.episode:04d}", self.worker_topics.get(ep.worker, {})
             )
         return ep.late_writer
 
     def _other_writer(self) -> McapEpisodeWriter:
         if self.other is None:
-            stem = self.other_file.removesuffix(".mcap")
-            self.other = McapEpisodeWriter(
-                self._free_path(stem),
-                self.other_topics,
-                chunk_size=self.chunk_size,
-                compression=self.compression,
-                definitions=self._definitions,
-            )
+            self.other = self._new_writer(self.other_file.removesuffix(".mcap"), self.other_topics)
         return self.other
+
+    def _new_writer(self, stem: str, topics: Mapping[str, str]) -> McapEpisodeWriter:
+        """A new file ``<stem>.mcap`` (never overwriting one) with this recorder's settings."""
+        return McapEpisodeWriter(
+            self._free_path(stem),
+            topics,
+            chunk_size=self.chunk_size,
+            compression=self.compression,
+            definitions=self._definitions,
+        )
 
     def _free_path(self, stem: str) -> Path:
         """``<stem>.mcap`` in the run folder, or ``<stem>-N.mcap``: never overwrite a file."""
