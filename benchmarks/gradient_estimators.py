@@ -78,6 +78,8 @@ def main() -> None:
                     **agr.to_dict(),
                     "J": est.batch_cost,
                     "estimate": est.gradient.tolist(),
+                    "details": est.details,
+                    "unsafe": unsafe,
                 }
             )
             print(

@@ -165,7 +165,10 @@ class ParameterSpaceEstimator:
             details={
                 "pair_differences": [
                     float(a - b) for a, b in zip(costs[::2], costs[1::2], strict=True)
-                ]
+                ],
+                # each pair's own estimate: their mean is the gradient (subsampled by
+                # benchmarks/estimator_batch_size.py for the cosine against the batch size)
+                "pair_contributions": c.tolist(),
             },
         )
 
