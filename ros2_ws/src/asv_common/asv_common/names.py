@@ -22,7 +22,50 @@ POLICY_SENSITIVITY_TYPE = "asv_msgs/msg/PolicySensitivity"
 LEARNING_UPDATE_TYPE = "asv_msgs/msg/LearningUpdate"
 RESET_EPISODE_TYPE = "asv_msgs/srv/ResetEpisode"
 
+# Standard topics (issue 15): REP 103/105 frames (asv_common.frames), mirrors of the custom
+# messages above for standard tools (RViz, Foxglove). Each node can switch them off.
+ODOMETRY = "odom"  # simulator: the vessel's pose and twist
+TRAVELLED_PATH = "travelled_path"  # simulator: the episode's poses so far
+REFERENCE_PATH = "reference_path"  # simulator, latched: the scenario's path and docking pose
+SCENARIO_MARKERS = "scenario_markers"  # simulator, latched: obstacles, S, the dock
+THRUSTER_MARKERS = "thruster_markers"  # simulator: thrusters and their applied forces
+MPC_HORIZON = "mpc_horizon"  # controller: the predicted positions of the last solve
+MPC_MARKERS = "mpc_markers"  # controller, latched: the tightened obstacle circles of theta_g
+DIAGNOSTICS = "/diagnostics"  # every node; absolute, as diagnostic aggregators expect
+
+ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
+PATH_TYPE = "nav_msgs/msg/Path"
+MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
+DIAGNOSTIC_ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+
+# topic -> type of every standard topic a worker's nodes publish (recorder, bridge, docs)
+STANDARD_TOPICS = {
+    ODOMETRY: ODOMETRY_TYPE,
+    TRAVELLED_PATH: PATH_TYPE,
+    REFERENCE_PATH: PATH_TYPE,
+    SCENARIO_MARKERS: MARKER_ARRAY_TYPE,
+    THRUSTER_MARKERS: MARKER_ARRAY_TYPE,
+    MPC_HORIZON: PATH_TYPE,
+    MPC_MARKERS: MARKER_ARRAY_TYPE,
+}
+# the latched ones (transient local): a late subscriber gets the last message
+LATCHED_STANDARD_TOPICS = (REFERENCE_PATH, SCENARIO_MARKERS, MPC_MARKERS)
+
 __all__ = [
+    "DIAGNOSTICS",
+    "DIAGNOSTIC_ARRAY_TYPE",
+    "LATCHED_STANDARD_TOPICS",
+    "MARKER_ARRAY_TYPE",
+    "MPC_HORIZON",
+    "MPC_MARKERS",
+    "ODOMETRY",
+    "ODOMETRY_TYPE",
+    "PATH_TYPE",
+    "REFERENCE_PATH",
+    "SCENARIO_MARKERS",
+    "STANDARD_TOPICS",
+    "THRUSTER_MARKERS",
+    "TRAVELLED_PATH",
     "LEARNER_STATUS",
     "LEARNING_UPDATE",
     "LEARNING_UPDATE_TYPE",
