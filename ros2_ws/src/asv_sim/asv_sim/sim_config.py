@@ -77,6 +77,24 @@ class SimulatorConfig:
             range=(0.0, 3600.0),
         ),
     )
+    standard_topics: bool = field(
+        default=True,
+        metadata=_meta(
+            "publish the standard mirrors (odom, travelled_path, reference_path, "
+            "scenario_markers, thruster_markers; REP 103 frames map / base_link)"
+        ),
+    )
+    travelled_path_every: int = field(
+        default=10,
+        metadata=_meta(
+            "publish travelled_path every this many steps (and at an episode's end)",
+            range=(1, 100000),
+        ),
+    )
+    diagnostics_period: float = field(
+        default=1.0,
+        metadata=_meta("wall seconds between /diagnostics messages; 0 = none", range=(0.0, 3600.0)),
+    )
     qos_depth: int = field(
         default=100,
         metadata=_meta("keep-last depth of state and command (reliable)", range=(100, 100000)),
@@ -88,6 +106,8 @@ class SimulatorConfig:
         require(self.watchdog_timeout > 0.0, "watchdog_timeout", "must be > 0")
         require(self.time_scale > 0.0, "time_scale", "must be > 0")
         require(self.resend_period >= 0.0, "resend_period", "must be >= 0")
+        require(self.travelled_path_every >= 1, "travelled_path_every", "must be >= 1")
+        require(self.diagnostics_period >= 0.0, "diagnostics_period", "must be >= 0")
         require(self.qos_depth >= 100, "qos_depth", "must be >= 100 (lockstep must never drop)")
         for name in ("state_topic", "command_topic", "reset_service", "clock_topic"):
             require(bool(getattr(self, name)), name, "must not be empty")

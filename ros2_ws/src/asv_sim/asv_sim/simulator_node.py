@@ -33,6 +33,7 @@ from rosgraph_msgs.msg import Clock
 
 from asv_common.config_io import ConfigError
 from asv_common.delivery import CurrentPublisher
+from asv_common.diagnostics import DiagnosticsPublisher, diagnostic_name
 from asv_common.node_signals import sigint_stops_through_rclpy
 from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
@@ -42,6 +43,7 @@ from asv_msgs.srv import ResetEpisode
 from asv_sim.scenario import load_scenario_config
 from asv_sim.sim_config import SimulatorConfig
 from asv_sim.simulator import SimState, Simulator, StepResult
+from asv_sim.standard_topics import SimulatorStandardTopics, simulator_diagnostic
 from asv_sim.vessel import load_vessel
 
 
@@ -86,6 +88,14 @@ class SimulatorNode(Node):
         self._last_progress = time.monotonic()
         if cfg.mode == "lockstep":
             self.create_timer(0.25, self._resend_if_stalled)
+        self._standard = None
+        if cfg.standard_topics:
+            self._standard = SimulatorStandardTopics(
+                self, self.sim.scenario, self.sim.vessel, cfg.travelled_path_every
+            )
+        self._reported: dict[str, int] = {}
+        if cfg.diagnostics_period > 0.0:
+            DiagnosticsPublisher(self, cfg.diagnostics_period, self.diagnostics)
         self.get_logger().info(
             f"simulator ready ({cfg.mode}, dt {self.sim.dt:g} s, scenario "
             f"{scenario.name!r}): publishing {self._state_out.publisher.topic_name}, "
@@ -249,6 +259,26 @@ class SimulatorNode(Node):
         # lockstep: the state stays current (resent unchanged) until its command arrives
         self._state_out.publish(msg, current=self.config.mode == "lockstep" and not msg.done)
         self._last_progress = time.monotonic()
+        if self._standard is not None:
+            self._standard.on_state(msg)
+
+    def diagnostics(self) -> list[Any]:
+        """This node's DiagnosticStatus (``asv_sim.standard_topics.simulator_diagnostic``)."""
+        counts = {**self.stats, **{f"state_resends_{k}": n for k, n in self.state_resends.items()}}
+        started = self.sim.started
+        status = simulator_diagnostic(
+            diagnostic_name(self, "simulator"),
+            self.get_namespace(),
+            self.config.mode,
+            self.sim.episode,
+            self.sim.state.step if started else 0,
+            bool(self.sim.done) if started else False,
+            self._watchdog_active,
+            counts,
+            self._reported,
+        )
+        self._reported = counts
+        return [status]
 
     def _resend_if_stalled(self) -> None:
         """Lockstep: no valid command for resend_period s -> publish the current state again,

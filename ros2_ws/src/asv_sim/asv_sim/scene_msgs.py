@@ -1,0 +1,102 @@
+"""The simulator's world as standard messages: obstacles, the safe docking region S, the
+docking pose, the reference path and the thrusters with their applied forces (issue 15).
+Pure builders over ``Scenario`` / ``VesselConfig`` (no rclpy node); the frames and message
+shapes come from ``asv_common.standard_msgs``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import Path
+from numpy.typing import ArrayLike, NDArray
+from visualization_msgs.msg import MarkerArray
+
+from asv_common import frames
+from asv_common import standard_msgs as sm
+from asv_sim.scenario import Scenario
+from asv_sim.vessel import VesselConfig
+
+GREY = (0.45, 0.45, 0.45, 0.9)
+RED = (0.9, 0.1, 0.1, 1.0)
+GREEN = (0.1, 0.75, 0.2, 1.0)
+BLUE = (0.15, 0.35, 0.95, 1.0)
+ORANGE = (1.0, 0.55, 0.0, 1.0)
+HULL = (0.85, 0.85, 0.95, 0.6)
+
+FORCE_ARROW_LENGTH = 2.0  # m of arrow at a thruster's f_max (each thruster its own scale)
+PATH_SAMPLES = 120
+
+
+def safe_region_vertices(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """The vertices (NED, counter-clockwise seen from above in ENU) of the bounded polygon
+    S = {p | A p <= b}: every pairwise intersection of its edges that satisfies all rows."""
+    a, b = np.asarray(a, dtype=float).reshape(-1, 2), np.asarray(b, dtype=float)
+    points = []
+    for i, j in itertools.combinations(range(len(b)), 2):
+        m = a[[i, j]]
+        if abs(np.linalg.det(m)) < 1e-12:
+            continue  # parallel edges
+        p = np.linalg.solve(m, b[[i, j]])
+        if np.all(a @ p <= b + 1e-9):
+            points.append(p)
+    if len(points) < 3:
+        raise ValueError("S = {A p <= b} is not a bounded polygon")
+    pts = np.unique(np.round(np.array(points), 9), axis=0)
+    centre = pts.mean(axis=0)
+    enu = frames.ned_to_enu_position(pts - centre)
+    return pts[np.argsort(np.arctan2(enu[:, 1], enu[:, 0]))]
+
+
+def scenario_markers(scenario: Scenario, stamp: Time) -> MarkerArray:
+    """Obstacles (solid r_n, red outline at r_n + r0: the collision boundary of the vessel's
+    centre), S (green outline) and the docking pose (blue arrow, 2 m along its heading)."""
+    r0 = scenario.vessel_radius
+    markers = [sm.delete_all_marker(stamp)]
+    for n, (centre, radius) in enumerate(
+        zip(scenario.obstacle_centers, scenario.obstacle_radii, strict=True)
+    ):
+        markers.append(sm.disc_marker("obstacles", n, centre, radius, stamp, GREY))
+        markers.append(sm.circle_marker("collision_boundary", n, centre, radius + r0, stamp, RED))
+    vertices = safe_region_vertices(scenario.safe_region_a, scenario.safe_region_b)
+    markers.append(sm.polygon_marker("safe_region", 0, vertices, stamp, GREEN))
+    dock = scenario.dock_pose
+    start = frames.ned_to_enu_position(dock[:2])
+    end = frames.body_to_world_enu(dock, [2.0, 0.0])
+    markers.append(sm.arrow_marker("dock", 0, start, end, stamp, BLUE, shaft=0.2))
+    return MarkerArray(markers=markers)
+
+
+def reference_path(scenario: Scenario, stamp: Time) -> Path:
+    """The scenario's path (Bezier, PATH_SAMPLES poses headed along its tangent), then the
+    docking pose."""
+    s = np.linspace(0.0, scenario.path.length, PATH_SAMPLES)
+    points = scenario.path.point_at_arclength(s)
+    step = np.diff(points, axis=0)
+    heading = np.arctan2(step[:, 1], step[:, 0])
+    heading = np.append(heading, heading[-1])
+    etas = [[p[0], p[1], h] for p, h in zip(points, heading, strict=True)]
+    return sm.path([*etas, scenario.dock_pose], stamp)
+
+
+def thruster_markers(
+    vessel: VesselConfig, eta: ArrayLike, force: ArrayLike, alpha: ArrayLike, stamp: Time
+) -> MarkerArray:
+    """The hull circle r0 and, per thruster, an arrow from its position along its applied
+    force f (N) at azimuth alpha: FORCE_ARROW_LENGTH m at the thruster's largest |f|."""
+    eta = np.asarray(eta, dtype=float)
+    markers = [sm.circle_marker("hull", 0, eta[:2], vessel.radius, stamp, HULL)]
+    for i, (t, f, a) in enumerate(zip(vessel.thrusters, force, alpha, strict=True)):
+        scale = FORCE_ARROW_LENGTH / max(abs(t.f_min), abs(t.f_max), 1e-12)
+        tail = np.array([t.lx, t.ly])
+        head = tail + scale * float(f) * np.array([math.cos(float(a)), math.sin(float(a))])
+        start = frames.body_to_world_enu(eta, tail)
+        end = frames.body_to_world_enu(eta, head)
+        markers.append(sm.arrow_marker(f"thruster/{t.name}", i, start, end, stamp, ORANGE))
+    return MarkerArray(markers=markers)
+
+
+__all__ = ["reference_path", "safe_region_vertices", "scenario_markers", "thruster_markers"]

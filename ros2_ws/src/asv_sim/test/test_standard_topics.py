@@ -1,0 +1,215 @@
+"""The simulator's standard topics: the builders (ROS-free) against the scenario's geometry,
+and the node's odom / paths / markers / diagnostics against the VesselStates it publishes."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry, Path
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from visualization_msgs.msg import Marker, MarkerArray
+
+from asv_common import frames, names
+from asv_common import standard_msgs as sm
+from asv_common.qos import reliable_qos
+from asv_msgs.msg import ThrusterCommand, VesselState
+from asv_sim import scene_msgs
+from asv_sim.scenario import Scenario
+from asv_sim.simulator_node import SimulatorNode
+from asv_sim.standard_topics import simulator_diagnostic
+
+STAMP = Time(sec=3)
+
+
+def test_safe_region_vertices__a_unit_square_in_enu_counter_clockwise_order():
+    a = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]  # 0 <= x_n <= 1, 0 <= y_e <= 2
+    v = scene_msgs.safe_region_vertices(a, [1.0, 0.0, 2.0, 0.0])
+    assert sorted(map(tuple, v.tolist())) == [(0.0, 0.0), (0.0, 2.0), (1.0, 0.0), (1.0, 2.0)]
+    enu = frames.ned_to_enu_position(v)
+    signed_area = 0.5 * np.sum(
+        enu[:, 0] * np.roll(enu[:, 1], -1) - np.roll(enu[:, 0], -1) * enu[:, 1]
+    )
+    assert signed_area == pytest.approx(2.0)  # positive: counter-clockwise in ENU
+    with pytest.raises(ValueError, match="bounded"):
+        scene_msgs.safe_region_vertices(a[:2], [1.0, 0.0])
+
+
+def test_scenario_markers__obstacles_boundaries_region_and_dock(vessel, scenario_config):
+    scenario = Scenario(scenario_config, vessel.radius)
+    ms = scene_msgs.scenario_markers(scenario, STAMP).markers
+    assert ms[0].action == Marker.DELETEALL
+    by_ns: dict[str, list[Marker]] = {}
+    for m in ms[1:]:
+        by_ns.setdefault(m.ns, []).append(m)
+    assert {k: len(v) for k, v in by_ns.items()} == {
+        "obstacles": 3,
+        "collision_boundary": 3,
+        "safe_region": 1,
+        "dock": 1,
+    }
+    for m, o in zip(by_ns["collision_boundary"], scenario_config.obstacles, strict=True):
+        pts = np.array([(p.x, p.y) for p in m.points])
+        centre = frames.ned_to_enu_position(o.center)
+        assert np.linalg.norm(pts - centre, axis=1) == pytest.approx(
+            np.full(len(pts), o.radius + vessel.radius)
+        )
+    # every vertex of S is on its boundary: inside (A p <= b) with one row active
+    s_pts = [(p.y, p.x) for p in by_ns["safe_region"][0].points]  # back to NED
+    for p in s_pts:
+        slack = scenario.safe_region_b - scenario.safe_region_a @ np.array(p)
+        assert slack.min() == pytest.approx(0.0, abs=1e-6) and slack.min() > -1e-6
+    dock = by_ns["dock"][0]
+    start = dock.points[0]
+    assert (start.x, start.y) == pytest.approx((scenario.dock_pose[1], scenario.dock_pose[0]))
+
+
+def test_reference_path__from_the_path_start_to_the_dock(vessel, scenario_config):
+    scenario = Scenario(scenario_config, vessel.radius)
+    path = scene_msgs.reference_path(scenario, STAMP)
+    first, last = path.poses[0].pose.position, path.poses[-1].pose.position
+    assert (first.x, first.y) == pytest.approx(tuple(scenario_config.path_start[::-1]))
+    assert (last.x, last.y) == pytest.approx((scenario.dock_pose[1], scenario.dock_pose[0]))
+
+
+def test_thruster_markers__a_forward_push_at_heading_north_points_north(vessel):
+    eta = [0.0, 0.0, 0.0]  # at the origin, heading north
+    force = [0.0, vessel.thrusters[1].f_max, 0.0]
+    alpha = [math.pi / 2, 0.0, 0.0]  # thruster 1 pushes straight ahead
+    ms = scene_msgs.thruster_markers(vessel, eta, force, alpha, STAMP).markers
+    assert ms[0].ns == "hull"
+    arrow = ms[2]
+    tail, head = arrow.points
+    assert head.y - tail.y == pytest.approx(scene_msgs.FORCE_ARROW_LENGTH)  # +y = north
+    assert head.x - tail.x == pytest.approx(0.0, abs=1e-12)
+    t = vessel.thrusters[1]
+    assert (tail.x, tail.y) == pytest.approx((t.ly, t.lx))  # FRD (lx, ly) at heading north
+
+
+def test_simulator_diagnostic__levels():
+    args = ("sim", "", "lockstep", 2, 40, False)
+    ok = simulator_diagnostic(*args, False, {"steps": 40}, {"steps": 10})
+    assert sm.level_of(ok) == sm.OK and "episode 2 running" in ok.message
+    stale = simulator_diagnostic(*args, False, {"stale_step": 3}, {"stale_step": 1})
+    assert sm.level_of(stale) == sm.WARN and "stale_step 2" in stale.message
+    again = simulator_diagnostic(*args, False, {"stale_step": 3}, {"stale_step": 3})
+    assert sm.level_of(again) == sm.OK  # only new rejections warn
+    watchdog = simulator_diagnostic(*args, True, {}, {})
+    assert sm.level_of(watchdog) == sm.WARN and "watchdog" in watchdog.message
+
+
+class Viewer(Node):
+    """Subscribes to the custom state and every standard topic; answers states with thrust."""
+
+    def __init__(self, ctx) -> None:
+        super().__init__("viewer", context=ctx)
+        self.lock = threading.Lock()
+        self.got: dict[str, list] = {t: [] for t in (*names.STANDARD_TOPICS, "diag", "state")}
+        self.cmd = self.create_publisher(ThrusterCommand, names.THRUSTER_COMMAND, reliable_qos(100))
+        self.create_subscription(VesselState, names.VESSEL_STATE, self._on_state, reliable_qos(100))
+        types = {"nav_msgs/msg/Odometry": Odometry, "nav_msgs/msg/Path": Path}
+        for topic, type_name in names.STANDARD_TOPICS.items():
+            latched = topic in names.LATCHED_STANDARD_TOPICS
+            self.create_subscription(
+                types.get(type_name, MarkerArray),
+                topic,
+                lambda m, t=topic: self._keep(t, m),
+                reliable_qos(1 if latched else 100, latched=latched),
+            )
+        self.create_subscription(
+            DiagnosticArray, names.DIAGNOSTICS, lambda m: self._keep("diag", m), 10
+        )
+
+    def _keep(self, topic: str, msg) -> None:
+        with self.lock:
+            self.got[topic].append(msg)
+
+    def _on_state(self, msg: VesselState) -> None:
+        if self.got["state"] and self.got["state"][-1].step == msg.step:
+            return  # a resend
+        self._keep("state", msg)
+        if not msg.done:
+            cmd = ThrusterCommand(episode=msg.episode, step=msg.step)
+            cmd.force, cmd.azimuth = [0.0, 50.0, 50.0], [math.pi / 2, 0.0, 0.0]
+            self.cmd.publish(cmd)
+
+
+def test_node__standard_topics_mirror_the_vessel_states(ros_context, spin, wait_until, tmp_path):
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text("step_cap: 25\n")
+    sim = SimulatorNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("scenario_file", value=str(scenario)),
+            Parameter("travelled_path_every", value=10),
+            Parameter("diagnostics_period", value=0.2),
+        ],
+    )
+    viewer = Viewer(ros_context)
+    spin(sim, viewer)
+    assert wait_until(
+        lambda: (
+            viewer.cmd.get_subscription_count() >= 1
+            and sim._state_out.get_subscription_count() >= 1
+            and viewer.got[names.SCENARIO_MARKERS]
+            and viewer.got[names.REFERENCE_PATH]
+        ),
+        timeout=10.0,
+    ), "latched scenario markers and reference path not received"
+    sim.start_episode(seed=3)
+    assert wait_until(lambda: viewer.got["state"] and viewer.got["state"][-1].done, timeout=30.0)
+    states = viewer.got["state"]
+    assert len(states) == 26  # steps 0..25 (truncated at the cap)
+    assert wait_until(lambda: len(viewer.got[names.ODOMETRY]) == 26, timeout=5.0)
+    assert wait_until(lambda: len(viewer.got[names.THRUSTER_MARKERS]) == 26, timeout=5.0)
+    for state, odom in zip(states, viewer.got[names.ODOMETRY], strict=True):
+        assert odom.header.stamp == state.header.stamp
+        x, y, yaw = frames.ned_to_enu_pose(state.eta)
+        assert (odom.pose.pose.position.x, odom.pose.pose.position.y) == (x, y)
+        q = odom.pose.pose.orientation
+        assert abs(frames.wrap_angle(2.0 * math.atan2(q.z, q.w) - yaw)) < 1e-9
+        assert odom.twist.twist.linear.y == -state.nu[1]
+    # travelled path: at steps 0, 10, 20 and the last one, each the poses so far
+    assert wait_until(lambda: len(viewer.got[names.TRAVELLED_PATH]) == 4, timeout=5.0)
+    lengths = [len(p.poses) for p in viewer.got[names.TRAVELLED_PATH]]
+    assert lengths == [1, 11, 21, 26]
+    last = viewer.got[names.TRAVELLED_PATH][-1]
+    assert [(p.pose.position.y, p.pose.position.x) for p in last.poses] == [
+        tuple(s.eta[:2]) for s in states
+    ]
+    thr = viewer.got[names.THRUSTER_MARKERS][-1].markers
+    assert [m.ns for m in thr] == ["hull"] + [
+        f"thruster/{t.name}" for t in sim.sim.vessel.thrusters
+    ]
+    assert wait_until(lambda: viewer.got["diag"], timeout=5.0)
+    status = viewer.got["diag"][-1].status[0]
+    assert status.name == "/asv_simulator: simulator"
+    assert sm.level_of(status) == sm.OK
+    assert {kv.key: kv.value for kv in status.values}["episode"] == "1"
+
+
+def test_node__standard_topics_off__none_advertised(ros_context):
+    sim = SimulatorNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("standard_topics", value=False),
+            Parameter("diagnostics_period", value=0.0),
+        ],
+    )
+    try:
+        published = {
+            name
+            for name, _ in sim.get_publisher_names_and_types_by_node(
+                sim.get_name(), sim.get_namespace()
+            )
+        }
+        assert not published & {f"/{t}" for t in names.STANDARD_TOPICS}
+        assert names.DIAGNOSTICS not in published
+        assert "/vessel_state" in published
+    finally:
+        sim.destroy_node()
