@@ -39,8 +39,17 @@ class ControllerConfig:
             "fault drill: treat the next N solves as failed", read_only=False, range=(0, 1000000)
         ),
     )
+    standard_topics: bool = field(
+        default=True,
+        metadata=_meta("publish mpc_horizon (nav_msgs/Path) and mpc_markers (tightened circles)"),
+    )
+    diagnostics_period: float = field(
+        default=1.0,
+        metadata=_meta("wall seconds between /diagnostics messages; 0 = none", range=(0.0, 3600.0)),
+    )
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
 
     def __post_init__(self) -> None:
         require(self.qos_depth >= 1, "qos_depth", "must be >= 1")
         require(self.inject_failures >= 0, "inject_failures", "must be >= 0")
+        require(self.diagnostics_period >= 0.0, "diagnostics_period", "must be >= 0")

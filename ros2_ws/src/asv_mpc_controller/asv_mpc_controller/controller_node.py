@@ -28,6 +28,7 @@ from rclpy.parameter import Parameter
 
 from asv_common.config_io import ConfigError
 from asv_common.delivery import CurrentPublisher
+from asv_common.diagnostics import DiagnosticsPublisher, diagnostic_name
 from asv_common.node_signals import sigint_stops_through_rclpy
 from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
@@ -39,6 +40,7 @@ from asv_common.ros_params import (
 from asv_mpc_controller.controller_config import ControllerConfig
 from asv_mpc_controller.mpc_config import load_mpc_config
 from asv_mpc_controller.policy import MpcPolicy, PolicyOutput, SolveStatus
+from asv_mpc_controller.standard_topics import ControllerStandardTopics, controller_diagnostic
 from asv_mpc_controller.theta import (
     THETA,
     THETA_0,
@@ -95,6 +97,14 @@ class MpcControllerNode(Node):
         sub = self.create_subscription(
             VesselState, cfg.state_topic, self._on_state, reliable_qos(depth)
         )
+        self._last_out: PolicyOutput | None = None
+        self._sources: Counter[str] = Counter()  # commands by source (diagnostics)
+        self._reported: dict[str, int] = {}
+        self._standard = ControllerStandardTopics(self, scenario) if cfg.standard_topics else None
+        if self._standard is not None:
+            self._standard.on_theta(theta)
+        if cfg.diagnostics_period > 0.0:
+            DiagnosticsPublisher(self, cfg.diagnostics_period, self.diagnostics)
         self.get_logger().info(
             f"MPC ready ({cfg.mode}): {self.policy.config.action_coordinates} inputs, "
             f"N={self.policy.config.horizon}; answering {sub.topic_name}"
@@ -260,6 +270,29 @@ class MpcControllerNode(Node):
         self._cmd_out.publish(cmd, current=current)
         if current:
             self._answered = state
+        self._last_out = out
+        self._sources[out.source.name.lower()] += 1
+        if self._standard is not None:
+            ok = out.status == SolveStatus.SUCCESS and out.solution is not None
+            predicted = self.policy.solver.predicted_states(out.solution) if ok else None
+            self._standard.on_answer(stamp, predicted)
+            self._standard.on_theta(out.theta)
+
+    def diagnostics(self) -> list[Any]:
+        """This node's DiagnosticStatus (``standard_topics.controller_diagnostic``)."""
+        counts = {
+            **self.stats,
+            **{f"commands_{k}": n for k, n in self._sources.items()},
+        }
+        status = controller_diagnostic(
+            diagnostic_name(self, "mpc"),
+            self.get_namespace(),
+            self._last_out,
+            counts,
+            self._reported,
+        )
+        self._reported = counts
+        return [status]
 
     def _clear_answer(self) -> None:
         """No answer is current any more (a newer state arrived)."""
