@@ -50,6 +50,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from asv_common.config_io import ConfigError, to_mapping
+from asv_common.diagnostics import DiagnosticsPublisher, diagnostic_name
 from asv_common.node_signals import sigint_stops_through_rclpy
 from asv_common.qos import reliable_qos
 from asv_common.ros_params import ConfigParameters, reject_unknown_overrides
@@ -70,6 +71,7 @@ from asv_learner.experiment import (
     is_evaluation_tag,
     run_update,
 )
+from asv_learner.learner_diagnostics import learner_diagnostic
 from asv_learner.learner_node_config import NODE_NAME, LearnerNodeConfig
 from asv_learner.learning_loop import EpisodeCollector, LearningError, episode_seed
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
@@ -143,6 +145,9 @@ class LearnerNode(Node):
         self.error: str | None = None
         self.finished = threading.Event()
         self._status: dict[str, Any] = {"phase": "starting"}
+        self._reported: dict[str, int] = {}
+        if cfg.diagnostics_period > 0.0:
+            DiagnosticsPublisher(self, cfg.diagnostics_period, self.diagnostics)
         self._worker = threading.Thread(target=self._run, name="asv_learner", daemon=True)
         waits = " and ".join(
             f"{w._reset.srv_name} and {w._set_params.srv_name}"
@@ -619,6 +624,18 @@ class LearnerNode(Node):
     @property
     def status(self) -> dict[str, Any]:
         return dict(self._status)
+
+    def diagnostics(self) -> list[Any]:
+        """This node's DiagnosticStatus (``asv_learner.learner_diagnostics``)."""
+        counters = self.counters
+        with self._lock:
+            status, lost = dict(self._status), dict(self.lost_workers)
+        out = learner_diagnostic(
+            diagnostic_name(self, "learner"), self.get_namespace(), status, counters,
+            self._reported, lost,
+        )  # fmt: skip
+        self._reported = counters
+        return [out]
 
     def output_subscribers(self) -> tuple[int, int]:
         """Matched subscribers of (the learning updates, the status)."""

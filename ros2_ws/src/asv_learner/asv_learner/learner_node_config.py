@@ -223,6 +223,10 @@ class LearnerNodeConfig:
     exit_when_done: bool = field(
         default=True, metadata=_meta("exit (code 0) when the run is complete")
     )
+    diagnostics_period: float = field(
+        default=1.0,
+        metadata=_meta("wall seconds between /diagnostics messages; 0 = none", range=(0.0, 3600.0)),
+    )
     output_match_timeout: float = field(
         default=5.0,
         metadata=_meta(
@@ -238,6 +242,7 @@ class LearnerNodeConfig:
             require(getattr(self, name) > 0.0, name, "must be > 0 s")
         require(self.episode_timeout > 0.0, "episode_timeout", "must be > 0 s")
         require(self.discovery_settle >= 0.0, "discovery_settle", "must be >= 0 s")
+        require(self.diagnostics_period >= 0.0, "diagnostics_period", "must be >= 0 s")
         require(
             0.0 <= self.output_match_timeout <= 60.0, "output_match_timeout", "must be in [0, 60] s"
         )
