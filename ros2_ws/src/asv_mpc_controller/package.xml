@@ -23,6 +23,10 @@
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-yaml</test_depend>
 
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <test_depend>diagnostic_msgs</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

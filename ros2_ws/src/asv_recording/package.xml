@@ -20,6 +20,8 @@
   <!-- pip only (requirements.txt; docker/Dockerfile pip-installs it and skips the key) -->
   <test_depend>rosbags</test_depend>
 
+  <test_depend>builtin_interfaces</test_depend>
+  <test_depend>visualization_msgs</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

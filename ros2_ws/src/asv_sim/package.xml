@@ -20,6 +20,10 @@
   <!-- installed with pip at requirements.txt's version (docker/Dockerfile skips the key) -->
   <test_depend>python3-scipy</test_depend>
 
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <test_depend>diagnostic_msgs</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -23,6 +23,13 @@ key ``"N-1"``), so nothing of it is lost. A message of an episode whose file has
 written apart, to ``late_episode_NNNN.mcap`` (``late_written_apart``). ROS-free: the caller
 extracts episode, step and done.
 
+View topics (the standard mirrors for RViz / Foxglove: odometry, paths, markers) carry no
+episode id. ``record_view`` writes one into its worker's newest open episode file (by
+arrival: a message within a few milliseconds of an episode boundary may land in the
+neighbouring file; the episode topics are the record, these are for viewing), and the last
+message of each latched view topic again at the start of every new file of its worker, so
+each file shows the scene on its own. Their counts are ``view_counts`` beside ``counts``.
+
 Workers: an episode is named by (worker, episode id), the worker being the namespace of the
 simulator + controller pair whose topics carried it (``/`` for the single stack of a W = 1
 run). The root worker's files are ``episode_NNNN.mcap`` in the run folder and its keys in
@@ -77,7 +84,7 @@ class McapEpisodeWriter:
             raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
         self.path = Path(path)
         self.chunk_size = chunk_size
-        self.counts: dict[str, int] = {topic: 0 for topic in topics}
+        self.counts: dict[str, int] = {}
         self.chunks_flushed = 0
         self._file: BinaryIO = open(self.path, "xb")  # never overwrite; closed in close()
         try:
@@ -100,14 +107,23 @@ class McapEpisodeWriter:
         self._writer.start(profile="ros2", library=LIBRARY)
         self._file.flush()  # magic and header on disk: the file is a readable prefix from now
         self._channels: dict[str, int] = {}
-        schemas: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+        self._definitions = definitions
         for topic, type_name in topics.items():
-            if type_name not in schemas:
-                text = definitions(type_name).encode()
-                schemas[type_name] = self._writer.register_schema(type_name, "ros2msg", text)
-            self._channels[topic] = self._writer.register_channel(
-                topic, "cdr", schemas[type_name], {"offered_qos_profiles": ""}
-            )
+            self.register(topic, type_name)
+
+    def register(self, topic: str, type_name: str) -> None:
+        """Add a channel for ``topic`` (and its type's schema once); nothing if it has one.
+        Channels added after the start come before their first message, as MCAP asks."""
+        if topic in self._channels:
+            return
+        if type_name not in self._schemas:
+            text = self._definitions(type_name).encode()
+            self._schemas[type_name] = self._writer.register_schema(type_name, "ros2msg", text)
+        self._channels[topic] = self._writer.register_channel(
+            topic, "cdr", self._schemas[type_name], {"offered_qos_profiles": ""}
+        )
+        self.counts.setdefault(topic, 0)
 
     def write(
         self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None
@@ -167,14 +183,25 @@ class EpisodeFile:
     late_writer: McapEpisodeWriter | None = None  # late_episode_NNNN.mcap, opened on demand
     first_log_ns: int | None = None
     last_log_ns: int | None = None
+    view: frozenset[str] = frozenset()  # the view topics among the writer's topics
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages per episode topic (the view topics apart: ``view_counts``)."""
+        return {t: n for t, n in self.writer.counts.items() if t not in self.view}
+
+    @property
+    def view_counts(self) -> dict[str, int]:
+        return {t: n for t, n in self.writer.counts.items() if t in self.view}
 
     def summary(self) -> dict[str, Any]:
         return {
             "file": self.file or self.writer.path.name,
             "worker": self.worker,
             "episode": self.episode,
-            "counts": dict(self.writer.counts),
-            "messages": sum(self.writer.counts.values()),
+            "counts": self.counts,
+            "view_counts": self.view_counts,
+            "messages": sum(self.counts.values()),
             "done_recorded": self.done,
             "closed": self.writer.closed,
             "close_reason": self.close_reason,
@@ -214,6 +241,10 @@ class EpisodeRecorder:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.worker_topics: dict[str, dict[str, str]] = {}  # worker -> its episode topics
+        self.view_topics: dict[str, dict[str, str]] = {}  # worker -> its view topics
+        self.latched_view: set[str] = set()  # view topics whose last message opens each file
+        self._latched_last: dict[str, dict[str, tuple[bytes, int | None]]] = {}
+        self.view_unattached: Counter[str] = Counter()  # view messages with no open file
         self.start_topics: frozenset[str] = frozenset()
         if episode_topics:
             self.add_worker(ROOT, episode_topics, start_topics)
@@ -242,13 +273,51 @@ class EpisodeRecorder:
         return {t: n for topics in self.worker_topics.values() for t, n in topics.items()}
 
     def add_worker(
-        self, worker: str, topics: Mapping[str, str], start_topics: Collection[str] = ()
+        self,
+        worker: str,
+        topics: Mapping[str, str],
+        start_topics: Collection[str] = (),
+        view_topics: Mapping[str, str] | None = None,
+        latched: Collection[str] = (),
     ) -> None:
         """Record the episode topics ``topics`` (recorded name -> type) of worker ``worker``
-        (its namespace; ``start_topics``: those of them whose step 0 starts an episode); a
+        (its namespace; ``start_topics``: those of them whose step 0 starts an episode) and
+        its ``view_topics`` (``latched``: those whose last message opens every new file); a
         worker's files hold its topics only."""
         self.worker_topics.setdefault(worker, {}).update(topics)
+        self.view_topics.setdefault(worker, {}).update(view_topics or {})
+        self.latched_view |= set(latched)
         self.start_topics = self.start_topics | frozenset(start_topics)
+
+    def record_view(
+        self,
+        topic: str,
+        data: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+        *,
+        worker: str = ROOT,
+    ) -> str:
+        """Write a view message into its worker's newest open episode file: "written",
+        "held" (no file is open: a latched one waits for the next file, another one is
+        counted in ``view_unattached``) or "error"."""
+        self.received[topic] += 1
+        if topic in self.latched_view:
+            self._latched_last.setdefault(worker, {})[topic] = (bytes(data), publish_time_ns)
+        ep = next(
+            (f for f in reversed(self.files) if f.worker == worker and not f.writer.closed), None
+        )
+        if ep is None:
+            if topic not in self.latched_view:
+                self.view_unattached[topic] += 1
+            return "held"
+        try:
+            ep.writer.register(topic, self.view_topics[worker][topic])
+            ep.writer.write(topic, data, log_time_ns, publish_time_ns)
+        except (OSError, ValueError, LookupError) as exc:
+            self.errors[f"{topic}: {type(exc).__name__}: {exc}"] += 1
+            return "error"
+        return "written"
 
     # --- recording -----------------------------------------------------------------------
     def record(
@@ -293,7 +362,7 @@ class EpisodeRecorder:
                 and topic in ep.last_step
                 and (topic in self.start_topics or ep.writer.closed)
             ):
-                ep = self._open(worker, episode, now, reused=ep)
+                ep = self._open(worker, episode, now, log_time_ns, reused=ep)
             if ep.writer.closed:  # kept apart: the episode's own file is final
                 late = self._late_writer(ep)
                 late.write(topic, data, log_time_ns, publish_time_ns)
@@ -330,7 +399,12 @@ class EpisodeRecorder:
         ep.last_step[topic] = max(step, last if last is not None else step)
 
     def _open(
-        self, worker: str, episode: int, now: float, reused: EpisodeFile | None = None
+        self,
+        worker: str,
+        episode: int,
+        now: float,
+        log_time_ns: int,
+        reused: EpisodeFile | None = None,
     ) -> EpisodeFile:
         """A new file for ``episode`` of ``worker``; ``reused``: the earlier recording of that
         id (closed now, unless already closed: its episode is over, a new one has the id)."""
@@ -345,6 +419,7 @@ class EpisodeRecorder:
             restarted = reused is not None  # every episode of the earlier simulator ended
             if (restarted or other.episode < episode) and other.ended_at is None:
                 other.ended_at = now
+        view = self.view_topics.get(worker, {})
         writer = self._new_writer(
             f"{prefix}episode_{episode:04d}", self.worker_topics.get(worker, {})
         )
@@ -356,9 +431,13 @@ class EpisodeRecorder:
             key=key,
             worker=worker,
             file=str(path.relative_to(self.run_dir)),
+            view=frozenset(view),
         )
         self.episodes[(worker, episode)] = ep
         self.files.append(ep)
+        for topic, (data, publish_ns) in self._latched_last.get(worker, {}).items():
+            writer.register(topic, view[topic])  # the scene, at the file's start
+            writer.write(topic, data, log_time_ns, publish_ns)
         return ep
 
     def _late_writer(self, ep: EpisodeFile) -> McapEpisodeWriter:
@@ -428,7 +507,9 @@ class EpisodeRecorder:
         meta = {"episode": str(ep.episode), "done_recorded": str(ep.done).lower()}
         meta["worker"] = ep.worker
         meta["close_reason"] = reason
-        meta["counts"] = json.dumps(ep.writer.counts, sort_keys=True)
+        meta["counts"] = json.dumps(ep.counts, sort_keys=True)
+        if ep.view:
+            meta["view_counts"] = json.dumps(ep.view_counts, sort_keys=True)
         try:
             ep.writer.close(meta)
         except OSError as exc:
@@ -459,6 +540,7 @@ class EpisodeRecorder:
         return {
             "run_dir": str(self.run_dir),
             "topics": {**self.episode_topics, **self.other_topics},
+            "view_topics": {t: n for v in self.view_topics.values() for t, n in v.items()},
             "episodes": {ep.key: ep.summary() for ep in self.files},
             "learning": None
             if self.other is None
@@ -470,6 +552,7 @@ class EpisodeRecorder:
             "received": dict(self.received),
             "repeats_not_written": dict(self.repeats),
             "late_written_apart": dict(self.late),
+            "view_unattached": dict(self.view_unattached),
             "lost_in_middleware": dict(self.lost),
             "errors": dict(self.errors),
             "closed": self.closed,

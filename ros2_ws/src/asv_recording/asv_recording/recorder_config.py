@@ -47,6 +47,17 @@ class RecorderConfig:
     types: tuple[str, ...] = field(
         default=DEFAULT_TYPES, metadata=_meta("message type (pkg/msg/Type) of each topic")
     )
+    view_topics: tuple[str, ...] = field(
+        default=tuple(names.STANDARD_TOPICS),
+        metadata=_meta(
+            "standard topics (no episode field) of every worker written into its current "
+            "episode file, for viewers (docs/standard-topics.md); [] = none"
+        ),
+    )
+    view_types: tuple[str, ...] = field(
+        default=tuple(names.STANDARD_TOPICS.values()),
+        metadata=_meta("message type (pkg/msg/Type) of each view topic"),
+    )
     chunk_size: int = field(
         default=128 * 1024,
         metadata=_meta(
@@ -115,6 +126,20 @@ class RecorderConfig:
                 split_type(name)
             except MessageDefinitionError as exc:
                 require(False, "types", str(exc))
+        require(
+            len(self.view_types) == len(self.view_topics),
+            "view_types",
+            f"needs one type per view topic ({len(self.view_topics)}), got {len(self.view_types)}",
+        )
+        require(all(t.strip() for t in self.view_topics), "view_topics", "names must not be empty")
+        require(
+            not set(self.view_topics) & set(self.topics), "view_topics", "must not be in topics"
+        )
+        for name in self.view_types:
+            try:
+                split_type(name)
+            except MessageDefinitionError as exc:
+                require(False, "view_types", str(exc))
         require(1024 <= self.chunk_size <= 64 * 1024 * 1024, "chunk_size", "must be 1 KiB-64 MiB")
         require(0.0 <= self.grace_period <= 3600.0, "grace_period", "must be in [0, 3600] s")
         require(0.0 <= self.flush_period <= 3600.0, "flush_period", "must be in [0, 3600] s")
@@ -131,6 +156,10 @@ class RecorderConfig:
     @property
     def topic_types(self) -> dict[str, str]:
         return dict(zip(self.topics, self.types, strict=True))
+
+    @property
+    def view_topic_types(self) -> dict[str, str]:
+        return dict(zip(self.view_topics, self.view_types, strict=True))
 
 
 __all__ = ["DEFAULT_TOPICS", "DEFAULT_TYPES", "RecorderConfig"]

@@ -37,6 +37,7 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 
+from asv_common import names
 from asv_common.config_io import ConfigError
 from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
@@ -64,6 +65,7 @@ class _Stream:
     extractor: Extractor
     worker: str | None
     starts_episodes: bool
+    view: bool = False  # a standard topic written into the worker's current episode file
 
 
 SIGNAL_REPEAT_WINDOW = 1.0  # s: a second SIGINT/SIGTERM later than this forces the exit
@@ -120,6 +122,9 @@ class RecorderNode(Node):
         self._qos = reliable_qos(cfg.qos_depth)
         self._episode_types: dict[str, str] = {}  # configured topic -> type, per worker
         other_topics: dict[str, str] = {}
+        for type_name in cfg.view_topic_types.values():
+            import_type(type_name)
+            full_definition(type_name)
         for topic, type_name in cfg.topic_types.items():
             msg_type = import_type(type_name)
             full_definition(type_name)  # fail now, not at the first message
@@ -149,13 +154,16 @@ class RecorderNode(Node):
             self.create_timer(0.5, self._discover)
         self.get_logger().info(f"recording {sorted(self._streams)} to {self.run_dir}")
 
-    def _add_stream(self, topic: str, type_name: str, worker: str | None) -> str:
+    def _add_stream(
+        self, topic: str, type_name: str, worker: str | None, view: bool = False
+    ) -> str:
         msg_type = import_type(type_name)
         name = self.resolve_topic_name(topic)  # the callbacks know the recorded name
-        self._subscribe(msg_type, name, self._qos)
+        latched = view and topic.rsplit("/", 1)[-1] in names.LATCHED_STANDARD_TOPICS
+        self._subscribe(msg_type, name, reliable_qos(1, latched=True) if latched else self._qos)
         fields = msg_type.get_fields_and_field_types()
         self._streams[name] = _Stream(
-            msg_type, make_extractor(msg_type), worker, fields.get("done") == "boolean"
+            msg_type, make_extractor(msg_type), worker, fields.get("done") == "boolean", view
         )
         return name
 
@@ -166,8 +174,17 @@ class RecorderNode(Node):
             name = self._add_stream(join_name(namespace, topic.lstrip("/")), type_name, namespace)
             topics[name] = type_name
         starts = [n for n in topics if self._streams[n].starts_episodes]
+        view = {
+            self._add_stream(join_name(namespace, t.lstrip("/")), type_name, namespace, True): (
+                type_name
+            )
+            for t, type_name in self.config.view_topic_types.items()
+        }
+        latched = [n for n in view if n.rsplit("/", 1)[-1] in names.LATCHED_STANDARD_TOPICS]
         with self._lock:
-            self.recorder.add_worker(namespace, topics, start_topics=starts)
+            self.recorder.add_worker(
+                namespace, topics, start_topics=starts, view_topics=view, latched=latched
+            )
             self.workers.append(namespace)
 
     def _discover(self) -> None:
@@ -236,6 +253,14 @@ class RecorderNode(Node):
         publish_ns = info.get("source_timestamp") or log_ns
         name = topic
         stream = self._streams[topic]
+        if stream.view:
+            with self._lock:
+                outcome = self.recorder.record_view(
+                    name, data, log_ns, publish_ns, worker=stream.worker or ROOT
+                )
+            if outcome == "error":
+                self._warn("error", f"{name}: write failed: {self.summary()}")
+            return
         try:
             episode, step, done = stream.extractor(data)
         except Exception as exc:  # a malformed message must not stop the recording

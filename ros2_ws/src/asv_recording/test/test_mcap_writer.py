@@ -6,10 +6,13 @@ import json
 from pathlib import Path
 
 import pytest
+from builtin_interfaces.msg import Time
 from mcap.reader import make_reader
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
+from visualization_msgs.msg import MarkerArray
 
+from asv_common import standard_msgs as sm
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_recording.bag_reader import read_episode, read_raw
 from asv_recording.mcap_episode_writer import EpisodeRecorder, McapEpisodeWriter
@@ -286,3 +289,41 @@ def test_episode_recorder__simulator_restart__reused_ids_recorded_in_files_of_th
     assert stats["episodes"]["2"]["close_reason"] == "episode id reused (the simulator restarted)"
     assert stats["episodes"]["1-1"]["file"] == "episode_0001-1.mcap"
     assert stats["episodes"]["2-1"]["close_reason"] == "done"
+
+
+def test_episode_recorder__view_topics__current_file_latched_at_every_start(tmp_path):
+    clock = FakeClock()
+    view = {
+        "/odom": "nav_msgs/msg/Odometry",
+        "/scenario_markers": "visualization_msgs/msg/MarkerArray",
+    }
+    rec = EpisodeRecorder(tmp_path, {}, grace_period=1.0, flush_period=0.0, clock=clock)
+    rec.add_worker("/", TOPICS, ["/vessel_state"], view_topics=view, latched=["/scenario_markers"])
+    raw = serialize_message
+    markers = raw(MarkerArray(markers=[sm.delete_all_marker(Time(sec=1))]))
+    # before any episode: the latched scene is held for the first file, an odometry is not
+    assert rec.record_view("/scenario_markers", markers, 1) == "held"
+    assert rec.record_view("/odom", raw(sm.odometry([0, 0, 0], [0, 0, 0], Time())), 2) == "held"
+    for episode in (1, 2):
+        for k in range(3):
+            log = 10 * episode + k
+            rec.record("/vessel_state", raw(state(episode, k)), log, episode=episode, step=k)
+            odom = sm.odometry([float(k), 0.0, 0.0], [0.0, 0.0, 0.0], Time(sec=k))
+            assert rec.record_view("/odom", raw(odom), log) == "written"
+        clock.t += 2.0  # the next episode's first state ends this one; grace passes later
+    rec.close()
+    stats = rec.stats
+    for key in ("1", "2"):
+        entry = stats["episodes"][key]
+        assert entry["counts"] == {"/vessel_state": 3, "/cmd": 0}  # the record, unchanged
+        assert entry["view_counts"] == {"/scenario_markers": 1, "/odom": 3}
+        got: dict[str, list] = {}
+        with AnyReader([tmp_path / entry["file"]]) as reader:
+            for connection, _, data in reader.messages():
+                got.setdefault(connection.topic, []).append(
+                    reader.deserialize(data, connection.msgtype)
+                )
+        assert [m.pose.pose.position.y for m in got["/odom"]] == [0.0, 1.0, 2.0]  # x_n -> y
+        assert got["/scenario_markers"][0].markers[0].action == 3  # DELETEALL: the scene
+    assert stats["view_unattached"] == {"/odom": 1}
+    assert stats["view_topics"] == view
