@@ -306,7 +306,11 @@ def assert_recorded_as_probed(run_dir: Path, probe: Probe, episodes: list[int]) 
         assert entry["step_gaps"] == entry["step_repeats"] == entry["late_written_apart"] == {}
         got = rosbags_messages(run_dir / entry["file"])
         counts = {topic: len(msgs) for topic, msgs in seen.items()}
-        assert {topic: len(msgs) for topic, msgs in got.items()} == counts == entry["counts"]
+        recorded = {topic: len(msgs) for topic, msgs in got.items() if topic in EPISODE_TOPICS}
+        assert recorded == counts == entry["counts"]
+        # the standard view topics beside them (docs/standard-topics.md), as counted
+        view = {topic: len(msgs) for topic, msgs in got.items() if topic not in EPISODE_TOPICS}
+        assert view == entry["view_counts"]
         for topic in EPISODE_TOPICS:
             assert [m.step for m in got[topic]] == [m.step for m in seen[topic]], topic
         for bag, mine in zip(got["/vessel_state"], seen["/vessel_state"], strict=True):

@@ -152,10 +152,11 @@ def read_episode_file(path: Path, episodes_dir: Path | None = None) -> Episode:
     )
 
     problem = None
+    record = (STATE, COMMAND, SENSITIVITY)  # the episode's record (its view topics left out)
     try:
-        topics = read_episode(path)
+        topics = read_episode(path, matching=record)
     except BagReadError as exc:
-        topics = read_episode(path, allow_truncated=True)
+        topics = read_episode(path, allow_truncated=True, matching=record)
         problem = read_raw(path, allow_truncated=True).problem or str(exc)
     timed_states = messages_of(topics, STATE)
     states = [m for _, m in timed_states]

@@ -66,7 +66,7 @@ def read_episodes(paths: Iterable[str | Path], config: LearnerNodeConfig) -> lis
 
     out: list[RecordedEpisode] = []
     for path in paths:
-        topics = read_episode(path)
+        topics = read_episode(path, matching=(config.state_topic, config.sensitivity_topic))
         collector = EpisodeCollector(
             bootstrap_truncated=config.bootstrap_truncated, max_pending=10**6
         )

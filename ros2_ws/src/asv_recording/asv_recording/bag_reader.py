@@ -19,6 +19,7 @@ segments (``asv_common.workers.name_matches``), and a file holds one worker's to
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import re
 import struct
@@ -273,16 +274,29 @@ def message_classes(episode: RawEpisode) -> dict[str, type]:
 
 
 def read_episode(
-    path: str | Path, *, allow_truncated: bool = False, topics: Iterable[str] | None = None
+    path: str | Path,
+    *,
+    allow_truncated: bool = False,
+    topics: Iterable[str] | None = None,
+    matching: Iterable[str] | None = None,
 ) -> dict[str, list[tuple[int, Any]]]:
     """``{topic: [(log_time_ns, message), ...]}`` in recording order, messages deserialized
     by rclpy into the installed types; every declared topic is a key (maybe empty). Topic
-    names are as recorded (fully qualified, e.g. ``/vessel_state``)."""
+    names are as recorded (fully qualified, e.g. ``/vessel_state``). ``topics``: only these
+    recorded names; ``matching``: only the topics these names stand for (``matching_topics``:
+    a relative name matches in any namespace), e.g. to skip the view topics."""
     from rclpy.serialization import deserialize_message
 
     episode = read_raw(path, allow_truncated=allow_truncated)
-    classes = message_classes(episode)
     wanted = None if topics is None else set(topics)
+    if matching is not None:
+        found = {t for name in matching for t in matching_topics(episode.topics, name)}
+        wanted = found if wanted is None else wanted & found
+    if wanted is not None:
+        episode = dataclasses.replace(
+            episode, topics={t: n for t, n in episode.topics.items() if t in wanted}
+        )
+    classes = message_classes(episode)
     out: dict[str, list[tuple[int, Any]]] = {
         t: [] for t in episode.topics if wanted is None or t in wanted
     }
