@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, Pose, PoseStamped
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
 from nav_msgs.msg import Odometry, Path
 from numpy.typing import ArrayLike
-from std_msgs.msg import ColorRGBA
+from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker
 
 from asv_common import frames
@@ -39,19 +39,36 @@ OK, WARN, ERROR, STALE = (
 
 def pose_of(eta: ArrayLike) -> Pose:
     """The ENU pose of a NED pose eta = [x_n, y_e, psi]."""
-    x, y, yaw = frames.ned_to_enu_pose(eta)
-    pose = Pose()
-    pose.position.x, pose.position.y = x, y
-    q = frames.yaw_quaternion(yaw)
-    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = q
-    return pose
+    x_n, y_e, psi = (float(v) for v in eta)
+    half = 0.5 * frames.ned_to_enu_yaw(psi)
+    return Pose(
+        position=Point(x=y_e, y=x_n),
+        orientation=Quaternion(z=math.sin(half), w=math.cos(half)),
+    )
 
 
-def pose_stamped(eta: ArrayLike, stamp: Time) -> PoseStamped:
-    msg = PoseStamped()
-    msg.header.stamp, msg.header.frame_id = stamp, frames.WORLD_FRAME
-    msg.pose = pose_of(eta)
-    return msg
+def set_pose(pose: Pose, eta: ArrayLike) -> None:
+    """Write the ENU pose of eta into an existing Pose (cheaper than a new one: the stack
+    updates its per-step messages in place)."""
+    x_n, y_e, psi = (float(v) for v in eta)
+    half = 0.5 * frames.ned_to_enu_yaw(psi)
+    pose.position.x, pose.position.y = y_e, x_n
+    pose.orientation.z, pose.orientation.w = math.sin(half), math.cos(half)
+
+
+def set_odometry(msg: Odometry, eta: ArrayLike, nu: ArrayLike, stamp: Time) -> None:
+    """``odometry`` written into an existing message."""
+    msg.header.stamp = stamp
+    set_pose(msg.pose.pose, eta)
+    u, v, r = frames.frd_to_flu_twist(nu)
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.angular.z = u, v, r
+
+
+def pose_stamped(eta: ArrayLike, stamp: Time, header: Header | None = None) -> PoseStamped:
+    """``header``: share one (e.g. the path's) instead of building another."""
+    if header is None:
+        header = Header(stamp=stamp, frame_id=frames.WORLD_FRAME)
+    return PoseStamped(header=header, pose=pose_of(eta))
 
 
 def odometry(eta: ArrayLike, nu: ArrayLike, stamp: Time) -> Odometry:
@@ -68,10 +85,8 @@ def odometry(eta: ArrayLike, nu: ArrayLike, stamp: Time) -> Odometry:
 
 def path(etas: Iterable[ArrayLike], stamp: Time) -> Path:
     """A nav_msgs/Path through NED poses (each pose stamped like the path)."""
-    msg = Path()
-    msg.header.stamp, msg.header.frame_id = stamp, frames.WORLD_FRAME
-    msg.poses = [pose_stamped(e, stamp) for e in etas]
-    return msg
+    header = Header(stamp=stamp, frame_id=frames.WORLD_FRAME)
+    return Path(header=header, poses=[pose_stamped(e, stamp, header) for e in etas])
 
 
 def _point(xy_enu: ArrayLike, z: float = 0.0) -> Point:
@@ -221,4 +236,6 @@ __all__ = [
     "polygon_marker",
     "pose_of",
     "pose_stamped",
+    "set_odometry",
+    "set_pose",
 ]

@@ -93,6 +93,7 @@ class ControllerStandardTopics:
             MarkerArray, names.MPC_MARKERS, reliable_qos(1, latched=True)
         )
         self._theta_g: float | None = None
+        self._plan: Path | None = None
 
     def on_theta(self, theta: ArrayLike) -> None:
         """Publish the tightened circles when theta_g differs from the last one shown."""
@@ -103,7 +104,18 @@ class ControllerStandardTopics:
             self._markers.publish(tightened_markers(self._scenario, theta_g, stamp))
 
     def on_answer(self, stamp: Time, predicted_states: ArrayLike | None) -> None:
-        self._horizon.publish(horizon_path(predicted_states, stamp))
+        """The horizon of this answer: the poses updated in place (new ones cost ~2 ms)."""
+        if predicted_states is None:
+            self._horizon.publish(horizon_path(None, stamp))
+            return
+        etas = np.asarray(predicted_states, dtype=float)[:, :3]
+        if self._plan is None or len(self._plan.poses) != len(etas):
+            self._plan = horizon_path(etas, stamp)
+        else:
+            self._plan.header.stamp = stamp  # one header, shared by its poses
+            for pose, eta in zip(self._plan.poses, etas, strict=True):
+                sm.set_pose(pose.pose, eta)
+        self._horizon.publish(self._plan)
 
 
 __all__ = [

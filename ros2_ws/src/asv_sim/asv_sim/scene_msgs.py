@@ -85,18 +85,48 @@ def reference_path(scenario: Scenario, stamp: Time) -> Path:
 def thruster_markers(
     vessel: VesselConfig, eta: ArrayLike, force: ArrayLike, alpha: ArrayLike, stamp: Time
 ) -> MarkerArray:
-    """The hull circle r0 and, per thruster, an arrow from its position along its applied
-    force f (N) at azimuth alpha: FORCE_ARROW_LENGTH m at the thruster's largest |f|."""
+    """The hull (a disc of radius r0) and, per thruster, an arrow from its position along
+    its applied force f (N) at azimuth alpha: FORCE_ARROW_LENGTH m at the thruster's largest
+    |f|. Built once per node; ``set_thruster_markers`` updates it with every state."""
     eta = np.asarray(eta, dtype=float)
-    markers = [sm.circle_marker("hull", 0, eta[:2], vessel.radius, stamp, HULL)]
-    for i, (t, f, a) in enumerate(zip(vessel.thrusters, force, alpha, strict=True)):
-        scale = FORCE_ARROW_LENGTH / max(abs(t.f_min), abs(t.f_max), 1e-12)
-        tail = np.array([t.lx, t.ly])
-        head = tail + scale * float(f) * np.array([math.cos(float(a)), math.sin(float(a))])
-        start = frames.body_to_world_enu(eta, tail)
-        end = frames.body_to_world_enu(eta, head)
-        markers.append(sm.arrow_marker(f"thruster/{t.name}", i, start, end, stamp, ORANGE))
-    return MarkerArray(markers=markers)
+    markers = [sm.disc_marker("hull", 0, eta[:2], vessel.radius, stamp, HULL, height=0.1)]
+    for i, t in enumerate(vessel.thrusters):
+        markers.append(sm.arrow_marker(f"thruster/{t.name}", i, [0, 0], [0, 0], stamp, ORANGE))
+    msg = MarkerArray(markers=markers)
+    set_thruster_markers(msg, vessel, eta, force, alpha, stamp)
+    return msg
 
 
-__all__ = ["reference_path", "safe_region_vertices", "scenario_markers", "thruster_markers"]
+def set_thruster_markers(
+    msg: MarkerArray,
+    vessel: VesselConfig,
+    eta: ArrayLike,
+    force: ArrayLike,
+    alpha: ArrayLike,
+    stamp: Time,
+) -> None:
+    """Write the hull position and the force arrows of a state into ``thruster_markers``'s
+    message in place (a new one costs ~1 ms per step in Python)."""
+    x_n, y_e, psi = (float(v) for v in eta)
+    c, s = math.cos(psi), math.sin(psi)
+    hull, arrows = msg.markers[0], msg.markers[1:]
+    hull.header.stamp = stamp
+    hull.pose.position.x, hull.pose.position.y = y_e, x_n  # ENU (asv_common.frames)
+    for marker, t, f, a in zip(arrows, vessel.thrusters, force, alpha, strict=True):
+        length = FORCE_ARROW_LENGTH * float(f) / max(abs(t.f_min), abs(t.f_max), 1e-12)
+        head_x = t.lx + length * math.cos(float(a))
+        head_y = t.ly + length * math.sin(float(a))
+        marker.header.stamp = stamp
+        # body FRD (x, y) at pose eta -> ENU (east, north), as frames.body_to_world_enu
+        tail, head = marker.points
+        tail.x, tail.y = y_e + s * t.lx + c * t.ly, x_n + c * t.lx - s * t.ly
+        head.x, head.y = y_e + s * head_x + c * head_y, x_n + c * head_x - s * head_y
+
+
+__all__ = [
+    "reference_path",
+    "safe_region_vertices",
+    "scenario_markers",
+    "set_thruster_markers",
+    "thruster_markers",
+]

@@ -50,16 +50,25 @@ class SimulatorStandardTopics:
         markers.publish(scene_msgs.scenario_markers(scenario, stamp))
         self._path: Path | None = None
         self._episode: int | None = None
+        # the per-step messages, built once and updated in place (publish copies them out)
+        self._odom_msg = sm.odometry([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], stamp)
+        zeros = [0.0] * vessel.n_thrusters
+        self._thruster_msg = scene_msgs.thruster_markers(vessel, [0, 0, 0], zeros, zeros, stamp)
 
     def on_state(self, msg: Any) -> None:
         """A new VesselState (not a repeat) was published."""
         stamp = msg.header.stamp
-        self._odom.publish(sm.odometry(msg.eta, msg.nu, stamp))
-        self._thrusters.publish(
-            scene_msgs.thruster_markers(
-                self._vessel, msg.eta, msg.applied_force, msg.applied_azimuth, stamp
-            )
+        sm.set_odometry(self._odom_msg, msg.eta, msg.nu, stamp)
+        self._odom.publish(self._odom_msg)
+        scene_msgs.set_thruster_markers(
+            self._thruster_msg,
+            self._vessel,
+            msg.eta,
+            msg.applied_force,
+            msg.applied_azimuth,
+            stamp,
         )
+        self._thrusters.publish(self._thruster_msg)
         if self._path is None or msg.episode != self._episode or msg.step == 0:
             self._path, self._episode = sm.path([], stamp), msg.episode
         self._path.poses.append(sm.pose_stamped(np.asarray(msg.eta), stamp))

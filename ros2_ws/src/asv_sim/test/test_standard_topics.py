@@ -213,3 +213,22 @@ def test_node__standard_topics_off__none_advertised(ros_context):
         assert "/vessel_state" in published
     finally:
         sim.destroy_node()
+
+
+def test_thruster_markers__in_place_update_matches_the_frames_module(vessel):
+    rng = np.random.default_rng(5)
+    msg = scene_msgs.thruster_markers(vessel, [0, 0, 0], [0] * 3, [0] * 3, STAMP)
+    for _ in range(10):
+        eta = [*rng.normal(scale=20.0, size=2), rng.uniform(-math.pi, math.pi)]
+        force = rng.uniform(0.0, 100.0, size=3)
+        alpha = rng.uniform(-math.pi, math.pi, size=3)
+        scene_msgs.set_thruster_markers(msg, vessel, eta, force, alpha, STAMP)
+        hull = msg.markers[0].pose.position
+        assert (hull.x, hull.y) == pytest.approx(frames.ned_to_enu_position(eta[:2]))
+        for marker, t, f, a in zip(msg.markers[1:], vessel.thrusters, force, alpha, strict=True):
+            scale = scene_msgs.FORCE_ARROW_LENGTH / max(abs(t.f_min), abs(t.f_max))
+            tail = np.array([t.lx, t.ly])
+            head = tail + scale * f * np.array([math.cos(a), math.sin(a)])
+            got = [(p.x, p.y) for p in marker.points]
+            assert got[0] == pytest.approx(tuple(frames.body_to_world_enu(eta, tail)))
+            assert got[1] == pytest.approx(tuple(frames.body_to_world_enu(eta, head)))
