@@ -3,7 +3,7 @@
 <package format="3">
   <name>asv_common</name>
   <version>0.1.0</version>
-  <description>Plumbing every package of the ASV stack shares: config reading and validation, ROS parameters from config dataclasses, QoS, interface, topic and worker names, delivery and exact repeats of lockstep messages, SIGINT handling, REP 103 frames and the standard messages (odometry, paths, markers, diagnostics).</description>
+  <description>Plumbing every package of the ASV stack shares: config reading and validation, ROS parameters from config dataclasses, QoS, interface, topic and worker names, delivery and exact repeats of lockstep messages, SIGINT handling, REP 103 frames and the standard messages (odometry, paths, markers, diagnostics), managed (lifecycle) nodes.</description>
   <maintainer email="asv-maintainers@example.com">ASV maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -15,6 +15,7 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
