@@ -14,6 +14,14 @@ realtime: a timer steps every dt / time_scale wall seconds with the latest comma
 applies zero thrust and sets ``watchdog_active``. A non-finite command replaces the held one,
 so the core rejects it (zero thrust, ``command_rejected``). After done, commands are ignored
 until the next reset.
+
+A managed (lifecycle) node (``asv_common.lifecycle``): configure loads the vessel and the
+scenario and creates the topics, the reset service and the timers; only an active simulator
+steps: inactive, a command is ignored and a reset refused (both counted as
+``ignored_inactive``), the realtime timer and the resends pause, and a state current when
+it was deactivated is published again on activation. ``autostart`` (default true) configures
+and activates it in the constructor; the mission runner and the launch file start it with
+``autostart: false`` and drive it over ``asv_simulator/change_state``.
 """
 
 from __future__ import annotations
@@ -26,7 +34,6 @@ from typing import Any
 import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
@@ -34,6 +41,7 @@ from rosgraph_msgs.msg import Clock
 from asv_common.config_io import ConfigError
 from asv_common.delivery import CurrentPublisher
 from asv_common.diagnostics import DiagnosticsPublisher, diagnostic_name
+from asv_common.lifecycle import ManagedNode, declare_autostart
 from asv_common.node_signals import sigint_stops_through_rclpy
 from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
@@ -47,8 +55,9 @@ from asv_sim.standard_topics import SimulatorStandardTopics, simulator_diagnosti
 from asv_sim.vessel import load_vessel
 
 
-class SimulatorNode(Node):
-    """The freight-mission simulator as a ROS node; ``stats`` counts steps and rejections."""
+class SimulatorNode(ManagedNode):
+    """The freight-mission simulator as a ROS node; ``stats`` counts steps and rejections.
+    ``sim`` (the ``Simulator``) is None while the node is unconfigured."""
 
     def __init__(
         self,
@@ -56,18 +65,34 @@ class SimulatorNode(Node):
         *,
         context: Any = None,
         parameter_overrides: list[Parameter] | None = None,
+        autostart: bool | None = None,
         **node_kwargs: Any,
     ) -> None:
         super().__init__(
             node_name, context=context, parameter_overrides=parameter_overrides, **node_kwargs
         )
+        self.sim: Simulator | None = None  # before the parameters: their callback uses it
         self._params = ConfigParameters(self, SimulatorConfig, on_change=self._on_config)
+        autostart = declare_autostart(self, autostart)
         reject_unknown_overrides(self)
+        self.stats: Counter[str] = Counter()
+        self._last_log: dict[str, float] = {}
+        self._state_out: CurrentPublisher | None = None
+        self._clock_pub: Any = None
+        self._standard: SimulatorStandardTopics | None = None
+        self._reported: dict[str, int] = {}
+        self._watchdog_active = False
+        self._last_progress = time.monotonic()
+        cfg = self.config
+        if cfg.diagnostics_period > 0.0:  # in every state: an unconfigured node reports too
+            DiagnosticsPublisher(self, cfg.diagnostics_period, self.diagnostics)
+        self._start(autostart)
+
+    # --- lifecycle ------------------------------------------------------------------------
+    def _configure(self) -> None:
         cfg = self.config
         scenario = load_scenario_config(cfg.scenario_file or None)
         self.sim = Simulator(load_vessel(cfg.vessel_file or None), scenario, cfg)
-        self.stats: Counter[str] = Counter()
-        self._last_log: dict[str, float] = {}
         self._dt_ns = int(round(self.sim.dt * 1e9))
         self._episode_offset_ns = 0
         self._last_stamp_ns: int | None = None
@@ -78,38 +103,47 @@ class SimulatorNode(Node):
         self._applied_command: Any = None  # lockstep: the last command that stepped
         qos = reliable_qos(cfg.qos_depth)
         self._state_out = CurrentPublisher(self, VesselState, cfg.state_topic, qos)
-        self._clock_pub = None
         if cfg.mode == "lockstep" and cfg.publish_clock:
             self._clock_pub = self.create_publisher(Clock, cfg.clock_topic, 10)
         self.create_subscription(ThrusterCommand, cfg.command_topic, self._on_command, qos)
         self.create_service(ResetEpisode, cfg.reset_service, self._on_reset)
         if cfg.mode == "realtime":
             self.create_timer(self.sim.dt / cfg.time_scale, self._on_timer)
-        self._last_progress = time.monotonic()
         if cfg.mode == "lockstep":
             self.create_timer(0.25, self._resend_if_stalled)
-        self._standard = None
         if cfg.standard_topics:
             self._standard = SimulatorStandardTopics(
                 self, self.sim.scenario, self.sim.vessel, cfg.travelled_path_every
             )
-        self._reported: dict[str, int] = {}
-        if cfg.diagnostics_period > 0.0:
-            DiagnosticsPublisher(self, cfg.diagnostics_period, self.diagnostics)
+        self.get_logger().info(f"configured: scenario {scenario.name!r}, dt {self.sim.dt:g} s")
+
+    def _activate(self) -> None:
+        cfg, sim, out = self.config, self.sim, self._state_out
+        assert sim is not None and out is not None
+        self._last_progress = time.monotonic()
         self.get_logger().info(
-            f"simulator ready ({cfg.mode}, dt {self.sim.dt:g} s, scenario "
-            f"{scenario.name!r}): publishing {self._state_out.publisher.topic_name}, "
+            f"simulator ready ({cfg.mode}, dt {sim.dt:g} s, scenario "
+            f"{sim.scenario.config.name!r}): publishing {out.publisher.topic_name}, "
             f"episodes start on {self.resolve_service_name(cfg.reset_service)}"
         )
-        if cfg.auto_start:
+        if cfg.auto_start and not sim.started:
             self.start_episode()
+        elif out.current is not None:  # the episode paused by a deactivate goes on
+            out.resend("activated")
+
+    def _deactivate(self) -> None:
+        self.get_logger().info("deactivated: not stepping (commands ignored, resets refused)")
+
+    def _release(self) -> None:
+        self.sim, self._state_out, self._clock_pub, self._standard = None, None, None, None
 
     @property
     def config(self) -> SimulatorConfig:
         return self._params.config
 
     def _on_config(self, config: SimulatorConfig) -> None:
-        self.sim.config = config  # only non-read-only fields (seed, watchdog) can change
+        if self.sim is not None:
+            self.sim.config = config  # only non-read-only fields (seed, watchdog) can change
 
     # --- episodes -------------------------------------------------------------------------
     def start_episode(
@@ -130,6 +164,14 @@ class SimulatorNode(Node):
         return msg
 
     def _on_reset(self, request: Any, response: Any) -> Any:
+        if not self.active:
+            self.stats["ignored_inactive"] += 1
+            response.success, response.episode = False, self.sim.episode
+            response.message = (
+                f"{self.get_fully_qualified_name()} is {self.lifecycle_state}: no episode "
+                "starts until it is activated"
+            )
+            return response
         seed = None if request.seed < 0 else int(request.seed)
         eta0 = nu0 = None
         if not request.use_default_initial_state:
@@ -169,6 +211,9 @@ class SimulatorNode(Node):
         return True
 
     def _on_command(self, msg: Any) -> None:
+        if not self.active:
+            self.stats["ignored_inactive"] += 1
+            return
         if not self._check(msg):
             return
         force, alpha = np.array(msg.force, dtype=float), np.array(msg.azimuth, dtype=float)
@@ -196,7 +241,7 @@ class SimulatorNode(Node):
         self._held_time = time.monotonic()
 
     def _on_timer(self) -> None:
-        if not self.sim.started or self.sim.done or self._held is None:
+        if not self.active or not self.sim.started or self.sim.done or self._held is None:
             return
         age = (time.monotonic() - self._held_time) * self.config.time_scale
         watchdog = age > self.config.watchdog_timeout
@@ -263,7 +308,11 @@ class SimulatorNode(Node):
             self._standard.on_state(msg)
 
     def diagnostics(self) -> list[Any]:
-        """This node's DiagnosticStatus (``asv_sim.standard_topics.simulator_diagnostic``)."""
+        """This node's DiagnosticStatus (``asv_sim.standard_topics.simulator_diagnostic``;
+        not active: ``ManagedNode.lifecycle_diagnostic``)."""
+        if not self.active or self.sim is None:
+            name = diagnostic_name(self, "simulator")
+            return [self.lifecycle_diagnostic(name, self.stats["ignored_inactive"])]
         counts = {**self.stats, **{f"state_resends_{k}": n for k, n in self.state_resends.items()}}
         started = self.sim.started
         status = simulator_diagnostic(
@@ -284,7 +333,7 @@ class SimulatorNode(Node):
         """Lockstep: no valid command for resend_period s -> publish the current state again,
         unchanged (a controller that answered it answers the repeat with the same command)."""
         period = self.config.resend_period
-        if period <= 0.0 or time.monotonic() - self._last_progress < period:
+        if not self.active or period <= 0.0 or time.monotonic() - self._last_progress < period:
             return
         msg = self._state_out.current
         if msg is not None and self._state_out.resend("no_command"):
@@ -297,8 +346,8 @@ class SimulatorNode(Node):
     @property
     def state_resends(self) -> dict[str, int]:
         """Repeats of the current state by reason: "matched" (a late subscription),
-        "no_command" (resend_period passed)."""
-        return dict(self._state_out.resends)
+        "no_command" (resend_period passed), "activated" (a paused episode goes on)."""
+        return {} if self._state_out is None else dict(self._state_out.resends)
 
     def stats_line(self) -> str:
         """Steps, resends and rejected commands, for the log."""
