@@ -12,6 +12,18 @@ Lockstep: the answer (sensitivity, command) to the newest state is current
 published, and when the state it answers arrives again unchanged (the simulator resends a
 state whose command it did not get): the repeat is answered with the same messages, not
 solved again and not refused.
+
+A managed (lifecycle) node (``asv_common.lifecycle``): configure loads the vessel, the
+scenario and the MPC options, checks theta and builds the MPC (its compiled C code), and
+creates the topics; only an active controller answers states (inactive: a state is ignored,
+counted as ``ignored_inactive``). Deactivate stops answering and zeroes thrust: it ends the
+current answer (no resend of it), and in realtime mode, where the simulator holds the last
+command, publishes a zero-thrust command (source ZERO_THRUST, the applied azimuths) for the
+last state it answered. (In lockstep every state received has been answered when the
+transition runs, and the simulator applies nothing without a new command.) ``autostart``
+(default true) configures and activates it in the constructor; the mission runner and the
+launch file start it with ``autostart: false`` and drive it over
+``asv_mpc_controller/change_state``.
 """
 
 from __future__ import annotations
@@ -23,12 +35,12 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from asv_common.config_io import ConfigError
 from asv_common.delivery import CurrentPublisher
 from asv_common.diagnostics import DiagnosticsPublisher, diagnostic_name
+from asv_common.lifecycle import ManagedNode, declare_autostart
 from asv_common.node_signals import sigint_stops_through_rclpy
 from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
@@ -39,7 +51,7 @@ from asv_common.ros_params import (
 )
 from asv_mpc_controller.controller_config import ControllerConfig
 from asv_mpc_controller.mpc_config import load_mpc_config
-from asv_mpc_controller.policy import MpcPolicy, PolicyOutput, SolveStatus
+from asv_mpc_controller.policy import CommandSource, MpcPolicy, PolicyOutput, SolveStatus
 from asv_mpc_controller.standard_topics import ControllerStandardTopics, controller_diagnostic
 from asv_mpc_controller.theta import (
     THETA,
@@ -53,76 +65,128 @@ from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.vessel import load_vessel
 
 
-class MpcControllerNode(Node):
+class MpcControllerNode(ManagedNode):
+    """The MPC policy as a ROS node; ``policy`` (the ``MpcPolicy``) is None while the node
+    is unconfigured."""
+
     def __init__(
         self,
         node_name: str = "asv_mpc_controller",
         *,
         context: Any = None,
         parameter_overrides: list[Parameter] | None = None,
+        autostart: bool | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(
             node_name, context=context, parameter_overrides=parameter_overrides, **kwargs
         )
+        self.policy: MpcPolicy | None = None  # before the parameters: their callbacks use it
         self._params = ConfigParameters(self, ControllerConfig, on_change=self._on_config)
-        cfg = self.config
-        vessel = load_vessel(cfg.vessel_file or None)
-        scenario = Scenario(load_scenario_config(cfg.scenario_file or None), vessel.radius)
         self._declare_theta()
+        autostart = declare_autostart(self, autostart)
         reject_unknown_overrides(self)
+        self.add_post_set_parameters_callback(self._on_inject_failures)
+        self.stats: Counter[str] = Counter()
+        self._cmd_out: CurrentPublisher | None = None
+        self._sens_out: CurrentPublisher | None = None
+        self._standard: ControllerStandardTopics | None = None
+        self._state_sub: Any = None
+        self._reset_episodes()
+        self._last_out: PolicyOutput | None = None
+        self._sources: Counter[str] = Counter()  # commands by source (diagnostics)
+        self._reported: dict[str, int] = {}
+        cfg = self.config
+        if cfg.diagnostics_period > 0.0:  # in every state: an unconfigured node reports too
+            DiagnosticsPublisher(self, cfg.diagnostics_period, self.diagnostics)
+        self._start(autostart)
+
+    def _reset_episodes(self) -> None:
+        self._episode: int | None = None
+        self._last_step = -1
+        self._last_state: VesselState | None = None  # the newest state answered
+        self._episodes_seen = 0
+        self._answered: VesselState | None = None  # lockstep: the state the current answer is for
+
+    # --- lifecycle ------------------------------------------------------------------------
+    def _configure(self) -> None:
+        cfg = self.config
         try:
             theta = self._theta_from_parameters({})
         except ValueError as exc:  # a params file's theta: wrong length, NaN, out of bounds
             raise ConfigError(f"theta: {exc}") from None
+        vessel = load_vessel(cfg.vessel_file or None)
+        scenario = Scenario(load_scenario_config(cfg.scenario_file or None), vessel.radius)
+        mpc = load_mpc_config(cfg.mpc_file or None)
         self.policy = MpcPolicy(
             vessel,
             scenario,
-            load_mpc_config(cfg.mpc_file or None),
+            mpc,
             exploration=cfg.exploration,
             theta=theta,
             compute_sensitivity=cfg.compute_sensitivity,
         )
         self.policy.inject_failures(cfg.inject_failures)
-        self.add_post_set_parameters_callback(self._on_inject_failures)
-        self.stats: Counter[str] = Counter()
-        self._episode: int | None = None
-        self._last_step = -1
-        self._episodes_seen = 0
-        self._answered: VesselState | None = None  # lockstep: the state the current answer is for
+        self._reset_episodes()
         depth = 1 if cfg.mode == "realtime" else cfg.qos_depth
         qos = reliable_qos(cfg.qos_depth)
         self._cmd_out = CurrentPublisher(self, ThrusterCommand, cfg.command_topic, qos)
         self._sens_out = CurrentPublisher(self, PolicySensitivity, cfg.sensitivity_topic, qos)
-        sub = self.create_subscription(
+        self._state_sub = self.create_subscription(
             VesselState, cfg.state_topic, self._on_state, reliable_qos(depth)
         )
-        self._last_out: PolicyOutput | None = None
-        self._sources: Counter[str] = Counter()  # commands by source (diagnostics)
-        self._reported: dict[str, int] = {}
         self._standard = ControllerStandardTopics(self, scenario) if cfg.standard_topics else None
         if self._standard is not None:
             self._standard.on_theta(theta)
-        if cfg.diagnostics_period > 0.0:
-            DiagnosticsPublisher(self, cfg.diagnostics_period, self.diagnostics)
         self.get_logger().info(
-            f"MPC ready ({cfg.mode}): {self.policy.config.action_coordinates} inputs, "
-            f"N={self.policy.config.horizon}; answering {sub.topic_name}"
+            f"configured: MPC built ({mpc.action_coordinates} inputs, N={mpc.horizon})"
         )
+
+    def _activate(self) -> None:
+        policy = self.policy
+        assert policy is not None
+        self.get_logger().info(
+            f"MPC ready ({self.config.mode}): {policy.config.action_coordinates} inputs, "
+            f"N={policy.config.horizon}; answering {self._state_sub.topic_name}"
+        )
+
+    def _deactivate(self) -> None:
+        """Stop answering; zero thrust (see the module docstring)."""
+        self._clear_answer()
+        last = self._last_state
+        zeroed = self.config.mode == "realtime" and last is not None and not last.done
+        if zeroed:
+            cmd = ThrusterCommand()
+            cmd.header.stamp = last.header.stamp
+            cmd.header.frame_id = "body"
+            cmd.episode, cmd.step = last.episode, last.step
+            cmd.force = [0.0] * len(last.applied_force)
+            cmd.azimuth = [float(a) for a in last.applied_azimuth]
+            cmd.source = int(CommandSource.ZERO_THRUST)
+            self._cmd_out.publish(cmd, current=False)
+            self.stats["zero_thrust_on_deactivate"] += 1
+        self.get_logger().info(
+            "deactivated: not answering states"
+            + (f"; zero thrust sent for step {last.step}" if zeroed and last else "")
+        )
+
+    def _release(self) -> None:
+        self.policy, self._cmd_out, self._sens_out, self._standard = None, None, None, None
+        self._state_sub = None
 
     @property
     def config(self) -> ControllerConfig:
         return self._params.config
 
     def _on_config(self, config: ControllerConfig) -> None:
-        if hasattr(self, "policy"):
+        if self.policy is not None:
             self.policy.exploration.config = config.exploration
 
     def _on_inject_failures(self, parameters: list[Parameter]) -> None:
         """Arm the drill only when inject_failures itself is set (the config is rebuilt on
         every accepted set, e.g. the learner's exploration settings: that must not re-arm)."""
         for p in parameters:
-            if p.name == "inject_failures":
+            if p.name == "inject_failures" and self.policy is not None:
                 self.policy.inject_failures(p.value)
 
     # --- theta parameters --------------------------------------------------------------------
@@ -165,7 +229,7 @@ class MpcControllerNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply_theta(self, parameters: list[Parameter]) -> None:
-        if any(p.name in THETA.slices() for p in parameters):
+        if self.policy is not None and any(p.name in THETA.slices() for p in parameters):
             self.policy.set_theta(self._theta_from_parameters({}))
             self.stats["theta_accepted"] += 1
 
@@ -178,6 +242,9 @@ class MpcControllerNode(Node):
         )
 
     def _on_state(self, msg: VesselState) -> None:
+        if not self.active:
+            self.stats["ignored_inactive"] += 1
+            return
         if self._answered is not None and same_message(msg, self._answered):
             # the state answered last, again: its answer is the same (sent again, unchanged)
             self.stats["repeats_answered"] += 1
@@ -213,6 +280,7 @@ class MpcControllerNode(Node):
             self._episodes_seen += 1
             self._episode = msg.episode
         self._last_step = msg.step
+        self._last_state = msg
         self._clear_answer()
         if msg.done:
             return
@@ -279,7 +347,11 @@ class MpcControllerNode(Node):
             self._standard.on_theta(out.theta)
 
     def diagnostics(self) -> list[Any]:
-        """This node's DiagnosticStatus (``standard_topics.controller_diagnostic``)."""
+        """This node's DiagnosticStatus (``standard_topics.controller_diagnostic``; not
+        active: ``ManagedNode.lifecycle_diagnostic``)."""
+        if not self.active or self.policy is None:
+            name = diagnostic_name(self, "mpc")
+            return [self.lifecycle_diagnostic(name, self.stats["ignored_inactive"])]
         counts = {
             **self.stats,
             **{f"commands_{k}": n for k, n in self._sources.items()},
@@ -297,8 +369,9 @@ class MpcControllerNode(Node):
     def _clear_answer(self) -> None:
         """No answer is current any more (a newer state arrived)."""
         self._answered = None
-        self._sens_out.clear()
-        self._cmd_out.clear()
+        if self._sens_out is not None and self._cmd_out is not None:
+            self._sens_out.clear()
+            self._cmd_out.clear()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -21,6 +21,7 @@ from visualization_msgs.msg import MarkerArray
 
 from asv_common import frames, names
 from asv_common import standard_msgs as sm
+from asv_common.lifecycle import LifecycleClient
 from asv_common.qos import reliable_qos
 from asv_mpc_controller.controller_node import MpcControllerNode
 from asv_mpc_controller.policy import CommandSource, PolicyOutput, SolveStatus
@@ -176,6 +177,42 @@ def test_node__standard_topics_off(ros_context):
         assert "/policy_sensitivity" in published
     finally:
         ctrl.destroy_node()
+
+
+def test_node__managed__markers_on_configure_diagnostics_in_every_state(
+    ros_context, spin, wait_until
+):
+    """A managed controller reports on /diagnostics while unconfigured, publishes its latched
+    circles once configured and withdraws its standard topics on cleanup."""
+    ctrl = MpcControllerNode(
+        context=ros_context,
+        autostart=False,
+        parameter_overrides=[Parameter("diagnostics_period", value=0.2)],
+    )
+    viewer = Viewer(ros_context)
+    lifecycle = LifecycleClient(viewer, "/asv_mpc_controller")
+    spin(ctrl, viewer)
+    standard = {f"/{names.MPC_HORIZON}", f"/{names.MPC_MARKERS}"}
+
+    def advertised() -> set[str]:
+        found = viewer.get_publisher_names_and_types_by_node("asv_mpc_controller", "/")
+        return {name for name, _ in found} & standard
+
+    def change(name: str) -> bool:
+        requested = lifecycle.request(name)
+        assert wait_until(lambda: lifecycle.result(requested) is not None, timeout=30.0), name
+        return bool(lifecycle.result(requested))
+
+    assert wait_until(lifecycle.ready, timeout=10.0)
+    assert wait_until(lambda: viewer.diag, timeout=5.0)
+    status = viewer.diag[-1].status[0]
+    assert status.name == "/asv_mpc_controller: mpc" and sm.level_of(status) == sm.OK
+    assert {kv.key: kv.value for kv in status.values}["lifecycle_state"] == "unconfigured"
+    assert advertised() == set() and viewer.markers == []
+    assert change("configure")
+    assert wait_until(lambda: viewer.markers, timeout=10.0), "no latched mpc_markers"
+    assert change("cleanup")
+    assert wait_until(lambda: advertised() == set(), timeout=10.0), advertised()
 
 
 def test_horizon_path__empty_without_a_plan():

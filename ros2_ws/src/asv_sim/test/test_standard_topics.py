@@ -17,6 +17,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from asv_common import frames, names
 from asv_common import standard_msgs as sm
+from asv_common.lifecycle import LifecycleClient
 from asv_common.qos import reliable_qos
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_sim import scene_msgs
@@ -213,6 +214,38 @@ def test_node__standard_topics_off__none_advertised(ros_context):
         assert "/vessel_state" in published
     finally:
         sim.destroy_node()
+
+
+def test_node__managed__the_scene_is_published_on_configure_and_withdrawn_on_cleanup(
+    ros_context, spin, wait_until
+):
+    """A managed simulator has no standard topic while unconfigured; configure publishes the
+    latched scene (a viewer shows the mission before it is activated); cleanup withdraws it."""
+    sim = SimulatorNode(context=ros_context, autostart=False)
+    viewer = Viewer(ros_context)
+    lifecycle = LifecycleClient(viewer, "/asv_simulator")
+    spin(sim, viewer)
+    standard = {f"/{t}" for t in names.STANDARD_TOPICS}
+
+    def advertised() -> set[str]:
+        found = viewer.get_publisher_names_and_types_by_node("asv_simulator", "/")
+        return {name for name, _ in found} & standard
+
+    def change(name: str) -> bool:
+        requested = lifecycle.request(name)
+        assert wait_until(lambda: lifecycle.result(requested) is not None, timeout=20.0), name
+        return bool(lifecycle.result(requested))
+
+    assert wait_until(lifecycle.ready, timeout=10.0)
+    assert advertised() == set() and sim._standard is None
+    assert change("configure")
+    assert wait_until(
+        lambda: viewer.got[names.SCENARIO_MARKERS] and viewer.got[names.REFERENCE_PATH],
+        timeout=10.0,
+    ), "the latched scene was not published on configure"
+    assert viewer.got[names.ODOMETRY] == []  # no state before an episode
+    assert change("cleanup")
+    assert wait_until(lambda: advertised() == set(), timeout=10.0), advertised()
 
 
 def test_thruster_markers__in_place_update_matches_the_frames_module(vessel):
