@@ -1,24 +1,29 @@
 """The mission runner: ``./asv mission`` (README "Main job").
 
 One run = one run folder (``asv_bringup.run_folder``): the preset is resolved to every node's
-parameters and written to ``config.yaml`` (``asv_bringup.presets``); the recorder and W
-workers -- a simulator and an MPC controller each, in the worker's namespace (``/worker_i``;
-the root namespace when W = 1) -- start as separate OS processes (``python -m <module>
---ros-args --params-file config.yaml [-r __ns:=/worker_i]``, logs in ``logs/``); once they
-are up (the recorder subscribed to every topic it records, each controller to its state,
-each simulator's reset service offered) the learner starts and hands episodes to idle
-workers. A worker node that dies while another worker is whole is reported (``run.json``
-``workers_lost``) and its partner stopped; the learner runs its episode again elsewhere. With
-W = 1 (or the last worker gone) a dying node fails the run as before. A monitor node in this
-process shows the progress (``asv_bringup.progress``) and watches for a stall. The run ends when the
-learner exits (completed if it reported phase "done"), when a node dies (the others are
-stopped; which one, its exit code and its log tail are reported), on a stall (no state or
-learner status for ``stall_timeout`` s) or on SIGINT/SIGTERM/SIGHUP of the runner. In every
-case the children are stopped by PID (SIGINT, SIGTERM, SIGKILL; recorder last, so it
-closes its files), ``run.json`` gets the outcome, then ``summary.json`` and the figures are
-written from what was recorded (``asv_bringup.report``) and a one-screen summary printed.
+parameters and written to ``config.yaml`` (``asv_bringup.presets``); the recorder and W workers
+-- a simulator and an MPC controller each, in the worker's namespace (``/worker_i``; the root
+namespace when W = 1) -- start as separate OS processes (``python -m <module> --ros-args
+--params-file config.yaml [-r __ns:=/worker_i]``, logs in ``logs/``); the simulators and
+controllers are lifecycle nodes started unconfigured (``-p autostart:=false``) and brought up
+over their lifecycle services, on events (``asv_bringup.managed``): every one configured (the
+scenario, the vessel, the compiled MPC loaded), then every one activated; a node that fails to
+configure stops the run with its reason (exit status 1). Once they are active and the graph is
+ready (the recorder subscribed to every topic it records, each controller to its state, each
+simulator's reset service offered) the learner starts and hands episodes to idle workers. A
+worker node that dies while another worker is whole is reported (``run.json`` ``workers_lost``)
+and its partner stopped; the learner runs its episode again elsewhere. With W = 1 (or the last
+worker gone) a dying node fails the run as before. A monitor node in this process shows the
+progress (``asv_bringup.progress``) and watches for a stall. The run ends when the learner
+exits (completed if it reported phase "done"), when a node dies (the others are stopped; which
+one, its exit code and its log tail are reported), on a stall (no state or learner status for
+``stall_timeout`` s) or on SIGINT/SIGTERM/SIGHUP of the runner. In every case the children are
+stopped by PID (SIGINT, SIGTERM, SIGKILL; recorder last, so it closes its files), ``run.json``
+gets the outcome, then ``summary.json`` and the figures are written from what was recorded
+(``asv_bringup.report``) and a one-screen summary printed.
 
-``--in-process`` runs the same nodes in this process on a MultiThreadedExecutor (tests).
+``--in-process`` runs the same nodes in this process on a MultiThreadedExecutor (tests),
+brought up the same way.
 Exit status: 0 completed, 1 failed, 2 bad configuration, 130 interrupted.
 """
 
@@ -37,7 +42,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from asv_bringup.managed import BringUp, BringUpFailure
 from asv_bringup.presets import (
+    MANAGED_NODES,
     MISSION_NODE,
     NODE_BY_ROLE,
     NODES,
@@ -60,6 +67,7 @@ from asv_bringup.process_group import (
 )
 from asv_bringup.run_folder import RunFolder, create_run_folder, utc_now
 from asv_common.config_io import ConfigError, from_mapping
+from asv_common.lifecycle import failure_in_log
 from asv_common.workers import ROOT, join_name, worker_label
 from asv_learner.learner_node_config import LearnerNodeConfig
 
@@ -339,6 +347,19 @@ def _graph_ready(
     return missing
 
 
+def _managed_targets(namespaces: tuple[str, ...]) -> dict[str, str]:
+    """Fully qualified name of every managed node -> its name in the process group."""
+    return {
+        join_name(ns, spec.name): worker_process_name(spec, ns)
+        for ns in namespaces
+        for spec in MANAGED_NODES
+    }
+
+
+def _failed(failure: BringUpFailure) -> Outcome:
+    return Outcome("failed", failure.reason, failure.details)
+
+
 def worker_process_name(spec: NodeSpec, namespace: str) -> str:
     """A worker node's name in the process group, run.json and logs/: ``asv_simulator`` in
     the root namespace (W = 1), ``worker_3/asv_simulator`` (log ``logs/worker_3/...``)."""
@@ -430,20 +451,39 @@ class ProcessMission:
             self.folder.write_status("running", nodes=self.nodes())  # PIDs known at once
             report_line(f"started {name} (pid {child.pid})")
         ready_since = time.monotonic()
+        targets = _managed_targets(self.namespaces)
+        self.bring_up = BringUp(
+            supervisor.monitor,
+            targets,
+            lambda target, transition: self._failure_reason(targets[target], transition),
+            report_line,
+            lambda target: self._log_tail(targets[target]),
+        )
 
         def wait_ready() -> Outcome | None:
             died = self._died()
             if died is not None:
                 return died
+            for target, name in targets.items():  # a lost worker's nodes: not waited for
+                if name in self._lost_nodes:
+                    self.bring_up.drop(target)
+            failure = self.bring_up.step()
+            if failure is not None:
+                return _failed(failure)
             namespaces = tuple(ns for ns in self.namespaces if ns not in self.lost)
-            missing = _graph_ready(supervisor.monitor, self.resolved.params, namespaces)
-            if not missing:
-                return _READY
+            missing = self.bring_up.waiting_for()
+            if self.bring_up.done:
+                missing = _graph_ready(supervisor.monitor, self.resolved.params, namespaces)
+                if not missing:
+                    return _READY
             if time.monotonic() - ready_since > self.resolved.mission.startup_timeout:
                 return Outcome("failed", f"startup: still waiting for {', '.join(missing)}")
             return None
 
-        outcome = supervisor.run(wait_ready)
+        try:
+            outcome = supervisor.run(wait_ready)
+        finally:
+            self.bring_up.close()
         if outcome is not _READY:
             return outcome
         learner = NODE_BY_ROLE["learner"]
@@ -465,6 +505,19 @@ class ProcessMission:
             return out
 
         return supervisor.run(check)
+
+    def _failure_reason(self, name: str, transition: str) -> str | None:
+        """The reason a node's transition failed: its log's ``<transition> failed:`` line
+        (logged before the node answers, on unbuffered stderr)."""
+        path = self.group.children[name].log_path
+        try:
+            return failure_in_log(path.read_text(errors="replace"), transition)
+        except OSError:
+            return None
+
+    def _log_tail(self, name: str) -> list[str]:
+        child = self.group.children[name]
+        return [f"last lines of {child.log_path}:", log_tail(child.log_path)]
 
     def stop(self) -> None:
         self.group.stop_all()
@@ -501,15 +554,51 @@ class InProcessMission:
         threads = 2 + 2 * len(self.namespaces)  # recorder, learner, and each worker's nodes
         self.executor = MultiThreadedExecutor(num_threads=threads, context=self.context)
         self.executor.add_node(supervisor.monitor)
-        for spec in NODES:  # the learner last: it starts its worker on construction
+        learner_spec = NODE_BY_ROLE["learner"]
+        for spec in NODES:  # the learner once the others are up: it starts its worker at once
+            if spec is learner_spec:
+                continue
             for ns in self.namespaces if spec.per_worker else (ROOT,):
                 name = worker_process_name(spec, ns)
-                node = classes[spec.role](context=self.context, namespace=ns)
+                managed = {"autostart": False} if spec.managed else {}
+                node = classes[spec.role](context=self.context, namespace=ns, **managed)
                 self.nodes_by_name[name] = node
                 self.executor.add_node(node)
                 report_line(f"created {name}")
         self.thread, self.errors = _spin_in_thread(self.executor)
-        learner = self.nodes_by_name[NODE_BY_ROLE["learner"].name]
+        targets = _managed_targets(self.namespaces)
+
+        def reason(target: str, transition: str) -> str | None:
+            node = self.nodes_by_name[targets[target]]
+            return node.configure_error if transition == "configure" else None
+
+        bring_up = BringUp(supervisor.monitor, targets, reason, report_line)
+        since, timeout = time.monotonic(), supervisor.mission.startup_timeout
+
+        def wait_ready() -> Outcome | None:
+            if self.errors:
+                exc = self.errors[0]
+                return Outcome("failed", f"the executor stopped: {type(exc).__name__}: {exc}")
+            failure = bring_up.step()
+            if failure is not None:
+                return _failed(failure)
+            if bring_up.done:
+                return _READY
+            if time.monotonic() - since > timeout:
+                waiting = ", ".join(bring_up.waiting_for())
+                return Outcome("failed", f"startup: still waiting for {waiting}")
+            return None
+
+        try:
+            outcome = supervisor.run(wait_ready)
+        finally:
+            bring_up.close()
+        if outcome is not _READY:
+            return outcome
+        learner = classes["learner"](context=self.context, namespace=ROOT)
+        self.nodes_by_name[learner_spec.name] = learner
+        self.executor.add_node(learner)
+        report_line(f"created {learner_spec.name}")
 
         def check() -> Outcome | None:
             if self.errors:

@@ -47,6 +47,10 @@ from asv_common.config_io import (
 PACKAGE_DIR = Path(__file__).resolve().parent
 PRESETS_DIR = PACKAGE_DIR / "config" / "presets"
 MISSION_NODE = "asv_mission"
+# the managed nodes' ``autostart`` (asv_common.lifecycle.AUTOSTART; not imported: this module
+# stays free of rclpy). The runner and the launch file set it false for their nodes, never
+# config.yaml: a worker started by hand with a run's config.yaml configures itself
+AUTOSTART_PARAMETER = "autostart"
 ROS_PARAMETERS = "ros__parameters"
 
 
@@ -60,10 +64,16 @@ class NodeSpec:
     executable: str  # console script (ros2 run / launch)
     module: str  # python -m <module>
     per_worker: bool = False  # one per worker, in the worker's namespace
+    # a lifecycle node (asv_common.lifecycle): the runner and the launch file start it with
+    # autostart false and configure, then activate it (asv_bringup.managed)
+    managed: bool = False
 
     def command(self, python: str, params_file: Path, namespace: str = "/") -> list[str]:
-        """``python -m <module> --ros-args --params-file FILE`` (in ``namespace``)."""
+        """``python -m <module> --ros-args --params-file FILE`` (in ``namespace``; a managed
+        node with ``-p autostart:=false``: it waits for its configure)."""
         argv = [python, "-m", self.module, "--ros-args", "--params-file", str(params_file)]
+        if self.managed:
+            argv += ["-p", f"{AUTOSTART_PARAMETER}:=false"]
         return argv if namespace in ("", "/") else [*argv, "-r", f"__ns:={namespace}"]
 
     @property
@@ -73,7 +83,8 @@ class NodeSpec:
 
 
 #: The mission's nodes in start order (the recorder first, so it sees episode 1 from step 0;
-#: the learner last, it starts the episodes). They are stopped in the reverse order.
+#: the learner last, it starts the episodes, once the managed nodes are configured and
+#: active). They are stopped in the reverse order.
 NODES: tuple[NodeSpec, ...] = (
     NodeSpec(
         "recorder", "asv_recorder", "asv_recording", "recorder_node", "asv_recording.recorder_node"
@@ -85,6 +96,7 @@ NODES: tuple[NodeSpec, ...] = (
         "simulator_node",
         "asv_sim.simulator_node",
         per_worker=True,
+        managed=True,
     ),
     NodeSpec(
         "controller",
@@ -93,11 +105,13 @@ NODES: tuple[NodeSpec, ...] = (
         "mpc_controller_node",
         "asv_mpc_controller.controller_node",
         per_worker=True,
+        managed=True,
     ),
     NodeSpec("learner", "asv_learner", "asv_learner", "learner_node", "asv_learner.learner_node"),
 )
 NODE_BY_ROLE = {n.role: n for n in NODES}
 WORKER_NODES = tuple(n for n in NODES if n.per_worker)
+MANAGED_NODES = tuple(n for n in NODES if n.managed)
 
 
 @dataclass(frozen=True)
@@ -448,6 +462,8 @@ def given_values(
 
 __all__ = [
     "WORKER_NODES",
+    "MANAGED_NODES",
+    "AUTOSTART_PARAMETER",
     "MISSION_NODE",
     "NODES",
     "NODE_BY_ROLE",

@@ -77,11 +77,12 @@ def one_line(text: str) -> str:
     return " ".join(part.strip() for part in str(text).splitlines() if part.strip())
 
 
-def failure_in_log(text: str) -> str | None:
-    """The reason of the last ``configure failed:`` line in a node's log output, if any."""
+def failure_in_log(text: str, transition: str = "configure") -> str | None:
+    """The reason of the last ``<transition> failed: <reason>`` line in a node's log output
+    (``ManagedNode`` logs one when a transition fails), or None."""
     found = None
     for line in text.splitlines():
-        _, marker, reason = line.partition(CONFIGURE_FAILED)
+        _, marker, reason = line.partition(f"{transition} failed: ")
         if marker:
             found = reason.strip()
     return found
