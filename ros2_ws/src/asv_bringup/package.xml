@@ -11,6 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>asv_msgs</exec_depend>
   <exec_depend>asv_common</exec_depend>
   <exec_depend>asv_sim</exec_depend>

@@ -1,7 +1,7 @@
 """The mission with a full ROS 2 install (launch is not available from the PyPI wheels):
 
     ros2 launch asv_bringup mission.launch.py [preset:=quick|paper] [config:=FILE]
-        [runs_dir:=runs] [workers:=W] [learner_delay:=3.0]
+        [runs_dir:=runs] [workers:=W]
 
 Starts the executables ``./asv mission`` starts, with the same parameter file: the run
 folder and its ``config.yaml`` come from ``asv_bringup.mission.prepare_run`` (the runner's
@@ -9,31 +9,79 @@ own resolution of the preset), and every node gets ``--params-file <run>/config.
 ``workers`` (default: the config's ``asv_mission.workers``, 0 = the machine's core count) is
 W: one simulator and one controller per worker, in namespace ``/worker_i`` (the root
 namespace when W = 1), as the runner starts them: the nodes, their packages, executables and
-order are the runner's own list, ``asv_bringup.presets.NODES``. The learner starts
-``learner_delay`` s after the others (the runner instead waits until the recorder and
-controller are subscribed); when it exits, the launch shuts down. There is no
-progress bar, stall watch or report here: afterwards, ``python -m asv_bringup.report <run>``
-writes summary.json and the figures.
+order are the runner's own list, ``asv_bringup.presets.NODES``.
+
+Managed bring-up, on events only (no timer), in the runner's order (``asv_bringup.managed``):
+the simulators and controllers are ``LifecycleNode`` actions started with
+``autostart: false``; each is asked to configure when its process has started; once every one
+reached ``inactive`` every one is asked to activate; once every one is ``active`` and the
+recorder has said it records, the learner starts. A node whose configure (or activate)
+fails shuts the launch down with its name and the reason it logged (``configure failed:
+...``). When the learner exits, the launch shuts down. There is no progress bar, stall watch
+or report here: afterwards, ``python -m asv_bringup.report <run>`` writes summary.json and the
+figures.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 from launch import LaunchDescription
 from launch.actions import (
     DeclareLaunchArgument,
+    EmitEvent,
+    LogInfo,
     OpaqueFunction,
+    RegisterEventHandler,
     SetEnvironmentVariable,
     Shutdown,
-    TimerAction,
 )
-from launch_ros.actions import Node
+from launch.event_handlers import OnProcessIO, OnProcessStart
+from launch.events import matches_action
+from launch_ros.actions import LifecycleNode, Node
+from launch_ros.event_handlers import OnStateTransition
+from launch_ros.events.lifecycle import ChangeState
+from lifecycle_msgs.msg import Transition
+
+#: what the recorder logs once it subscribed to every topic it records
+RECORDER_READY = "]: recording "
+
+
+class Barrier:
+    """The actions to run once every one of ``names`` has arrived (each counted once)."""
+
+    def __init__(self, names: Iterable[str], then: list[Any]) -> None:
+        self.waiting, self.then = set(names), then
+
+    def arrive(self, name: str) -> list[Any]:
+        if name not in self.waiting:
+            return []
+        self.waiting.discard(name)
+        return [] if self.waiting else self.then
+
+
+def _change_state(node: Any, transition_id: int) -> Any:
+    return EmitEvent(
+        event=ChangeState(lifecycle_node_matcher=matches_action(node), transition_id=transition_id)
+    )
+
+
+def _failure_line(text: bytes | str) -> str | None:
+    """The reason in a ``<transition> failed: <reason>`` log line of a managed node."""
+    text = text.decode(errors="replace") if isinstance(text, bytes) else text
+    for line in text.splitlines():
+        for transition in ("configure", "activate"):
+            _, marker, reason = line.partition(f"{transition} failed: ")
+            if marker:
+                return reason.strip()
+    return None
 
 
 def _nodes(context: Any) -> list[Any]:
     from asv_bringup.mission import prepare_run
-    from asv_bringup.presets import NODES
+    from asv_bringup.presets import AUTOSTART_PARAMETER, NODES
+    from asv_common.workers import join_name
 
     conf = context.launch_configurations
     config = conf.get("config") or None
@@ -48,33 +96,112 @@ def _nodes(context: Any) -> list[Any]:
     namespaces = resolved.mission.namespaces
     print(f"[mission.launch.py] run folder {folder.path}, workers {list(namespaces)}")
 
-    def node(spec: Any, namespace: str | None = None, **extra: Any) -> Any:
-        where = {} if namespace is None else {"namespace": namespace}
-        return Node(
-            package=spec.package,
-            executable=spec.executable,
-            name=spec.name,
-            parameters=params,
-            output="screen",
-            **where,
+    def node(spec: Any, namespace: str = "/", **extra: Any) -> Any:
+        common = {
+            "package": spec.package,
+            "executable": spec.executable,
+            "name": spec.name,
+            "output": "screen",
             **extra,
-        )
+        }
+        if spec.managed:  # waits unconfigured for the transitions below
+            return LifecycleNode(
+                namespace=namespace, parameters=[*params, {AUTOSTART_PARAMETER: False}], **common
+            )
+        where = {} if namespace == "/" else {"namespace": namespace}
+        return Node(parameters=params, **where, **common)
 
     # the runner's node list (asv_bringup.presets.NODES), in its start order: per-worker nodes
-    # once per worker in its namespace, the learner last and after a delay
+    # once per worker in its namespace, the learner last (started by the bring-up below)
     started: list[Any] = []
+    managed: dict[str, Any] = {}  # fully qualified name -> LifecycleNode action
     worker_specs = [spec for spec in NODES if spec.per_worker]
+    learner = recorder = None
     for spec in NODES:
         if spec.per_worker:  # each worker's pair together, at the first per-worker node
             if spec is worker_specs[0]:
-                started += [node(w, ns) for ns in namespaces for w in worker_specs]
+                for ns in namespaces:
+                    for w in worker_specs:
+                        action = node(w, ns)
+                        started.append(action)
+                        if w.managed:
+                            managed[join_name(ns, w.name)] = action
         elif spec.role == "learner":
             learner = node(spec, on_exit=Shutdown(reason="the learner finished"))
-            delay = float(conf.get("learner_delay") or 3.0)
-            started.append(TimerAction(period=delay, actions=[learner]))
         else:
-            started.append(node(spec))
-    return started
+            action = node(spec)
+            started.append(action)
+            if spec.role == "recorder":
+                recorder = action
+    # the handlers first: registered before any process can start or print
+    return _bring_up(managed, recorder, learner) + started
+
+
+def _bring_up(managed: dict[str, Any], recorder: Any, learner: Any) -> list[Any]:
+    """The event handlers of the managed bring-up (module docstring)."""
+    activate = [_change_state(n, Transition.TRANSITION_ACTIVATE) for n in managed.values()]
+    configured = Barrier(
+        managed, [LogInfo(msg="[mission.launch.py] every managed node configured"), *activate]
+    )
+    start_learner = [LogInfo(msg="[mission.launch.py] every node up: the learner starts"), learner]
+    up = Barrier([*managed, "recorder"], start_learner)
+    reasons: dict[str, str] = {}
+
+    def keep_reason(name: str) -> Any:
+        def on_output(event: Any) -> None:
+            reason = _failure_line(event.text)
+            if reason is not None:
+                reasons[name] = reason
+
+        return on_output
+
+    def failed(name: str, transition: str) -> Any:
+        def shutdown(context: Any) -> list[Any]:
+            why = reasons.get(name, "the reason is in its log above")
+            return [Shutdown(reason=f"bring-up stopped: {name} failed to {transition}: {why}")]
+
+        return OpaqueFunction(function=shutdown)
+
+    handlers: list[Any] = []
+    for name, action in managed.items():
+        handlers += [
+            OnProcessStart(
+                target_action=action,
+                on_start=[_change_state(action, Transition.TRANSITION_CONFIGURE)],
+            ),
+            OnProcessIO(target_action=action, on_stderr=keep_reason(name)),
+            OnStateTransition(
+                target_lifecycle_node=action,
+                start_state="configuring",
+                goal_state="inactive",
+                entities=[OpaqueFunction(function=lambda context, n=name: configured.arrive(n))],
+            ),
+            OnStateTransition(
+                target_lifecycle_node=action,
+                start_state="configuring",
+                goal_state="unconfigured",
+                entities=[failed(name, "configure")],
+            ),
+            OnStateTransition(
+                target_lifecycle_node=action,
+                start_state="activating",
+                goal_state="active",
+                entities=[OpaqueFunction(function=lambda context, n=name: up.arrive(n))],
+            ),
+            OnStateTransition(
+                target_lifecycle_node=action,
+                start_state="activating",
+                goal_state="inactive",
+                entities=[failed(name, "activate")],
+            ),
+        ]
+
+    def recorder_output(event: Any) -> list[Any] | None:
+        text = event.text.decode(errors="replace") if isinstance(event.text, bytes) else event.text
+        return up.arrive("recorder") if RECORDER_READY in text else None
+
+    handlers.append(OnProcessIO(target_action=recorder, on_stderr=recorder_output))
+    return [RegisterEventHandler(h) for h in handlers]
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -91,9 +218,6 @@ def generate_launch_description() -> LaunchDescription:
                 "workers",
                 default_value="0",
                 description="W simulator + controller pairs (0: the config's, else core count)",
-            ),
-            DeclareLaunchArgument(
-                "learner_delay", default_value="3.0", description="s before the learner starts"
             ),
             OpaqueFunction(function=_nodes),
         ]

@@ -1,7 +1,9 @@
-"""launch/mission.launch.py starts the runner's nodes (``presets.NODES``) with its parameter file.
+"""launch/mission.launch.py starts the runner's nodes (``presets.NODES``) with its parameter file,
+and brings the managed ones up on events in the runner's order.
 
 launch / launch_ros are not installable here: the file is run against stand-in ``launch``
-modules that record what it asks for."""
+modules that record what it asks for; the bring-up is played through by calling its event
+handlers as launch would, with the events a real run emits."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import types
 from pathlib import Path
 
 import pytest
+from lifecycle_msgs.msg import Transition
 
 from asv_bringup.presets import NODES, read_params_file
 
@@ -33,35 +36,110 @@ class Recorder:
         self.args, self.kwargs = args, kwargs
 
 
+STUBS = {  # module -> the names the launch file may import from it (no TimerAction)
+    "launch": ["LaunchDescription"],
+    "launch.actions": [
+        "DeclareLaunchArgument", "EmitEvent", "LogInfo", "OpaqueFunction",
+        "RegisterEventHandler", "SetEnvironmentVariable", "Shutdown",
+    ],
+    "launch.event_handlers": ["OnProcessIO", "OnProcessStart"],
+    "launch.events": ["matches_action"],
+    "launch_ros": [],
+    "launch_ros.actions": ["LifecycleNode", "Node"],
+    "launch_ros.event_handlers": ["OnStateTransition"],
+    "launch_ros.events": [],
+    "launch_ros.events.lifecycle": ["ChangeState"],
+}  # fmt: skip
+NODE_ACTIONS = ("Node", "LifecycleNode")
+
+
 @pytest.fixture
 def stub_launch(monkeypatch):
-    modules = {}
-    for name in ("launch", "launch.actions", "launch_ros", "launch_ros.actions"):
-        modules[name] = types.ModuleType(name)
-        monkeypatch.setitem(sys.modules, name, modules[name])
-    modules["launch"].LaunchDescription = Recorder
-    for action in (
-        "DeclareLaunchArgument", "OpaqueFunction", "SetEnvironmentVariable", "Shutdown",
-        "TimerAction",
-    ):  # fmt: skip
-        setattr(modules["launch.actions"], action, type(action, (Recorder,), {}))
-    modules["launch_ros.actions"].Node = type("Node", (Recorder,), {})
+    for name, members in STUBS.items():
+        module = types.ModuleType(name)
+        for member in members:
+            setattr(module, member, type(member, (Recorder,), {}))
+        monkeypatch.setitem(sys.modules, name, module)
     spec = importlib.util.spec_from_file_location("mission_launch", LAUNCH_FILE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
+class Launch:
+    """What the OpaqueFunction asks for, and the bring-up played through its handlers."""
+
+    CONTEXT = types.SimpleNamespace(launch_configurations={})
+
+    def __init__(self, actions: list) -> None:
+        self.actions = actions
+        self.nodes = [a for a in actions if type(a).__name__ in NODE_ACTIONS]
+        self.handlers = [a.args[0] for a in actions if type(a).__name__ == "RegisterEventHandler"]
+        self.managed = {
+            f"{n.kwargs['namespace'].rstrip('/')}/{n.kwargs['name']}": n
+            for n in self.nodes
+            if type(n).__name__ == "LifecycleNode"
+        }
+        self.recorder = next(n for n in self.nodes if n.kwargs["name"] == "asv_recorder")
+
+    def of(self, kind: str, target) -> list:
+        key = "target_lifecycle_node" if kind == "OnStateTransition" else "target_action"
+        return [h for h in self.handlers if type(h).__name__ == kind and h.kwargs[key] is target]
+
+    def process_started(self, node) -> list:
+        (handler,) = self.of("OnProcessStart", node)
+        return handler.kwargs["on_start"]
+
+    def output(self, node, text: bytes) -> list:
+        """The node printed ``text`` on stderr: what its handlers ask for."""
+        out = []
+        for handler in self.of("OnProcessIO", node):
+            out += handler.kwargs["on_stderr"](types.SimpleNamespace(text=text)) or []
+        return out
+
+    def transition(self, node, start: str, goal: str) -> list:
+        """The node published a transition event (start -> goal): what its handlers ask for."""
+        out = []
+        for handler in self.of("OnStateTransition", node):
+            if (handler.kwargs["start_state"], handler.kwargs["goal_state"]) == (start, goal):
+                for entity in handler.kwargs["entities"]:
+                    out += entity.kwargs["function"](self.CONTEXT) or []
+        return out
+
+    def bring_up(self) -> list:
+        """Every event of a good start, in a plausible order; the learner's action."""
+        for node in self.managed.values():
+            assert self.process_started(node)
+        for node in self.managed.values():
+            self.transition(node, "unconfigured", "configuring")
+        started = []
+        for node in self.managed.values():
+            started += self.transition(node, "configuring", "inactive")
+        started += self.output(self.recorder, b"[INFO] [1] [asv_recorder]: recording [...]\n")
+        for node in self.managed.values():
+            started += self.transition(node, "activating", "active")
+        return [a for a in started if type(a).__name__ in NODE_ACTIONS]
+
+
+def change_state(action) -> tuple:
+    """(transition id, the action its matcher names) of an EmitEvent(ChangeState)."""
+    assert type(action).__name__ == "EmitEvent"
+    event = action.kwargs["event"]
+    assert type(event).__name__ == "ChangeState"
+    return event.kwargs["transition_id"], event.kwargs["lifecycle_node_matcher"].args[0]
+
+
 def launched(opaque, configurations: dict) -> list:
-    """The Node actions the launch file's OpaqueFunction asks for (the learner's last)."""
-    started = opaque.kwargs["function"](types.SimpleNamespace(launch_configurations=configurations))
-    nodes = [a for a in started if type(a).__name__ == "Node"]
-    timers = [a for a in started if type(a).__name__ == "TimerAction"]
-    return nodes + [n for t in timers for n in t.kwargs["actions"]]
+    """The node actions the launch file asks for, the learner's last (started by the
+    bring-up's events)."""
+    launch = Launch(
+        opaque.kwargs["function"](types.SimpleNamespace(launch_configurations=configurations))
+    )
+    return launch.nodes + launch.bring_up()
 
 
-def launch_with(stub_launch, runs_dir: Path, workers: str) -> list:
-    """The Node actions of the launch file run with its declared defaults and these values."""
+def launch_of(stub_launch, runs_dir: Path, workers: str) -> Launch:
+    """The launch file run with its declared defaults and these values."""
     actions = stub_launch.generate_launch_description().args[0]
     declared = {
         a.args[0]: a.kwargs["default_value"]
@@ -69,7 +147,16 @@ def launch_with(stub_launch, runs_dir: Path, workers: str) -> list:
         if type(a).__name__ == "DeclareLaunchArgument"
     }
     opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
-    return launched(opaque, {**declared, "workers": workers, "runs_dir": str(runs_dir)})
+    configurations = {**declared, "workers": workers, "runs_dir": str(runs_dir)}
+    return Launch(
+        opaque.kwargs["function"](types.SimpleNamespace(launch_configurations=configurations))
+    )
+
+
+def launch_with(stub_launch, runs_dir: Path, workers: str) -> list:
+    """The node actions of the launch file run with its declared defaults and these values."""
+    launch = launch_of(stub_launch, runs_dir, workers)
+    return launch.nodes + launch.bring_up()
 
 
 def test_launch_file__the_runners_nodes_packages_and_executables(stub_launch, tmp_path):
@@ -115,10 +202,60 @@ def test_launch_file__runs_the_nodes_with_the_runners_config_yaml(stub_launch, t
     (run,) = list((tmp_path / "runs").iterdir())
     config = run / "config.yaml"
     for node in nodes:
-        assert node.kwargs["parameters"] == [str(config)]
+        managed = type(node).__name__ == "LifecycleNode"
+        expected = [str(config), {"autostart": False}] if managed else [str(config)]
+        assert node.kwargs["parameters"] == expected, node.kwargs["name"]
     params = read_params_file(config)
     assert params["asv_mission"]["preset"] == "quick"
     assert params["asv_recorder"]["run_dir"] == str(run / "episodes")
     assert params["asv_learner"]["checkpoint_path"] == str(run / "checkpoint.json")
     learner = nodes[-1]
     assert type(learner.kwargs["on_exit"]).__name__ == "Shutdown"
+
+
+def test_launch_file__managed_bring_up__on_events_in_the_runners_order(stub_launch, tmp_path):
+    """Configure on each managed node's process start; activate every one once every one is
+    inactive; the learner once every one is active and the recorder records. No timer."""
+    assert "TimerAction" not in LAUNCH_FILE.read_text()
+    launch = launch_of(stub_launch, tmp_path / "runs", "2")
+    assert sorted(launch.managed) == sorted(
+        f"/worker_{i}/{n}" for i in range(2) for n in ("asv_simulator", "asv_mpc_controller")
+    )
+    assert [n.kwargs["name"] for n in launch.nodes if n not in launch.managed.values()] == [
+        "asv_recorder"
+    ]  # the learner is not started with the others
+    for node in launch.managed.values():
+        assert [change_state(a) for a in launch.process_started(node)] == [
+            (Transition.TRANSITION_CONFIGURE, node)
+        ]
+    names = list(launch.managed)
+    for name in names[:-1]:  # configured one by one: nothing else happens yet
+        assert launch.transition(launch.managed[name], "configuring", "inactive") == []
+    last = launch.transition(launch.managed[names[-1]], "configuring", "inactive")
+    requests = [change_state(a) for a in last if type(a).__name__ == "EmitEvent"]
+    assert sorted(id(n) for _, n in requests) == sorted(id(n) for n in launch.managed.values())
+    assert {t for t, _ in requests} == {Transition.TRANSITION_ACTIVATE}
+    # a repeated event changes nothing (each node counts once)
+    assert launch.transition(launch.managed[names[-1]], "configuring", "inactive") == []
+    for name in names:
+        assert launch.transition(launch.managed[name], "activating", "active") == []
+    assert launch.output(launch.recorder, b"[INFO] [1] [asv_recorder]: matched x\n") == []
+    started = launch.output(launch.recorder, b"[INFO] [1] [asv_recorder]: recording [...] to x\n")
+    (learner,) = [a for a in started if type(a).__name__ in NODE_ACTIONS]
+    assert learner.kwargs["name"] == "asv_learner" and type(learner).__name__ == "Node"
+
+
+def test_launch_file__a_configure_failure_shuts_down_with_the_nodes_reason(stub_launch, tmp_path):
+    launch = launch_of(stub_launch, tmp_path / "runs", "1")
+    simulator, controller = launch.managed["/asv_simulator"], launch.managed["/asv_mpc_controller"]
+    assert launch.transition(simulator, "configuring", "inactive") == []
+    line = b"[ERROR] [1] [asv_mpc_controller]: configure failed: bad.yaml: radius missing\n"
+    assert launch.output(controller, b"[INFO] [1] [asv_mpc_controller]: unconfigured\n") == []
+    assert launch.output(controller, line) == []
+    (shutdown,) = launch.transition(controller, "configuring", "unconfigured")
+    assert type(shutdown).__name__ == "Shutdown"
+    assert shutdown.kwargs["reason"] == (
+        "bring-up stopped: /asv_mpc_controller failed to configure: bad.yaml: radius missing"
+    )
+    # nothing was activated, and nothing will be: the controller never reaches inactive
+    assert launch.transition(simulator, "activating", "active") == []
