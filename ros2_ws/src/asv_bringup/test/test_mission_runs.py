@@ -310,6 +310,15 @@ def test_mission__processes__completes_and_leaves_no_process(
         assert (folder.logs / f"{name}.log").is_file()
     text = log.read_text()
     assert "run completed" in text and "wall time" in text and str(folder.path) in text
+    # managed bring-up, on events: every node started, configured, activated, then the learner
+    order = [
+        "started asv_mpc_controller",
+        "configured /asv_simulator, /asv_mpc_controller in",
+        "activated /asv_simulator, /asv_mpc_controller in",
+        "started asv_learner",
+    ]
+    at = [text.find(line) for line in order]
+    assert -1 not in at and at == sorted(at), text
 
 
 def _run_until_first_states(
