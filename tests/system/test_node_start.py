@@ -18,8 +18,10 @@ START_LINES = {
     r"N=60; answering /vessel_state",
     "asv_learner": r"\[asv_learner\]: learner ready: 13 update\(s\) of 10 episode\(s\); "
     r"waiting for /reset_episode and /asv_mpc_controller/set_parameters_atomically",
-    "asv_recorder": r"\[asv_recorder\]: recording \['/learning_update', '/policy_sensitivity', "
-    r"'/thruster_command', '/vessel_state'\] to ",
+    # the record's topics and the standard view topics (docs/standard-topics.md)
+    "asv_recorder": r"\[asv_recorder\]: recording \['/learning_update', '/mpc_horizon', "
+    r"'/mpc_markers', '/odom', '/policy_sensitivity', '/reference_path', '/scenario_markers', "
+    r"'/thruster_command', '/thruster_markers', '/travelled_path', '/vessel_state'\] to ",
 }
 
 
