@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import pytest
 import yaml
 
 from asv_bringup import mission
@@ -178,7 +177,6 @@ def test_mission__in_process__configure_failure_stops_the_run_with_the_reason(tm
     assert took < 60.0, took  # on the configure's answer, not after a timeout
 
 
-@pytest.mark.slow
 def test_mission__processes__configure_failure_stops_the_run_with_the_reason(ros_process, tmp_path):
     config, _ = bad_vessel_config(tmp_path)
     runs = tmp_path / "runs"
