@@ -9,6 +9,7 @@ import numpy as np
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 
+from asv_bringup.scene_figure import scene_figure
 from asv_learner.learner_node import LearnerNode
 from asv_mpc_controller.controller_node import MpcControllerNode
 from asv_recording.recorder_node import RecorderNode
@@ -96,6 +97,23 @@ def test_multithreaded_executor__learner_driven_episodes__recorded_mcap_matches_
         "recording.json",
     ]
     assert summary["closed"] and summary["learning"]["counts"] == {"/learning_update": 1}
+    # the standard topics are in every episode file (docs/standard-topics.md): the latched
+    # scene at each file's start, odometry and plans of (nearly) every step; rosbags decodes
+    # them (recorded_as_probed compared their counts with view_counts)
+    for ep in episodes:
+        view = summary["episodes"][str(ep)]["view_counts"]
+        assert {k: view.get(k, 0) >= 1 for k in ("/scenario_markers", "/reference_path")} == {
+            "/scenario_markers": True,
+            "/reference_path": True,
+        }, view
+        assert view.get("/mpc_markers", 0) >= 1, view
+        # by arrival: a message at an episode boundary may sit in the neighbouring file
+        assert CAP - 1 <= view["/odom"] <= CAP + 2 and CAP - 2 <= view["/mpc_horizon"] <= CAP + 1
+    drawn = scene_figure(run_dir / "episode_0001.mcap", tmp_path / "scene.png")
+    assert drawn["scenario_markers"] == 8  # 3 obstacles, 3 collision circles, S, the dock
+    assert drawn["mpc_markers"] == 3 and drawn["mpc_horizon"] == ctrl.policy.config.horizon + 1
+    assert drawn["travelled_path"] == CAP + 1 and drawn["thruster_markers"] == 5
+    assert (tmp_path / "scene.png").stat().st_size > 10_000
     # the learner saw the same messages, joined without a gap, duplicate or late one
     counts = learner.collector.counters
     assert {k: counts[k] for k in ("gaps", "duplicates", "out_of_order", "late", "invalid")} == {

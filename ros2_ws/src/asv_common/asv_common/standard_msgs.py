@@ -143,6 +143,24 @@ def disc_marker(
     return m
 
 
+def box_marker(
+    ns: str,
+    marker_id: int,
+    eta: ArrayLike,
+    length: float,
+    width: float,
+    stamp: Time,
+    rgba: Rgba,
+    height: float = 0.3,
+) -> Marker:
+    """A box (CUBE) of ``length`` along the heading of the NED pose eta, ``width`` across."""
+    m = _marker(ns, marker_id, Marker.CUBE, stamp, rgba)
+    m.pose = pose_of(eta)
+    m.pose.position.z = height / 2.0
+    m.scale.x, m.scale.y, m.scale.z = float(length), float(width), height
+    return m
+
+
 def polygon_marker(
     ns: str,
     marker_id: int,
@@ -225,6 +243,7 @@ __all__ = [
     "STALE",
     "WARN",
     "arrow_marker",
+    "box_marker",
     "circle_marker",
     "delete_all_marker",
     "diagnostic_array",

@@ -26,6 +26,8 @@ GREEN = (0.1, 0.75, 0.2, 1.0)
 BLUE = (0.15, 0.35, 0.95, 1.0)
 ORANGE = (1.0, 0.55, 0.0, 1.0)
 HULL = (0.85, 0.85, 0.95, 0.6)
+R0 = (0.3, 0.3, 0.9, 0.35)
+HULL_BEAM = 0.22  # beam / length of the drawn hull (the vessel files give only the length)
 
 FORCE_ARROW_LENGTH = 2.0  # m of arrow at a thruster's f_max (each thruster its own scale)
 PATH_SAMPLES = 120
@@ -85,11 +87,15 @@ def reference_path(scenario: Scenario, stamp: Time) -> Path:
 def thruster_markers(
     vessel: VesselConfig, eta: ArrayLike, force: ArrayLike, alpha: ArrayLike, stamp: Time
 ) -> MarkerArray:
-    """The hull (a disc of radius r0) and, per thruster, an arrow from its position along
-    its applied force f (N) at azimuth alpha: FORCE_ARROW_LENGTH m at the thruster's largest
-    |f|. Built once per node; ``set_thruster_markers`` updates it with every state."""
+    """The hull (a box of the vessel's length, HULL_BEAM of it wide, along the heading), the
+    disc of radius r0 the mission's obstacle distances use, and per thruster an arrow from
+    its position along its applied force f (N) at azimuth alpha: FORCE_ARROW_LENGTH m at
+    the thruster's largest |f|. Built once per node; ``set_thruster_markers`` updates it
+    with every state."""
     eta = np.asarray(eta, dtype=float)
-    markers = [sm.disc_marker("hull", 0, eta[:2], vessel.radius, stamp, HULL, height=0.1)]
+    hull = sm.box_marker("hull", 0, eta, vessel.length, HULL_BEAM * vessel.length, stamp, HULL)
+    radius = sm.disc_marker("r0", 0, eta[:2], vessel.radius, stamp, R0, height=0.05)
+    markers = [hull, radius]
     for i, t in enumerate(vessel.thrusters):
         markers.append(sm.arrow_marker(f"thruster/{t.name}", i, [0, 0], [0, 0], stamp, ORANGE))
     msg = MarkerArray(markers=markers)
@@ -109,9 +115,12 @@ def set_thruster_markers(
     message in place (a new one costs ~1 ms per step in Python)."""
     x_n, y_e, psi = (float(v) for v in eta)
     c, s = math.cos(psi), math.sin(psi)
-    hull, arrows = msg.markers[0], msg.markers[1:]
-    hull.header.stamp = stamp
-    hull.pose.position.x, hull.pose.position.y = y_e, x_n  # ENU (asv_common.frames)
+    hull, radius, arrows = msg.markers[0], msg.markers[1], msg.markers[2:]
+    for m in (hull, radius):
+        m.header.stamp = stamp
+        m.pose.position.x, m.pose.position.y = y_e, x_n  # ENU (asv_common.frames)
+    half = 0.5 * frames.ned_to_enu_yaw(psi)
+    hull.pose.orientation.z, hull.pose.orientation.w = math.sin(half), math.cos(half)
     for marker, t, f, a in zip(arrows, vessel.thrusters, force, alpha, strict=True):
         length = FORCE_ARROW_LENGTH * float(f) / max(abs(t.f_min), abs(t.f_max), 1e-12)
         head_x = t.lx + length * math.cos(float(a))

@@ -82,8 +82,14 @@ def test_thruster_markers__a_forward_push_at_heading_north_points_north(vessel):
     force = [0.0, vessel.thrusters[1].f_max, 0.0]
     alpha = [math.pi / 2, 0.0, 0.0]  # thruster 1 pushes straight ahead
     ms = scene_msgs.thruster_markers(vessel, eta, force, alpha, STAMP).markers
-    assert ms[0].ns == "hull"
-    arrow = ms[2]
+    assert [m.ns for m in ms[:2]] == ["hull", "r0"]
+    hull = ms[0]  # a box of the vessel's length along the heading: north is ENU yaw pi/2
+    assert (hull.type, hull.scale.x) == (Marker.CUBE, vessel.length)
+    assert 2.0 * math.atan2(hull.pose.orientation.z, hull.pose.orientation.w) == pytest.approx(
+        math.pi / 2
+    )
+    assert ms[1].scale.x == 2.0 * vessel.radius
+    arrow = ms[3]
     tail, head = arrow.points
     assert head.y - tail.y == pytest.approx(scene_msgs.FORCE_ARROW_LENGTH)  # +y = north
     assert head.x - tail.x == pytest.approx(0.0, abs=1e-12)
@@ -183,7 +189,7 @@ def test_node__standard_topics_mirror_the_vessel_states(ros_context, spin, wait_
         tuple(s.eta[:2]) for s in states
     ]
     thr = viewer.got[names.THRUSTER_MARKERS][-1].markers
-    assert [m.ns for m in thr] == ["hull"] + [
+    assert [m.ns for m in thr] == ["hull", "r0"] + [
         f"thruster/{t.name}" for t in sim.sim.vessel.thrusters
     ]
     assert wait_until(lambda: viewer.got["diag"], timeout=5.0)
@@ -224,8 +230,11 @@ def test_thruster_markers__in_place_update_matches_the_frames_module(vessel):
         alpha = rng.uniform(-math.pi, math.pi, size=3)
         scene_msgs.set_thruster_markers(msg, vessel, eta, force, alpha, STAMP)
         hull = msg.markers[0].pose.position
+        q = msg.markers[0].pose.orientation
+        _, _, yaw = frames.ned_to_enu_pose(eta)
+        assert abs(frames.wrap_angle(2.0 * math.atan2(q.z, q.w) - yaw)) < 1e-9
         assert (hull.x, hull.y) == pytest.approx(frames.ned_to_enu_position(eta[:2]))
-        for marker, t, f, a in zip(msg.markers[1:], vessel.thrusters, force, alpha, strict=True):
+        for marker, t, f, a in zip(msg.markers[2:], vessel.thrusters, force, alpha, strict=True):
             scale = scene_msgs.FORCE_ARROW_LENGTH / max(abs(t.f_min), abs(t.f_max))
             tail = np.array([t.lx, t.ly])
             head = tail + scale * f * np.array([math.cos(a), math.sin(a)])
