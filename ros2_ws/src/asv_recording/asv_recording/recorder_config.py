@@ -47,11 +47,16 @@ class RecorderConfig:
     types: tuple[str, ...] = field(
         default=DEFAULT_TYPES, metadata=_meta("message type (pkg/msg/Type) of each topic")
     )
+    record_view_topics: bool = field(
+        default=True,
+        metadata=_meta("write view_topics into the episode files (false: the record only)"),
+    )
     view_topics: tuple[str, ...] = field(
         default=tuple(names.STANDARD_TOPICS),
         metadata=_meta(
             "standard topics (no episode field) of every worker written into its current "
-            "episode file, for viewers (docs/standard-topics.md); [] = none"
+            "episode file, for viewers (docs/standard-topics.md; record_view_topics switches "
+            "them off)"
         ),
     )
     view_types: tuple[str, ...] = field(
@@ -159,6 +164,9 @@ class RecorderConfig:
 
     @property
     def view_topic_types(self) -> dict[str, str]:
+        """The view topics recorded (none if ``record_view_topics`` is false)."""
+        if not self.record_view_topics:
+            return {}
         return dict(zip(self.view_topics, self.view_types, strict=True))
 
 

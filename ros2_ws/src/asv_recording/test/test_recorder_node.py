@@ -15,6 +15,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 
+from asv_common import names
 from asv_common.qos import reliable_qos
 from asv_msgs.msg import LearningUpdate, PolicySensitivity, ThrusterCommand, VesselState
 from asv_recording.bag_reader import read_raw
@@ -209,6 +210,32 @@ def test_recorder__mismatched_types__rejected(ros_context, tmp_path):
                 Parameter("types", value=["asv_msgs/msg/VesselState"]),
             ],
         )
+
+
+@pytest.mark.parametrize("record_view", [True, False])
+def test_recorder__view_topics__subscribed_per_worker_latched_ones_transient_local(
+    ros_context, tmp_path, record_view
+):
+    from rclpy.qos import DurabilityPolicy
+
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("run_dir", value=str(tmp_path)),
+            Parameter("record_view_topics", value=record_view),
+            Parameter("workers", value=["/worker_0", "/worker_1"]),
+        ],
+    )
+    try:
+        view = {name for name, stream in recorder._streams.items() if stream.view}
+        expected = {f"/worker_{i}/{t}" for i in (0, 1) for t in names.STANDARD_TOPICS}
+        assert view == (expected if record_view else set())
+        durability = {sub.topic_name: sub.qos_profile.durability for sub in recorder.subscriptions}
+        for name in view:
+            latched = name.rsplit("/", 1)[-1] in names.LATCHED_STANDARD_TOPICS
+            assert (durability[name] == DurabilityPolicy.TRANSIENT_LOCAL) == latched, name
+    finally:
+        recorder.destroy_node()
 
 
 @pytest.mark.parametrize("frame_id", ["", "a", "ab", "abc", "abcd", "abcde"])
