@@ -27,6 +27,7 @@ EXECUTABLES = {
     "asv_mpc_controller": ["mpc_controller_node", "check_sensitivity"],
     "asv_learner": ["learner_node"],
     "asv_recording": ["recorder_node"],
+    "asv_live": ["foxglove_bridge"],
     "asv_bringup": ["mission", "replay"],
 }
 

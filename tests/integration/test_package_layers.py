@@ -3,13 +3,14 @@
 Pure Python (ast over the sources, no rclpy). The layers, bottom first:
 
 1. ``asv_msgs`` (interfaces) and ``asv_common`` (plumbing every package uses);
-2. ``asv_sim``, ``asv_recording``, ``asv_mpc_controller``, ``asv_learner``;
+2. ``asv_sim``, ``asv_recording``, ``asv_live``, ``asv_mpc_controller``, ``asv_learner``;
 3. ``asv_bringup`` (runner, replay, report: anything below).
 
 Inside layer 2 the imports that exist are allowed, in this order and never back:
 ``asv_mpc_controller`` imports ``asv_sim`` (the vessel and scenario model, the simulator as
 the plant of closed-loop runs); ``asv_learner`` imports ``asv_sim``, ``asv_mpc_controller``
 (θ, the policy, exploration) and ``asv_recording`` (the offline update reads episode files).
+``asv_live`` (the live view) imports ``asv_recording`` (the message definitions) only.
 ``asv_sim`` and ``asv_recording`` import nothing of layer 2. A package's tests may import
 what the package may import.
 """
@@ -32,6 +33,7 @@ ALLOWED: dict[str, set[str]] = {
     "asv_common": {"asv_msgs"},
     "asv_sim": {"asv_msgs", "asv_common"},
     "asv_recording": {"asv_msgs", "asv_common"},
+    "asv_live": {"asv_msgs", "asv_common", "asv_recording"},
     "asv_mpc_controller": {"asv_msgs", "asv_common", "asv_sim"},
     "asv_learner": {"asv_msgs", "asv_common", "asv_sim", "asv_mpc_controller", "asv_recording"},
     "asv_bringup": {
@@ -41,15 +43,21 @@ ALLOWED: dict[str, set[str]] = {
         "asv_mpc_controller",
         "asv_learner",
         "asv_recording",
+        "asv_live",
     },
 }
 #: package -> asv_* packages it needs at run time without importing them by name
-RUNTIME_ONLY: dict[str, set[str]] = {"asv_recording": {"asv_msgs"}}  # recorded types, by name
+RUNTIME_ONLY: dict[str, set[str]] = {
+    "asv_recording": {"asv_msgs"},  # recorded types, by name
+    "asv_live": {"asv_msgs"},  # forwarded types, by name
+}
 #: top-level module -> the package.xml key that provides it (anything else: extend this)
 MODULE_KEYS = {
     "rclpy": "rclpy",
     "rcl_interfaces": "rcl_interfaces",
     "std_msgs": "std_msgs",
+    "geometry_msgs": "geometry_msgs",
+    "nav_msgs": "nav_msgs",
     "rosgraph_msgs": "rosgraph_msgs",
     "ament_index_python": "ament_index_python",
     "launch": "launch",
@@ -64,6 +72,8 @@ MODULE_KEYS = {
     "qdldl": "qdldl",
     "mcap": "mcap",
     "rosbags": "rosbags",
+    "foxglove": "foxglove-sdk",
+    "websockets": "websockets",
 }
 PYTHON_PACKAGES = sorted(p.name for p in SRC.iterdir() if (p / "setup.py").is_file())
 
