@@ -7,10 +7,14 @@ subscribed to it (a binary ``messageData`` frame: opcode 1, subscription id, log
 CDR bytes). The protocol has no latching: a client that subscribes after a latched topic's
 message was logged would never see it (the scenario's obstacles, sent once per episode).
 So the server keeps the last ``keep`` messages of each latched channel, and when a client
-subscribes to one, ``send_kept`` sends them to that client alone. The SDK calls
-``on_subscribe`` on a thread of its own; it only queues the request and calls ``wake`` (the
-node triggers a guard condition), so the kept messages go out from the thread that logs,
-in order with the live ones (never an older one after a newer one).
+subscribes to one, ``send_kept`` sends them again. They go to every subscriber of the
+channel: the SDK can log to one sink (``sink_id``), but its Python API does not tell which
+sink a client is (``Client.id`` is another counter; measured with 0.30.3: client 1 was sink
+4 after three MCAP sinks). A repeat of a latched topic's messages, ending with its newest,
+changes nothing a panel shows. The SDK calls ``on_subscribe`` on a thread of its own, after
+it subscribed the client's sink; the callback only queues the request and calls ``wake``
+(the node triggers a guard condition), so the kept messages go out from the thread that
+logs, in order with the live ones (never an older one after a newer one).
 """
 
 from __future__ import annotations
@@ -56,7 +60,7 @@ class LiveServer(ServerListener):
         self.context = foxglove.Context()
         self._channels: dict[str, _Channel] = {}
         self._by_id: dict[int, str] = {}  # SDK channel id -> topic
-        self._requests: deque[tuple[int, int]] = deque()  # (client id, channel id) to serve
+        self._requests: deque[int] = deque()  # channels subscribed to, not yet served
         self._lock = threading.Lock()  # the subscriber counts (SDK threads and the caller's)
         self.subscribers: Counter[str] = Counter()  # topic -> subscribed clients
         self.logged: Counter[str] = Counter()  # topic -> messages logged
@@ -104,17 +108,19 @@ class LiveServer(ServerListener):
             entry.kept.append((data, log_time))
 
     def send_kept(self) -> int:
-        """Send each client that subscribed to a latched channel since the last call that
-        channel's kept messages; the number of messages sent."""
-        sent = 0
+        """Send the kept messages of every latched channel a client subscribed to since the
+        last call (once per channel, to its subscribers); the number of messages sent."""
+        requested: set[int] = set()
         while self._requests:
-            client_id, channel_id = self._requests.popleft()
+            requested.add(self._requests.popleft())
+        sent = 0
+        for channel_id in sorted(requested):
             topic = self._by_id.get(channel_id)
             entry = self._channels.get(topic) if topic is not None else None
             if entry is None or entry.kept is None:
                 continue
             for data, log_time in list(entry.kept):
-                entry.channel.log(data, log_time=log_time, sink_id=client_id)
+                entry.channel.log(data, log_time=log_time)
                 sent += 1
         return sent
 
@@ -122,7 +128,7 @@ class LiveServer(ServerListener):
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         with self._lock:
             self.subscribers[channel.topic] += 1
-        self._requests.append((client.id, channel.id))
+        self._requests.append(channel.id)
         if self.wake is not None:
             self.wake()
 

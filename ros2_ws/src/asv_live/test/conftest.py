@@ -4,12 +4,18 @@ It speaks the protocol as the Foxglove app does: subprotocol ``foxglove.sdk.v1``
 frames from the server (``serverInfo``, ``advertise``, ``unadvertise``, ``status``); a
 ``subscribe`` request naming a subscription id and a channel id; binary ``messageData``
 frames (opcode 0x01, uint32 subscription id, uint64 log time in ns, both little-endian, then
-the message bytes)."""
+the message bytes).
+
+The SDK's server (0.30.3) sends a channel's ``advertise`` before it registers the channel
+for the client, so a ``subscribe`` sent at once can be answered with a status "Unknown
+channel ID: N" (measured: 0-2 of 200 channels created while a client subscribed to each at
+once); the client then subscribes again, as its subscription never took effect."""
 
 from __future__ import annotations
 
 import contextlib
 import json
+import re
 import struct
 import time
 from collections.abc import Callable, Iterator
@@ -42,6 +48,7 @@ class FoxgloveClient:
     subscriptions: dict[int, str] = field(default_factory=dict)  # subscription id -> topic
     received: list[Received] = field(default_factory=list)
     texts: list[dict[str, Any]] = field(default_factory=list)
+    resubscribed: int = 0
 
     def _handle(self, frame: str | bytes) -> None:
         if isinstance(frame, str):
@@ -55,6 +62,10 @@ class FoxgloveClient:
             elif msg["op"] == "unadvertise":
                 gone = set(msg["channelIds"])
                 self.channels = {t: c for t, c in self.channels.items() if c["id"] not in gone}
+            elif msg["op"] == "status":
+                unknown = re.fullmatch(r"Unknown channel ID: (\d+)", msg.get("message", ""))
+                if unknown is not None:
+                    self._subscribe_again(int(unknown.group(1)))
             return
         opcode, subscription, log_time = _HEADER.unpack_from(frame, 0)
         if opcode == MESSAGE_DATA:
@@ -81,9 +92,18 @@ class FoxgloveClient:
         """Subscribe to the advertised ``topic``; the subscription id."""
         subscription = len(self.subscriptions) + 1
         self.subscriptions[subscription] = topic
-        request = {"id": subscription, "channelId": self.channels[topic]["id"]}
-        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [request]}))
+        self._send_subscribe(subscription, self.channels[topic]["id"])
         return subscription
+
+    def _send_subscribe(self, subscription: int, channel_id: int) -> None:
+        request = {"id": subscription, "channelId": channel_id}
+        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [request]}))
+
+    def _subscribe_again(self, channel_id: int) -> None:
+        for subscription, topic in self.subscriptions.items():
+            if self.channels.get(topic, {}).get("id") == channel_id:
+                self.resubscribed += 1
+                self._send_subscribe(subscription, channel_id)
 
     def messages(self, topic: str) -> list[Received]:
         return [r for r in self.received if r.topic == topic]

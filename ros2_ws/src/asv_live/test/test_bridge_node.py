@@ -100,7 +100,7 @@ def test_workers__found_by_their_reset_service_and_forwarded_in_their_namespace(
     client = foxglove_client(bridge.url)
     assert client.pump(lambda: "/worker_3/vessel_state" in client.channels, timeout=10.0)
     client.subscribe("/worker_3/vessel_state")
-    assert wait_until(lambda: bridge.server.subscribed("/worker_3/vessel_state") == 1, 10.0)
+    assert client.pump(lambda: bridge.server.subscribed("/worker_3/vessel_state") == 1, 10.0)
     pub.publish(VesselState(episode=4, step=2, eta=[1.0, 2.0, 0.5]))
     assert client.pump(lambda: client.messages("/worker_3/vessel_state"), timeout=10.0)
     (got,) = client.messages("/worker_3/vessel_state")

@@ -105,7 +105,7 @@ def test_websocket_client_receives_the_vessel_poses_of_an_episode(
     assert channel["schema"] == full_definition("asv_msgs/msg/VesselState")
     client.subscribe("/vessel_state")
     sub = bridge.subscriptions_by_topic["/vessel_state"]
-    assert wait_until(lambda: bridge.server.subscribed("/vessel_state") == 1, timeout=10.0)
+    assert client.pump(lambda: bridge.server.subscribed("/vessel_state") == 1, timeout=10.0)
     assert wait_until(
         lambda: (
             sub.get_publisher_count() == 1

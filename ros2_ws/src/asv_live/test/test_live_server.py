@@ -78,26 +78,27 @@ def test_latched__a_later_client_gets_the_kept_messages_in_order(server, foxglov
     ]
 
 
-def test_kept_messages_go_to_the_subscribing_client_only(server, foxglove_client):
+def test_kept_messages__again_to_every_subscriber_ending_with_the_newest(server, foxglove_client):
+    """The SDK's Python API cannot log to one client (its id is no sink id): a later client's
+    subscription sends the kept messages to the earlier subscribers too."""
     server.advertise(channel_spec("/reference_path", "nav_msgs/msg/Path"), latched=True)
     server.log("/reference_path", b"path", 5)
     first = foxglove_client(server.url)
     assert first.pump(lambda: "/reference_path" in first.channels, timeout=10.0)
     first.subscribe("/reference_path")
     assert first.pump(lambda: server.subscribed("/reference_path") == 1, timeout=10.0)
-    server.send_kept()
+    assert server.send_kept() == 1
     assert first.pump(lambda: len(first.received) == 1, timeout=10.0)
+    server.log("/reference_path", b"newer", 6)
     second = foxglove_client(server.url)
     assert second.pump(lambda: "/reference_path" in second.channels, timeout=10.0)
     second.subscribe("/reference_path")
     assert second.pump(lambda: server.subscribed("/reference_path") == 2, timeout=10.0)
-    server.send_kept()
-    assert second.pump(lambda: len(second.received) == 1, timeout=10.0)
-    server.log("/reference_path", b"next", 6)  # to both, after anything sent to them before
-    assert first.pump(lambda: len(first.received) == 2, timeout=10.0)
+    assert server.send_kept() == 2
     assert second.pump(lambda: len(second.received) == 2, timeout=10.0)
-    assert [r.data for r in first.received] == [b"path", b"next"]  # not the second's replay
-    assert [r.data for r in second.received] == [b"path", b"next"]
+    assert first.pump(lambda: len(first.received) == 4, timeout=10.0)
+    assert [(r.log_time, r.data) for r in second.received] == [(5, b"path"), (6, b"newer")]
+    assert [r.data for r in first.received] == [b"path", b"newer", b"path", b"newer"]
 
 
 def test_the_v1_websocket_subprotocol_is_refused(server):
