@@ -17,6 +17,7 @@
   <exec_depend>asv_mpc_controller</exec_depend>
   <exec_depend>asv_learner</exec_depend>
   <exec_depend>asv_recording</exec_depend>
+  <exec_depend>asv_live</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- installed with pip at requirements.txt's version (docker/Dockerfile skips the key) -->

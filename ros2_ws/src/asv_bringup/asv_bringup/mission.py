@@ -18,6 +18,13 @@ case the children are stopped by PID (SIGINT, SIGTERM, SIGKILL; recorder last, s
 closes its files), ``run.json`` gets the outcome, then ``summary.json`` and the figures are
 written from what was recorded (``asv_bringup.report``) and a one-screen summary printed.
 
+``--live`` (``asv_mission.live``) also starts the live view: the Foxglove bridge
+(``asv_live``, node ``asv_foxglove_bridge``) serves the run's topics on a WebSocket
+(ws://127.0.0.1:8765 by default), and ``foxglove_layout.json`` in the run folder is the
+shipped Foxglove layout for the run's workers. The bridge counts as up once it forwards every
+worker's state; dying before that fails the run (e.g. its port is in use), later it only
+loses the live view (reported, ``run.json`` ``live_view_lost``).
+
 ``--in-process`` runs the same nodes in this process on a MultiThreadedExecutor (tests).
 Exit status: 0 completed, 1 failed, 2 bad configuration, 130 interrupted.
 """
@@ -40,7 +47,6 @@ from typing import Any
 from asv_bringup.presets import (
     MISSION_NODE,
     NODE_BY_ROLE,
-    NODES,
     WORKER_NODES,
     MissionConfig,
     NodeSpec,
@@ -49,6 +55,7 @@ from asv_bringup.presets import (
     parse_override,
     preset_path,
     resolve,
+    start_order,
     write_params_file,
 )
 from asv_bringup.process_group import (
@@ -64,6 +71,7 @@ from asv_common.workers import ROOT, join_name, worker_label
 from asv_learner.learner_node_config import LearnerNodeConfig
 
 DEFAULT_PRESET = "quick"
+BRIDGE = NODE_BY_ROLE["bridge"]
 EXIT_CODES = {"completed": 0, "failed": 1, "interrupted": 130}
 POLL = 0.2  # s between two looks at the children and the monitor
 
@@ -114,6 +122,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="ROS_AUTOMATIC_DISCOVERY_RANGE of the runner and its nodes (default LOCALHOST; "
         "SUBNET for workers on other hosts, see README 'Workers')",
     )
+    parser.add_argument(
+        "--live",
+        action="store_true",
+        help="the live view: also serve the run's topics to Foxglove over a WebSocket "
+        "(ws://127.0.0.1:8765; another port: --set asv_foxglove_bridge.port=N)",
+    )
     parser.add_argument("--stall-timeout", type=float, help="s without progress before stopping")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -136,7 +150,25 @@ def _overrides(args: argparse.Namespace) -> list[tuple[str, str, Any]]:
         out.append((MISSION_NODE, "workers", args.workers))
     if args.no_figures:
         out.append((MISSION_NODE, "figures", False))
+    if args.live:
+        out.append((MISSION_NODE, "live", True))
     return out
+
+
+def live_url(resolved: ResolvedConfig) -> str:
+    """The WebSocket URL of the run's live view (its bridge's host and port)."""
+    from asv_live.bridge_config import ws_url
+
+    bridge = resolved.params[BRIDGE.name]
+    return ws_url(bridge["host"], bridge["port"])
+
+
+def write_live_layout(folder: RunFolder, resolved: ResolvedConfig) -> Path:
+    """``<run>/foxglove_layout.json``: the shipped layout for the run's workers."""
+    from asv_live.layout import LAYOUT_NAME, write_layout
+
+    worker_topics = resolved.params[BRIDGE.name]["worker_topics"]
+    return write_layout(folder.path / LAYOUT_NAME, resolved.mission.namespaces, worker_topics)
 
 
 def run_specific(folder: RunFolder) -> dict[str, dict[str, Any]]:
@@ -308,10 +340,15 @@ def _spin_in_thread(executor: Any) -> tuple[threading.Thread, list[BaseException
 
 
 def _graph_ready(
-    monitor: Any, params: dict[str, dict[str, Any]], namespaces: tuple[str, ...]
+    monitor: Any,
+    params: dict[str, dict[str, Any]],
+    namespaces: tuple[str, ...],
+    live: bool = False,
 ) -> list[str]:
-    """What is still missing before the learner may start (empty: ready)."""
+    """What is still missing before the learner may start (empty: ready); with ``live``, the
+    bridge forwarding every worker's state too (it subscribes once the state is published)."""
     missing = []
+    state_topic = params["asv_simulator"]["state_topic"].lstrip("/")
 
     def subscribed(namespace: str, node: str, topic: str) -> bool:
         name = join_name(namespace, topic.lstrip("/"))
@@ -333,6 +370,8 @@ def _graph_ready(
     for ns in namespaces:
         if not subscribed(ns, "asv_mpc_controller", params["asv_mpc_controller"]["state_topic"]):
             missing.append(f"{join_name(ns, 'asv_mpc_controller')} on the state")
+        if live and not subscribed(ROOT, BRIDGE.name, join_name(ns, state_topic)):
+            missing.append(f"{BRIDGE.name} on {join_name(ns, state_topic)}")
         reset = join_name(ns, params["asv_simulator"]["reset_service"].lstrip("/"))
         if reset not in services:
             missing.append(f"{join_name(ns, 'asv_simulator')}'s {reset} service")
@@ -362,6 +401,8 @@ class ProcessMission:
         self.lost: dict[str, str] = {}  # worker namespace -> why
         self._worker_of: dict[str, str] = {}  # process name -> its worker's namespace
         self._lost_nodes: set[str] = set()
+        self.ready = False  # every node up (the learner started)
+        self.live_view_lost: str | None = None  # why the bridge is gone, once it is
         self.report_line: Callable[[str], None] = print
 
     def nodes(self) -> dict[str, Any]:
@@ -381,6 +422,9 @@ class ProcessMission:
         for child in self.group.exited():
             if child.name == NODE_BY_ROLE["learner"].name or child.name in self._lost_nodes:
                 continue
+            if child.name == BRIDGE.name and self.ready:  # the run goes on without it
+                self._lose_live_view(child)
+                continue
             namespace = self._worker_of.get(child.name)
             whole = [ns for ns in self.namespaces if ns not in self.lost and self._whole(ns)]
             if namespace is not None and whole:
@@ -392,6 +436,12 @@ class ProcessMission:
                 [f"last lines of {child.log_path}:", log_tail(child.log_path)],
             )
         return None
+
+    def _lose_live_view(self, child: Any) -> None:
+        self._lost_nodes.add(child.name)
+        self.live_view_lost = f"{child.name} (pid {child.pid}) died: {child.describe_exit()}"
+        self.report_line(f"live view lost: {self.live_view_lost}; the run goes on")
+        self.folder.write_status("running", nodes=self.nodes(), live_view_lost=self.live_view_lost)
 
     def _whole(self, namespace: str) -> bool:
         return all(
@@ -417,11 +467,11 @@ class ProcessMission:
     def run(self, supervisor: Supervisor, report_line: Callable[[str], None]) -> Outcome:
         python, config = sys.executable, self.folder.config
         self.report_line = report_line
-        recorder = NODE_BY_ROLE["recorder"]
-        starts = [(recorder, recorder.name, ROOT)] + [
+        mission = self.resolved.mission
+        starts = [
             (spec, worker_process_name(spec, ns), ns)
-            for ns in self.namespaces
-            for spec in WORKER_NODES
+            for spec, ns in start_order(mission)
+            if spec.role != "learner"  # once the others are up
         ]
         for spec, name, ns in starts:
             child = self.group.start(name, spec.command(python, config, ns))
@@ -436,7 +486,9 @@ class ProcessMission:
             if died is not None:
                 return died
             namespaces = tuple(ns for ns in self.namespaces if ns not in self.lost)
-            missing = _graph_ready(supervisor.monitor, self.resolved.params, namespaces)
+            missing = _graph_ready(
+                supervisor.monitor, self.resolved.params, namespaces, live=mission.live
+            )
             if not missing:
                 return _READY
             if time.monotonic() - ready_since > self.resolved.mission.startup_timeout:
@@ -446,6 +498,7 @@ class ProcessMission:
         outcome = supervisor.run(wait_ready)
         if outcome is not _READY:
             return outcome
+        self.ready = True
         learner = NODE_BY_ROLE["learner"]
         report_line(f"nodes ready after {time.monotonic() - ready_since:.1f} s")
         child = self.group.start(learner.name, learner.command(python, config))
@@ -473,9 +526,10 @@ class ProcessMission:
 class InProcessMission:
     """The nodes in this process, on one MultiThreadedExecutor."""
 
-    def __init__(self, context: Any, namespaces: tuple[str, ...] = (ROOT,)) -> None:
+    def __init__(self, context: Any, mission: MissionConfig | None = None) -> None:
         self.context = context
-        self.namespaces = namespaces
+        self.mission = (mission or MissionConfig(workers=1)).resolved()
+        self.namespaces = self.mission.namespaces
         self.nodes_by_name: dict[str, Any] = {}
         self.executor: Any = None
         self.errors: list[BaseException] = []
@@ -488,26 +542,28 @@ class InProcessMission:
         from rclpy.executors import MultiThreadedExecutor
 
         from asv_learner.learner_node import LearnerNode
+        from asv_live.bridge_node import FoxgloveBridgeNode
         from asv_mpc_controller.controller_node import MpcControllerNode
         from asv_recording.recorder_node import RecorderNode
         from asv_sim.simulator_node import SimulatorNode
 
         classes = {
             "recorder": RecorderNode,
+            "bridge": FoxgloveBridgeNode,
             "simulator": SimulatorNode,
             "controller": MpcControllerNode,
             "learner": LearnerNode,
         }
-        threads = 2 + 2 * len(self.namespaces)  # recorder, learner, and each worker's nodes
+        order = start_order(self.mission)
+        threads = len(order)  # one per node
         self.executor = MultiThreadedExecutor(num_threads=threads, context=self.context)
         self.executor.add_node(supervisor.monitor)
-        for spec in NODES:  # the learner last: it starts its worker on construction
-            for ns in self.namespaces if spec.per_worker else (ROOT,):
-                name = worker_process_name(spec, ns)
-                node = classes[spec.role](context=self.context, namespace=ns)
-                self.nodes_by_name[name] = node
-                self.executor.add_node(node)
-                report_line(f"created {name}")
+        for spec, ns in order:  # the learner last: it starts its worker on construction
+            name = worker_process_name(spec, ns)
+            node = classes[spec.role](context=self.context, namespace=ns)
+            self.nodes_by_name[name] = node
+            self.executor.add_node(node)
+            report_line(f"created {name}")
         self.thread, self.errors = _spin_in_thread(self.executor)
         learner = self.nodes_by_name[NODE_BY_ROLE["learner"].name]
 
@@ -565,7 +621,7 @@ def execute(
         mission: ProcessMission | InProcessMission
         executor, spin_thread = None, None
         if args.in_process:
-            mission = InProcessMission(context, resolved.mission.namespaces)
+            mission = InProcessMission(context, resolved.mission)
         else:
             mission = ProcessMission(folder, resolved, domain_id, args.discovery_range)
             executor = SingleThreadedExecutor(context=context)
@@ -588,6 +644,21 @@ def execute(
             monitor.destroy_node()
             rclpy.try_shutdown(context=context)
     return outcome, mission.nodes()
+
+
+def _print_live_view(folder: RunFolder, resolved: ResolvedConfig) -> None:
+    layout = write_live_layout(folder, resolved)
+    url = live_url(resolved)
+    where = (
+        f"the port the bridge picks: logs/{BRIDGE.name}.log"
+        if resolved.params[BRIDGE.name]["port"] == 0
+        else url
+    )
+    _print(
+        f"mission: live view on {url}: in Foxglove, Open connection > Foxglove WebSocket > "
+        f"{where}; layout (Layout > Import from file): {layout}"
+    )
+    folder.write_status("running", live_view=url, live_layout=str(layout))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -618,6 +689,8 @@ def run(args: argparse.Namespace) -> int:
             f"mission: run folder {folder.path} (preset {resolved.mission.preset}, {mode}, "
             f"{resolved.mission.workers} worker(s), ROS_DOMAIN_ID {domain_id})"
         )
+        if resolved.mission.live:
+            _print_live_view(folder, resolved)
         outcome, nodes = execute(args, folder, resolved, domain_id)
     finally:
         domain_lock.close()
@@ -656,7 +729,17 @@ def main(argv: list[str] | None = None) -> int:
     return run(parse_args(argv))
 
 
-__all__ = ["execute", "main", "parse_args", "prepare", "prepare_run", "run", "run_specific"]
+__all__ = [
+    "execute",
+    "live_url",
+    "main",
+    "parse_args",
+    "prepare",
+    "prepare_run",
+    "run",
+    "run_specific",
+    "write_live_layout",
+]
 
 if __name__ == "__main__":
     sys.exit(main())

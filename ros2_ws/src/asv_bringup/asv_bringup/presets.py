@@ -16,8 +16,12 @@ nodes' defaults; ``resolve`` turns it into the complete parameter set of a run:
   into ``<run>/inputs/`` and the parameters pointed at the copies;
 - the run-specific values (recorder run folder, learner checkpoint, exit when done);
 - the workers: ``asv_mission.workers`` (W; 0 = the machine's core count, written resolved) is
-  the one place W is stated; the learner's and the recorder's ``workers`` (namespaces) are
-  derived from it (``asv_common.workers.mission_namespaces``).
+  the one place W is stated; the learner's, the recorder's and the bridge's ``workers``
+  (namespaces) are derived from it (``asv_common.workers.mission_namespaces``).
+
+Every node of ``NODES`` has its section, also one that this run does not start (the live
+view's bridge without ``asv_mission.live``), so a run's ``config.yaml`` reruns with the live
+view switched on as it is.
 
 ``<run>/config.yaml`` is the result; ``--config <run>/config.yaml`` reruns it exactly.
 """
@@ -60,6 +64,12 @@ class NodeSpec:
     executable: str  # console script (ros2 run / launch)
     module: str  # python -m <module>
     per_worker: bool = False  # one per worker, in the worker's namespace
+    # the MissionConfig flag that starts this node (None: always started), e.g. "live"
+    switch: str | None = None
+
+    def started(self, mission: MissionConfig) -> bool:
+        """Whether a run with ``mission`` starts this node."""
+        return self.switch is None or bool(getattr(mission, self.switch))
 
     def command(self, python: str, params_file: Path, namespace: str = "/") -> list[str]:
         """``python -m <module> --ros-args --params-file FILE`` (in ``namespace``)."""
@@ -73,10 +83,19 @@ class NodeSpec:
 
 
 #: The mission's nodes in start order (the recorder first, so it sees episode 1 from step 0;
-#: the learner last, it starts the episodes). They are stopped in the reverse order.
+#: the live view's bridge, only with ``live``; the learner last, it starts the episodes). They
+#: are stopped in the reverse order.
 NODES: tuple[NodeSpec, ...] = (
     NodeSpec(
         "recorder", "asv_recorder", "asv_recording", "recorder_node", "asv_recording.recorder_node"
+    ),
+    NodeSpec(
+        "bridge",
+        "asv_foxglove_bridge",
+        "asv_live",
+        "foxglove_bridge",
+        "asv_live.bridge_node",
+        switch="live",
     ),
     NodeSpec(
         "simulator",
@@ -100,6 +119,23 @@ NODE_BY_ROLE = {n.role: n for n in NODES}
 WORKER_NODES = tuple(n for n in NODES if n.per_worker)
 
 
+def start_order(mission: MissionConfig) -> list[tuple[NodeSpec, str]]:
+    """(node, namespace) of every node a run with ``mission`` starts, in start order: the
+    nodes ``NODES`` lists, those switched off left out, each worker's nodes together at the
+    first per-worker node (worker 0's simulator and controller, then worker 1's, ...). The
+    runner, its in-process mode and the launch file start them in this order (the learner,
+    the last, once the others are up)."""
+    out: list[tuple[NodeSpec, str]] = []
+    for spec in NODES:
+        if not spec.started(mission):
+            continue
+        if not spec.per_worker:
+            out.append((spec, "/"))
+        elif spec is WORKER_NODES[0]:
+            out += [(w, ns) for ns in mission.namespaces for w in WORKER_NODES]
+    return out
+
+
 @dataclass(frozen=True)
 class MissionConfig:
     """The runner's own settings (section ``asv_mission`` of the params file)."""
@@ -112,6 +148,7 @@ class MissionConfig:
     stall_timeout: float = 60.0  # s without any state or learner status: stop, report a stall
     stop_timeout: float = 5.0  # s to wait after each of SIGINT, SIGTERM, SIGKILL
     figures: bool = True  # write the PNG figures after the run
+    live: bool = False  # the live view: also start the Foxglove bridge (asv_foxglove_bridge)
 
     def __post_init__(self) -> None:
         require(bool(self.preset.strip()), "preset", "must not be empty")
@@ -152,6 +189,12 @@ def _recorder_config() -> type[Any]:
     from asv_recording.recorder_config import RecorderConfig
 
     return RecorderConfig
+
+
+def _bridge_config() -> type[Any]:
+    from asv_live.bridge_config import BridgeConfig
+
+    return BridgeConfig
 
 
 def _learner_config() -> type[Any]:
@@ -223,6 +266,7 @@ class NodeParameters:
 _MODEL_FILES = {"scenario_file": _shipped_scenario, "vessel_file": _shipped_vessel}
 NODE_PARAMETERS: dict[str, NodeParameters] = {
     "asv_recorder": NodeParameters(_recorder_config),
+    "asv_foxglove_bridge": NodeParameters(_bridge_config),
     "asv_simulator": NodeParameters(_simulator_config, files=_MODEL_FILES),
     "asv_mpc_controller": NodeParameters(
         _controller_config,
@@ -431,9 +475,13 @@ def resolve(
 
 def _derived_from_mission(mission: MissionConfig) -> dict[str, dict[str, Any]]:
     """What the runner's settings fix in the nodes' parameters: the workers' namespaces the
-    learner dispatches to and the recorder records."""
+    learner dispatches to, the recorder records and the bridge forwards."""
     namespaces = list(mission.namespaces)
-    return {"asv_learner": {"workers": namespaces}, "asv_recorder": {"workers": namespaces}}
+    return {
+        "asv_learner": {"workers": namespaces},
+        "asv_recorder": {"workers": namespaces},
+        "asv_foxglove_bridge": {"workers": namespaces},
+    }
 
 
 def given_values(
@@ -464,5 +512,6 @@ __all__ = [
     "preset_path",
     "read_params_file",
     "resolve",
+    "start_order",
     "write_params_file",
 ]

@@ -10,6 +10,7 @@
       checkpoint.json   the learner's theta and learning history
       summary.json      built from the above by asv_bringup.report
       figures/          PNG figures (asv_bringup.figures)
+      foxglove_layout.json  with --live: the Foxglove layout for the run's workers
 
 ``run.json`` is rewritten atomically at every status change, so the folder always says what
 state it is in: "running" left behind means the runner itself was killed.

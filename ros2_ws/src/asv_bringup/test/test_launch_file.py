@@ -6,6 +6,7 @@ modules that record what it asks for."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import re
 import sys
 import types
@@ -14,6 +15,8 @@ from pathlib import Path
 import pytest
 
 from asv_bringup.presets import NODES, read_params_file
+
+DEFAULT_NODES = [n for n in NODES if n.switch is None]  # the live view's bridge only with live
 
 PACKAGE = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = PACKAGE / "launch" / "mission.launch.py"
@@ -60,7 +63,7 @@ def launched(opaque, configurations: dict) -> list:
     return nodes + [n for t in timers for n in t.kwargs["actions"]]
 
 
-def launch_with(stub_launch, runs_dir: Path, workers: str) -> list:
+def launch_with(stub_launch, runs_dir: Path, workers: str, **arguments: str) -> list:
     """The Node actions of the launch file run with its declared defaults and these values."""
     actions = stub_launch.generate_launch_description().args[0]
     declared = {
@@ -69,13 +72,14 @@ def launch_with(stub_launch, runs_dir: Path, workers: str) -> list:
         if type(a).__name__ == "DeclareLaunchArgument"
     }
     opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
-    return launched(opaque, {**declared, "workers": workers, "runs_dir": str(runs_dir)})
+    given = {**declared, "workers": workers, "runs_dir": str(runs_dir), **arguments}
+    return launched(opaque, given)
 
 
 def test_launch_file__the_runners_nodes_packages_and_executables(stub_launch, tmp_path):
     nodes = launch_with(stub_launch, tmp_path / "runs", "1")
     started = [(n.kwargs["package"], n.kwargs["executable"], n.kwargs["name"]) for n in nodes]
-    assert started == [(n.package, n.executable, n.name) for n in NODES]
+    assert started == [(n.package, n.executable, n.name) for n in DEFAULT_NODES]
     for spec in NODES:  # the console script launch starts runs the module the runner runs
         assert console_scripts(spec.package)[spec.executable] == spec.module
 
@@ -92,6 +96,30 @@ def test_launch_file__w_workers_in_their_namespaces_with_the_runners_config(stub
     assert params["asv_mission"]["workers"] == 3
     assert params["asv_learner"]["workers"] == [f"/worker_{i}" for i in range(3)]
     assert params["asv_recorder"]["workers"] == params["asv_learner"]["workers"]
+    assert params["asv_foxglove_bridge"]["workers"] == params["asv_learner"]["workers"]
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_launch_file__live_true__the_bridge_after_the_recorder_and_the_runs_layout(
+    stub_launch, tmp_path, capsys, workers
+):
+    nodes = launch_with(stub_launch, tmp_path / "runs", workers, live="true")
+    names = [(n.kwargs["name"], n.kwargs.get("namespace", "/")) for n in nodes]
+    assert names[:2] == [("asv_recorder", "/"), ("asv_foxglove_bridge", "/")]
+    bridge = nodes[1]
+    assert (bridge.kwargs["package"], bridge.kwargs["executable"]) == (
+        "asv_live",
+        "foxglove_bridge",
+    )
+    (run,) = list((tmp_path / "runs").iterdir())
+    assert read_params_file(run / "config.yaml")["asv_mission"]["live"] is True
+    layout = json.loads((run / "foxglove_layout.json").read_text())
+    odom = "/odom" if workers == "1" else "/worker_1/odom"
+    assert odom in layout["configById"]["3D!asv_map"]["topics"]
+    assert "live view: open ws://127.0.0.1:8765 in Foxglove" in capsys.readouterr().out
+    assert launch_with(stub_launch, tmp_path / "off", "1", live="false")[1].kwargs["name"] != (
+        "asv_foxglove_bridge"
+    )
 
 
 def test_launch_file__runs_the_nodes_with_the_runners_config_yaml(stub_launch, tmp_path):
@@ -110,7 +138,7 @@ def test_launch_file__runs_the_nodes_with_the_runners_config_yaml(stub_launch, t
     opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
     # one worker: the single stack in the root namespace, as the runner starts it
     nodes = launched(opaque, {**declared, "workers": "1", "runs_dir": str(tmp_path / "runs")})
-    assert [n.kwargs["name"] for n in nodes] == [n.name for n in NODES]
+    assert [n.kwargs["name"] for n in nodes] == [n.name for n in DEFAULT_NODES]
     assert {n.kwargs.get("namespace", "/") for n in nodes} == {"/"}
     (run,) = list((tmp_path / "runs").iterdir())
     config = run / "config.yaml"

@@ -11,6 +11,7 @@ from asv_bringup import mission
 from asv_bringup.presets import (
     MISSION_NODE,
     NODES,
+    MissionConfig,
     flatten,
     given_values,
     nest,
@@ -18,6 +19,7 @@ from asv_bringup.presets import (
     preset_path,
     read_params_file,
     resolve,
+    start_order,
     write_params_file,
 )
 from asv_bringup.run_folder import create_run_folder
@@ -227,3 +229,53 @@ def test_run_folder__unique_names_and_status(tmp_path):
     assert a.read_status() == doc
     with pytest.raises(ValueError):
         a.write_status("finished")
+
+
+def test_start_order__the_bridge_only_with_live_after_the_recorder():
+    def order(**fields):
+        return [(s.name, ns) for s, ns in start_order(MissionConfig(**fields))]
+
+    assert order(workers=1) == [
+        ("asv_recorder", "/"),
+        ("asv_simulator", "/"),
+        ("asv_mpc_controller", "/"),
+        ("asv_learner", "/"),
+    ]
+    assert order(workers=2, live=True) == [
+        ("asv_recorder", "/"),
+        ("asv_foxglove_bridge", "/"),
+        ("asv_simulator", "/worker_0"),
+        ("asv_mpc_controller", "/worker_0"),
+        ("asv_simulator", "/worker_1"),
+        ("asv_mpc_controller", "/worker_1"),
+        ("asv_learner", "/"),
+    ]
+
+
+def test_live__flag_url_workers_and_the_runs_layout(tmp_path):
+    args = mission.parse_args(["--runs-dir", str(tmp_path), "--live", "--workers", "2"])
+    folder, res = mission.prepare(args)
+    params = read_params_file(folder.config)
+    assert params[MISSION_NODE]["live"] is True
+    bridge = params["asv_foxglove_bridge"]
+    assert bridge["workers"] == ["/worker_0", "/worker_1"]  # derived from W, like the recorder's
+    assert (bridge["host"], bridge["port"]) == ("127.0.0.1", 8765)
+    assert mission.live_url(res) == "ws://127.0.0.1:8765"
+    layout = mission.write_live_layout(folder, res)
+    assert layout == folder.path / "foxglove_layout.json"
+    topics = yaml.safe_load(layout.read_text())["configById"]["3D!asv_map"]["topics"]
+    assert "/worker_0/odom" in topics and "/worker_1/odom" in topics and "/odom" not in topics
+    off = mission.prepare(mission.parse_args(["--runs-dir", str(tmp_path / "off")]))[1]
+    assert off.mission.live is False and "asv_foxglove_bridge" in off.params  # its section too
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("asv_foxglove_bridge.port=70000", r"asv_foxglove_bridge: port: must be in \[0, 65535\]"),
+        ("asv_foxglove_bridge.workers=[/elsewhere]", "derived from asv_mission.workers"),
+    ],
+)
+def test_live__bad_bridge_parameters_fail_before_anything_starts(override, message):
+    with pytest.raises(ConfigError, match=message):
+        resolved("quick", [parse_override(override)])
