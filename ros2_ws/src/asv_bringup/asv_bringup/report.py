@@ -52,7 +52,17 @@ STATE, COMMAND, SENSITIVITY, UPDATE = (
 )
 J_TOLERANCE = 1e-6  # relative, recorded J vs the learner's episode_costs
 FOLDER_FILES = ("config.yaml", "run.json", "checkpoint.json")  # listed when they exist
-PACKAGES = ("ros-jazzy-rclpy", "casadi", "numpy", "scipy", "matplotlib", "mcap", "rosbags", "tqdm")
+PACKAGES = (
+    "ros-jazzy-rclpy",
+    "casadi",
+    "numpy",
+    "scipy",
+    "matplotlib",
+    "mcap",
+    "rosbags",
+    "tqdm",
+    "foxglove-sdk",  # the live view's bridge
+)
 
 
 # --- software --------------------------------------------------------------------------------
