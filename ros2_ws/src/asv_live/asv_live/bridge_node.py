@@ -124,11 +124,13 @@ class FoxgloveBridgeNode(Node):
         except MessageDefinitionError as exc:
             self._refuse(plan.name, str(exc))
             return
-        self.server.advertise(spec, latched=plan.latched)
         qos = reliable_qos(self.config.qos_depth, latched=plan.latched)
         self.subscriptions_by_topic[plan.name] = self.create_subscription(
             msg_type, plan.name, self._callback(plan.name), qos, raw=True
         )
+        # advertised last: a client that sees the channel finds the subscription (its
+        # messages arrive on this thread, after this call, never before the channel exists)
+        self.server.advertise(spec, latched=plan.latched)
         self.refused.pop(plan.name, None)
         kind = "latched " if plan.latched else ""
         self.get_logger().info(f"forwarding {kind}{plan.name} ({spec.schema_name})")
