@@ -349,6 +349,8 @@ def _graph_ready(
     bridge forwarding every worker's state too (it subscribes once the state is published)."""
     missing = []
     state_topic = params["asv_simulator"]["state_topic"].lstrip("/")
+    # (a bridge told not to forward the state is up once started)
+    live = live and state_topic in params[BRIDGE.name]["worker_topics"]
 
     def subscribed(namespace: str, node: str, topic: str) -> bool:
         name = join_name(namespace, topic.lstrip("/"))
