@@ -12,7 +12,7 @@ from rclpy.parameter import Parameter
 from rosbags.highlevel import AnyReader
 
 from asv_bringup.replay import select_topics
-from asv_bringup.report import read_episode_file
+from asv_bringup.report_episodes import read_episode_file
 from asv_common.qos import reliable_qos
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode

@@ -24,14 +24,8 @@ from asv_bringup.progress import (
     UpdateSummary,
     terminal_columns,
 )
-from asv_bringup.report import (
-    Episode,
-    RunInputs,
-    accepted_evaluation_ids,
-    episode_metrics,
-    final_episode,
-    update_entry,
-)
+from asv_bringup.report_episodes import Episode, RunInputs, episode_metrics
+from asv_bringup.report_learning import accepted_evaluation_ids, final_episode, update_entry
 from asv_msgs.msg import VesselState
 from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.vessel import load_vessel
