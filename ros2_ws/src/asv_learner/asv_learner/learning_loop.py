@@ -24,9 +24,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from asv_common.repeats import RepeatFilter
+from asv_learner.assembler import TransitionAssembler
 from asv_learner.performance import episode_performance
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
-from asv_learner.transitions import Episode, ExclusionReason, TransitionAssembler
+from asv_learner.transitions import Episode, ExclusionReason
 
 FloatArray = NDArray[np.float64]
 

@@ -25,8 +25,9 @@ from typing import Any
 import numpy as np
 
 from asv_common.config_io import from_mapping, to_mapping
+from asv_learner.assembler import TransitionAssembler
 from asv_learner.performance import discounted_return
-from asv_learner.transitions import Episode, TransitionAssembler
+from asv_learner.transitions import Episode
 from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.exploration import Exploration, ExplorationConfig
 from asv_mpc_controller.mpc_config import MpcConfig, load_mpc_config

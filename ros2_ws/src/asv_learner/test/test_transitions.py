@@ -7,12 +7,12 @@ import itertools
 import numpy as np
 import pytest
 
+from asv_learner.assembler import TransitionAssembler
 from asv_learner.transitions import (
     Episode,
     EpisodeBuilder,
     ExclusionReason,
     Transition,
-    TransitionAssembler,
     TransitionError,
 )
 
