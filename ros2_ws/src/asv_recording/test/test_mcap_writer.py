@@ -327,3 +327,21 @@ def test_episode_recorder__view_topics__current_file_latched_at_every_start(tmp_
         assert got["/scenario_markers"][0].markers[0].action == 3  # DELETEALL: the scene
     assert stats["view_unattached"] == {"/odom": 1}
     assert stats["view_topics"] == view
+
+
+def test_read_episode__matching_relative_names_leaves_the_other_topics_out(tmp_path):
+    writer = McapEpisodeWriter(
+        tmp_path / "e.mcap",
+        {**TOPICS, "/worker_2/odom": "nav_msgs/msg/Odometry"},
+    )
+    writer.write("/vessel_state", serialize_message(state(1, 0)), 1)
+    writer.write("/cmd", serialize_message(command(1, 0)), 2)
+    writer.write("/worker_2/odom", serialize_message(sm.odometry([1, 2, 0], [0, 0, 0], Time())), 3)
+    writer.close()
+    every = read_episode(tmp_path / "e.mcap")
+    assert set(every) == {"/vessel_state", "/cmd", "/worker_2/odom"}
+    only = read_episode(tmp_path / "e.mcap", matching=["vessel_state", "odom"])
+    assert set(only) == {"/vessel_state", "/worker_2/odom"}  # relative: in any namespace
+    assert only["/worker_2/odom"][0][1].pose.pose.position.x == 2.0
+    both = read_episode(tmp_path / "e.mcap", topics=["/cmd", "/vessel_state"], matching=["cmd"])
+    assert set(both) == {"/cmd"}  # topics and matching together: both must hold
