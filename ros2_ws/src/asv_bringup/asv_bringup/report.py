@@ -13,6 +13,10 @@ recorder's counts), ``config.yaml`` (scenario and vessel files, m, updates) and 
 (status, wall time, software versions). Everything is recomputed from the files, so the
 report of an interrupted or failed run shows what was recorded up to then.
 
+Parts: ``report_episodes`` (the inputs, each episode as arrays and its metrics),
+``report_learning`` (the LearningUpdate history, its cross-checks, the curve); this module
+builds the summary, writes it and the figures, and formats the text.
+
 Episodes are named by (worker, episode id): the worker is the namespace of the recorded
 topics (``/`` for the single stack, ``/worker_3`` for ``/worker_3/vessel_state``), matched
 against the worker the learner's records name. An episode belongs to policy ``u`` (theta
@@ -38,21 +42,35 @@ from typing import Any
 
 import numpy as np
 
-from asv_bringup.presets import read_params_file
-from asv_bringup.run_folder import NotARunFolder, RunFolder, write_json
-from asv_common import names
-
-# relative names: they match the recorded topic in whichever worker's namespace it is
-# (``/vessel_state``, ``/worker_3/vessel_state``; ``bag_reader.messages_of``)
-STATE, COMMAND, SENSITIVITY, UPDATE = (
-    names.VESSEL_STATE,
-    names.THRUSTER_COMMAND,
-    names.POLICY_SENSITIVITY,
-    names.LEARNING_UPDATE,
+from asv_bringup.report_episodes import (
+    Episode,
+    RunInputs,
+    episode_metrics,
+    load_inputs,
+    read_episode_file,
 )
-J_TOLERANCE = 1e-6  # relative, recorded J vs the learner's episode_costs
+from asv_bringup.report_learning import (
+    checkpoint_info,
+    final_episode,
+    learning_curve,
+    learning_updates,
+    read_checkpoint,
+    read_updates,
+)
+from asv_bringup.run_folder import NotARunFolder, RunFolder, write_json
+
 FOLDER_FILES = ("config.yaml", "run.json", "checkpoint.json")  # listed when they exist
-PACKAGES = ("ros-jazzy-rclpy", "casadi", "numpy", "scipy", "matplotlib", "mcap", "rosbags", "tqdm")
+PACKAGES = (
+    "ros-jazzy-rclpy",
+    "casadi",
+    "numpy",
+    "scipy",
+    "matplotlib",
+    "mcap",
+    "rosbags",
+    "tqdm",
+    "foxglove-sdk",  # the live view's bridge
+)
 
 
 # --- software --------------------------------------------------------------------------------
@@ -84,410 +102,6 @@ def software_versions() -> dict[str, Any]:
     versions["git_commit"] = commit
     versions["git_dirty"] = None if status is None else bool(status)
     return versions
-
-
-# --- the run's inputs ------------------------------------------------------------------------
-@dataclass(frozen=True)
-class RunInputs:
-    params: dict[str, dict[str, Any]]
-    scenario: Any  # asv_sim.scenario.Scenario
-    vessel: Any  # asv_sim.vessel.VesselConfig
-
-
-def load_inputs(folder: RunFolder) -> RunInputs:
-    from asv_sim.scenario import Scenario, load_scenario_config
-    from asv_sim.vessel import load_vessel
-
-    params = read_params_file(folder.config) if folder.config.exists() else {}
-    sim = params.get("asv_simulator", {})
-    vessel = load_vessel(sim.get("vessel_file") or None)
-    scenario = Scenario(load_scenario_config(sim.get("scenario_file") or None), vessel.radius)
-    return RunInputs(params, scenario, vessel)
-
-
-# --- episodes --------------------------------------------------------------------------------
-@dataclass
-class Episode:
-    """One recorded episode, as arrays (index = position in the recording)."""
-
-    episode: int
-    file: str  # relative to the episodes folder (worker_3/episode_0004.mcap)
-    complete: bool
-    problem: str | None
-    start_ns: int
-    counts: dict[str, int]
-    steps: np.ndarray  # (n,) step of each state
-    eta: np.ndarray  # (n, 3)
-    nu: np.ndarray  # (n, 3)
-    mode: np.ndarray  # (n,)
-    stage_cost: np.ndarray  # (n,)
-    done: bool
-    terminated: bool
-    truncated: bool
-    applied_force: np.ndarray  # (n, 3): applied in the transition that produced the state
-    applied_azimuth: np.ndarray
-    command_steps: np.ndarray
-    solver_status: np.ndarray
-    sensitivity_valid: np.ndarray
-    theta_versions: list[int]
-    theta: list[float] | None
-    explored: bool
-    worker: str = "/"  # namespace of the worker that ran it ("/": the single stack)
-    duration_ns: int = 0  # first to last recorded state
-
-
-def _arr(values: list[Any], width: int | None = None) -> np.ndarray:
-    if width is None:
-        return np.asarray(values, dtype=float)
-    return np.asarray(values, dtype=float).reshape(-1, width)
-
-
-def read_episode_file(path: Path, episodes_dir: Path | None = None) -> Episode:
-    from asv_recording.bag_reader import (
-        BagReadError,
-        episode_worker,
-        messages_of,
-        read_episode,
-        read_raw,
-    )
-
-    problem = None
-    record = (STATE, COMMAND, SENSITIVITY)  # the episode's record (its view topics left out)
-    try:
-        topics = read_episode(path, matching=record)
-    except BagReadError as exc:
-        topics = read_episode(path, allow_truncated=True, matching=record)
-        problem = read_raw(path, allow_truncated=True).problem or str(exc)
-    timed_states = messages_of(topics, STATE)
-    states = [m for _, m in timed_states]
-    sens = [m for _, m in messages_of(topics, SENSITIVITY)]
-    commands = [m for _, m in messages_of(topics, COMMAND)]
-    times = [t for msgs in topics.values() for t, _ in msgs]
-    state_times = [t for t, _ in timed_states]
-    last = states[-1] if states else None
-    explored = any(
-        np.max(np.abs(np.subtract(s.applied_action, s.policy_action)), initial=0.0) > 1e-9
-        for s in sens
-    )
-    episode_ids = {m.episode for m in states + sens + commands}
-    return Episode(
-        episode=min(episode_ids) if episode_ids else -1,
-        file=str(path.relative_to(episodes_dir)) if episodes_dir is not None else path.name,
-        worker=episode_worker(topics, STATE),
-        complete=problem is None,
-        problem=problem,
-        start_ns=min(times) if times else 0,
-        duration_ns=max(state_times) - min(state_times) if state_times else 0,
-        counts={topic: len(msgs) for topic, msgs in topics.items()},
-        steps=np.array([m.step for m in states], dtype=int),
-        eta=_arr([list(m.eta) for m in states], 3),
-        nu=_arr([list(m.nu) for m in states], 3),
-        mode=np.array([m.mode for m in states], dtype=int),
-        stage_cost=_arr([m.stage_cost for m in states]),
-        done=bool(last is not None and last.done),
-        terminated=bool(last is not None and last.terminated),
-        truncated=bool(last is not None and last.truncated),
-        applied_force=_arr([list(m.applied_force) for m in states], 3),
-        applied_azimuth=_arr([list(m.applied_azimuth) for m in states], 3),
-        command_steps=np.array([m.step for m in commands], dtype=int),
-        solver_status=np.array([m.solver_status for m in sens], dtype=int),
-        sensitivity_valid=np.array([m.sensitivity_valid for m in sens], dtype=bool),
-        theta_versions=sorted({int(m.theta_version) for m in sens}),
-        theta=[float(v) for v in sens[0].theta] if sens else None,
-        explored=explored,
-    )
-
-
-def _step_integrity(steps: np.ndarray, expected: int) -> dict[str, int]:
-    """Missing and repeated steps of a topic that should carry steps 0..expected-1 once."""
-    seen = Counter(int(s) for s in steps)
-    return {
-        "missing": sum(1 for k in range(expected) if k not in seen),
-        "duplicated": sum(n - 1 for n in seen.values() if n > 1),
-    }
-
-
-def episode_metrics(ep: Episode, inputs: RunInputs) -> dict[str, Any]:
-    scenario = inputs.scenario
-    k = int(ep.steps.max()) if ep.steps.size else 0
-    positions = ep.eta[:, :2]
-    ratios = np.array([scenario.clearance_ratios(p).min() for p in positions])
-    docking = ep.mode == 1
-    outside = np.array([not scenario.in_safe_region(p) for p in positions], dtype=bool)
-    return {
-        "episode": ep.episode,
-        "worker": ep.worker,
-        "file": ep.file,
-        "complete_file": ep.complete,
-        "file_problem": ep.problem,
-        "steps": k,
-        "done": ep.done,
-        "terminated": ep.terminated,
-        "truncated": ep.truncated,
-        "success": ep.terminated,
-        "J": float(ep.stage_cost[ep.steps > 0].sum()) if ep.steps.size else 0.0,
-        "min_clearance_ratio": float(ratios.min()) if ratios.size else None,
-        "collision_steps": int((ratios < 1.0).sum()),
-        "collision": bool((ratios < 1.0).any()),
-        "docking_steps": int(docking.sum()),
-        "docking_steps_outside_S": int((docking & outside).sum()),
-        "terminal_speed": float(np.linalg.norm(ep.nu[-1])) if ep.nu.size else None,
-        "terminal_dock_distance_sq": scenario.dock_distance_sq(ep.eta[-1]) if ep.eta.size else None,
-        "solver_failures": int((ep.solver_status != 0).sum()),
-        "sensitivity_invalid": int((~ep.sensitivity_valid).sum()),
-        "theta_versions": ep.theta_versions,
-        "exploration": ep.explored,
-        "messages": ep.counts,
-        "wall_s": ep.duration_ns * 1e-9,
-        "state_steps": _step_integrity(ep.steps, k + 1),
-        "command_steps": _step_integrity(ep.command_steps, k if ep.done else k + 1),
-    }
-
-
-# --- learning --------------------------------------------------------------------------------
-def read_updates(folder: RunFolder) -> tuple[list[tuple[int, Any]], dict[str, int], list[str]]:
-    """LearningUpdate messages with their receive times, message counts, problems."""
-    from asv_recording.bag_reader import BagReadError, messages_of, read_episode
-
-    updates: list[tuple[int, Any]] = []
-    counts: Counter[str] = Counter()
-    problems = []
-    for path in folder.learning_files():
-        try:
-            topics = read_episode(path)
-        except BagReadError as exc:
-            problems.append(str(exc))
-            topics = read_episode(path, allow_truncated=True)
-        for topic, msgs in topics.items():
-            counts[topic] += len(msgs)
-        updates += messages_of(topics, UPDATE)
-    updates.sort(key=lambda tm: (tm[1].update_index, tm[0]))
-    return updates, dict(counts), problems
-
-
-def _norm(values: list[float]) -> float:
-    return float(np.linalg.norm(values)) if values else 0.0
-
-
-def read_checkpoint(folder: RunFolder) -> dict[str, Any] | None:
-    try:
-        doc = json.loads(folder.checkpoint.read_text())
-    except (OSError, ValueError):
-        return None
-    return doc if isinstance(doc, dict) else None
-
-
-def _num(value: Any) -> float:
-    """A history number (the checkpoint stores non-finite floats as strings)."""
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return math.nan
-
-
-def update_entry(
-    index: int, msg: Any, record: dict[str, Any] | None, episodes: list[dict[str, Any]]
-) -> dict[str, Any]:
-    """One update from its LearningUpdate message (``msg``) and/or the checkpoint's history
-    record; ``episodes``: the metrics of the batch's episodes that the learner used."""
-    rec = record or {}
-    if msg is not None:
-        before, after = list(msg.theta_before), list(msg.theta_after)
-        costs = [float(c) for c in msg.episode_costs]
-        values = {
-            "j_estimate": float(msg.j_estimate),
-            "gradient": [float(v) for v in msg.gradient],
-            "gradient_norm": float(msg.gradient_norm),
-            "learning_rate": float(msg.learning_rate),
-            "transitions_used": int(msg.transitions_used),
-            "transitions_excluded": int(msg.transitions_excluded),
-            "critic_v_condition": float(msg.critic_v_condition),
-            "critic_w_condition": float(msg.critic_w_condition),
-            "estimator": str(msg.estimator),
-            "gradient_normalized_norm": _norm([float(v) for v in msg.gradient_normalized]),
-            "step_scale": float(msg.step_scale),
-            "safety": str(msg.safety),
-            "evaluation_j": float(msg.evaluation_j),
-            "evaluation_costs": [float(c) for c in msg.evaluation_costs],
-            "evaluation_min_clearance": float(msg.evaluation_min_clearance),
-            "evaluation_docking_steps_outside_S": int(msg.evaluation_docking_steps_outside_s),
-        }
-    else:
-        ev = rec.get("evaluation") or {}
-        before, after = list(rec.get("theta_before") or []), list(rec.get("theta_after") or [])
-        costs = [_num(c) for c in rec.get("J") or []]
-        values = {
-            "j_estimate": _num(rec.get("J_mean")),
-            "gradient": [_num(v) for v in rec.get("gradient") or []],
-            "gradient_norm": _num(rec.get("gradient_norm")),
-            "learning_rate": _num(rec.get("learning_rate")),
-            "transitions_used": int(rec.get("transitions_used") or 0),
-            "transitions_excluded": int(rec.get("transitions_excluded") or 0),
-            "critic_v_condition": _num(rec.get("critic_condition")),
-            "critic_w_condition": _num(rec.get("advantage_condition")),
-            "estimator": str(rec.get("estimator") or ""),
-            "gradient_normalized_norm": _num(rec.get("gradient_z_norm")),
-            "step_scale": _num(rec.get("step_scale")),
-            "safety": str(rec.get("safety") or ""),
-            "evaluation_j": _num(ev.get("J_mean")),
-            "evaluation_costs": [_num(c) for c in ev.get("J") or []],
-            "evaluation_min_clearance": _num(ev.get("min_clearance")),
-            "evaluation_docking_steps_outside_S": int(ev.get("docking_steps_outside_S") or 0),
-        }
-    recorded = [e["J"] for e in episodes]
-    deviation = (
-        max(abs(a - b) / max(1.0, abs(b)) for a, b in zip(recorded, costs, strict=True))
-        if len(recorded) == len(costs) and costs
-        else None
-    )
-    return {
-        "update": index,
-        "skipped": bool(rec.get("skipped", False)),
-        "skip_reason": rec.get("skip_reason") or "",
-        "published": msg is not None,
-        "episode_ids": [e["episode"] for e in episodes],
-        "episode_workers": [e.get("worker", "/") for e in episodes],
-        "episode_files": [e["file"] for e in episodes],
-        "episodes_excluded": rec.get("episodes_excluded") or [],
-        "transitions_excluded_by_reason": rec.get("transitions_excluded_by_reason") or {},
-        "episode_costs": costs,
-        "episode_costs_recorded": recorded,
-        "J_consistent": deviation is not None and deviation <= J_TOLERANCE,
-        **values,
-        "theta_before": before,
-        "theta_after": after,
-        "theta_change_norm": _norm(list(np.subtract(after, before))) if before else None,
-        "episode_lengths": [e["steps"] for e in episodes],
-        "success": [e["success"] for e in episodes],
-        "collisions": sum(e["collision"] for e in episodes),
-        "docking_steps_outside_S": sum(e["docking_steps_outside_S"] for e in episodes),
-        "solver_failures": sum(e["solver_failures"] for e in episodes),
-    }
-
-
-def learning_updates(
-    update_msgs: list[tuple[int, Any]], checkpoint: dict[str, Any] | None, metrics: list[dict]
-) -> list[dict[str, Any]]:
-    """Per update: the message, the checkpoint record, the batch's recorded episodes (the
-    record's used episode ids; without a record: the episodes of policy ``update - 1``)."""
-    messages = {int(m.update_index): m for _, m in update_msgs}
-    history = {
-        int(r["update_index"]): r
-        for r in (checkpoint or {}).get("history") or []
-        if isinstance(r, dict) and isinstance(r.get("update_index"), int)
-    }
-    out = []
-    for index in sorted(set(messages) | set(history)):
-        record = history.get(index)
-        if record is not None and isinstance(record.get("episodes"), list):
-            used = [e for e in record["episodes"] if e.get("used", True)]
-            found = (
-                _recording_of(metrics, e.get("episode"), index - 1, e.get("worker")) for e in used
-            )
-            batch = [m for m in found if m is not None]
-        else:
-            batch = [m for m in metrics if m["policy_index"] == index - 1 and m["exploration"]]
-        entry = update_entry(index, messages.get(index), record, batch)
-        found = (_recording_of(metrics, i, index - 1) for i in accepted_evaluation_ids(record))
-        entry["evaluation_files"] = [m["file"] for m in found if m is not None]
-        out.append(entry)
-    return out
-
-
-def accepted_evaluation_ids(record: dict[str, Any] | None) -> list[Any]:
-    """Episode ids of the evaluation of theta_after (the candidate the update took); none
-    when the step was rejected (theta_after is theta_before, evaluated by an earlier update)."""
-    rec = record or {}
-    scale = _num(rec.get("step_scale"))
-    if not math.isfinite(scale) or scale <= 0:
-        return []
-    taken = "evaluation" if rec.get("safety") == "off" else f"candidate x{scale:g} "
-    return [
-        e.get("episode")
-        for e in rec.get("evaluation_episodes") or []
-        if isinstance(e, dict) and taken in str(e.get("tag", ""))
-    ]
-
-
-def learning_curve(
-    checkpoint: dict[str, Any] | None, updates: list[dict[str, Any]]
-) -> dict[str, Any]:
-    """Exploration-free J on the fixed evaluation seeds: of theta_0 (the checkpoint's initial
-    evaluation) and of theta after each update (a rejected update keeps the previous value)."""
-    initial = ((checkpoint or {}).get("metadata") or {}).get("initial_evaluation") or {}
-    first = _num(initial.get("J_mean")) if initial else math.nan
-    values = [first]
-    clearance = [_num(initial.get("min_clearance")) if initial else math.nan]
-    for u in updates:
-        ev = u.get("evaluation_j", math.nan)
-        values.append(values[-1] if not math.isfinite(ev) else ev)
-        c = u.get("evaluation_min_clearance", math.nan)
-        clearance.append(clearance[-1] if not math.isfinite(c) else c)
-    return {
-        "initial_J": first if math.isfinite(first) else None,
-        "J": values,
-        "min_clearance": clearance,
-        "final_over_initial": values[-1] / first if math.isfinite(first) and first else None,
-    }
-
-
-def _recording_of(
-    metrics: list[dict[str, Any]],
-    episode: Any,
-    policy_index: int | None = None,
-    worker: str | None = None,
-) -> dict[str, Any] | None:
-    """The recorded episode with id ``episode`` of ``worker`` (None: any; records written
-    before workers existed name none). A restarted simulator reuses ids (one file each):
-    then the one recorded under policy ``policy_index`` (by receive times), else the
-    newest."""
-    found = [m for m in metrics if m["episode"] == episode and worker in (None, m.get("worker"))]
-    same_policy = [m for m in found if m["policy_index"] == policy_index]
-    return (same_policy or found or [None])[-1]
-
-
-def checkpoint_info(
-    checkpoint: dict[str, Any] | None, updates: list[dict[str, Any]]
-) -> dict[str, Any] | None:
-    if checkpoint is None:
-        return None
-    theta = checkpoint.get("theta")
-    info: dict[str, Any] = {
-        "update_index": checkpoint.get("update_index"),
-        "theta": theta,
-        "history_entries": len(checkpoint.get("history") or []),
-        # the learner's join of states and policy outputs: gaps, duplicates, failed solves, ...
-        "learner_message_counts": (checkpoint.get("metadata") or {}).get("messages"),
-    }
-    if updates and isinstance(theta, list):
-        last = updates[-1]
-        info["matches_last_update"] = bool(
-            checkpoint.get("update_index") == last["update"]
-            and len(theta) == len(last["theta_after"])
-            and np.allclose(theta, last["theta_after"], rtol=1e-12, atol=1e-12)
-        )
-    return info
-
-
-def final_episode(
-    metrics: list[dict[str, Any]], checkpoint: dict[str, Any] | None, n_updates: int
-) -> dict[str, Any] | None:
-    """The learner's evaluation episode (checkpoint), else the last exploration-free episode
-    after the last update, else the last episode; ``evaluation`` says which."""
-    evaluation = ((checkpoint or {}).get("metadata") or {}).get("final_evaluation") or {}
-    chosen = _recording_of(metrics, evaluation.get("episode"), n_updates, evaluation.get("worker"))
-    if chosen is None:
-        chosen = next(
-            (
-                m
-                for m in reversed(metrics)
-                if m["policy_index"] == n_updates and not m["exploration"]
-            ),
-            None,
-        )
-    if chosen is None and metrics:
-        chosen = metrics[-1]
-    return None if chosen is None else {**chosen, "evaluation": not chosen["exploration"]}
 
 
 # --- the summary -----------------------------------------------------------------------------

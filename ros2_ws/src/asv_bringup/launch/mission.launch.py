@@ -1,7 +1,7 @@
 """The mission with a full ROS 2 install (launch is not available from the PyPI wheels):
 
     ros2 launch asv_bringup mission.launch.py [preset:=quick|paper] [config:=FILE]
-        [runs_dir:=runs] [workers:=W]
+        [runs_dir:=runs] [workers:=W] [live:=true]
 
 Starts the executables ``./asv mission`` starts, with the same parameter file: the run
 folder and its ``config.yaml`` come from ``asv_bringup.mission.prepare_run`` (the runner's
@@ -9,7 +9,9 @@ own resolution of the preset), and every node gets ``--params-file <run>/config.
 ``workers`` (default: the config's ``asv_mission.workers``, 0 = the machine's core count) is
 W: one simulator and one controller per worker, in namespace ``/worker_i`` (the root
 namespace when W = 1), as the runner starts them: the nodes, their packages, executables and
-order are the runner's own list, ``asv_bringup.presets.NODES``.
+order are the runner's own list, ``asv_bringup.presets.NODES`` (``start_order``). ``live``
+(default: the config's ``asv_mission.live``) also starts the live view's Foxglove bridge
+(``asv_foxglove_bridge``, ws://127.0.0.1:8765 by default).
 
 Managed bring-up, on events only (no timer), in the runner's order (``asv_bringup.managed``):
 the simulators and controllers are ``LifecycleNode`` actions started with
@@ -79,18 +81,24 @@ def _failure_line(text: bytes | str) -> str | None:
 
 
 def _nodes(context: Any) -> list[Any]:
-    from asv_bringup.mission import prepare_run
-    from asv_bringup.presets import AUTOSTART_PARAMETER, NODES
+    from asv_bringup.mission import live_url, prepare_run, write_live_layout
+    from asv_bringup.presets import AUTOSTART_PARAMETER, start_order
     from asv_common.workers import join_name
 
     conf = context.launch_configurations
     config = conf.get("config") or None
     workers = int(conf.get("workers") or 0)
+    overrides: list[tuple[str, str, Any]] = []
+    if workers:
+        overrides.append(("asv_mission", "workers", workers))
+    live = (conf.get("live") or "").lower()  # "": the config's asv_mission.live
+    if live in ("true", "false"):
+        overrides.append(("asv_mission", "live", live == "true"))
     folder, resolved = prepare_run(
         preset=None if config else conf.get("preset") or None,
         config=config,
         runs_dir=conf.get("runs_dir") or "runs",
-        overrides=[("asv_mission", "workers", workers)] if workers else [],
+        overrides=overrides,
     )
     params = [str(folder.config)]
     namespaces = resolved.mission.namespaces
@@ -111,28 +119,27 @@ def _nodes(context: Any) -> list[Any]:
         where = {} if namespace == "/" else {"namespace": namespace}
         return Node(parameters=params, **where, **common)
 
-    # the runner's node list (asv_bringup.presets.NODES), in its start order: per-worker nodes
-    # once per worker in its namespace, the learner last (started by the bring-up below)
+    # the runner's node list (asv_bringup.presets.NODES) in its start order: per-worker nodes
+    # once per worker in its namespace, switched-off ones left out, the learner last (started
+    # by the bring-up below)
     started: list[Any] = []
     managed: dict[str, Any] = {}  # fully qualified name -> LifecycleNode action
-    worker_specs = [spec for spec in NODES if spec.per_worker]
     learner = recorder = None
-    for spec in NODES:
-        if spec.per_worker:  # each worker's pair together, at the first per-worker node
-            if spec is worker_specs[0]:
-                for ns in namespaces:
-                    for w in worker_specs:
-                        action = node(w, ns)
-                        started.append(action)
-                        if w.managed:
-                            managed[join_name(ns, w.name)] = action
-        elif spec.role == "learner":
+    for spec, namespace in start_order(resolved.mission):
+        if spec.role == "learner":
             learner = node(spec, on_exit=Shutdown(reason="the learner finished"))
-        else:
-            action = node(spec)
-            started.append(action)
-            if spec.role == "recorder":
-                recorder = action
+            continue
+        action = node(spec, namespace)
+        started.append(action)
+        if spec.managed:
+            managed[join_name(namespace, spec.name)] = action
+        elif spec.role == "recorder":
+            recorder = action
+    if resolved.mission.live:
+        layout = write_live_layout(folder, resolved)
+        print(
+            f"[mission.launch.py] live view: open {live_url(resolved)} in Foxglove, layout {layout}"
+        )
     # the handlers first: registered before any process can start or print
     return _bring_up(managed, recorder, learner) + started
 
@@ -218,6 +225,11 @@ def generate_launch_description() -> LaunchDescription:
                 "workers",
                 default_value="0",
                 description="W simulator + controller pairs (0: the config's, else core count)",
+            ),
+            DeclareLaunchArgument(
+                "live",
+                default_value="",
+                description="true/false: the live view's Foxglove bridge (default: the config's)",
             ),
             OpaqueFunction(function=_nodes),
         ]

@@ -8,6 +8,7 @@ handlers as launch would, with the events a real run emits."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import re
 import sys
 import types
@@ -17,6 +18,8 @@ import pytest
 from lifecycle_msgs.msg import Transition
 
 from asv_bringup.presets import NODES, read_params_file
+
+DEFAULT_NODES = [n for n in NODES if n.switch is None]  # the live view's bridge only with live
 
 PACKAGE = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = PACKAGE / "launch" / "mission.launch.py"
@@ -138,7 +141,7 @@ def launched(opaque, configurations: dict) -> list:
     return launch.nodes + launch.bring_up()
 
 
-def launch_of(stub_launch, runs_dir: Path, workers: str) -> Launch:
+def launch_of(stub_launch, runs_dir: Path, workers: str, **arguments: str) -> Launch:
     """The launch file run with its declared defaults and these values."""
     actions = stub_launch.generate_launch_description().args[0]
     declared = {
@@ -147,22 +150,22 @@ def launch_of(stub_launch, runs_dir: Path, workers: str) -> Launch:
         if type(a).__name__ == "DeclareLaunchArgument"
     }
     opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
-    configurations = {**declared, "workers": workers, "runs_dir": str(runs_dir)}
+    configurations = {**declared, "workers": workers, "runs_dir": str(runs_dir), **arguments}
     return Launch(
         opaque.kwargs["function"](types.SimpleNamespace(launch_configurations=configurations))
     )
 
 
-def launch_with(stub_launch, runs_dir: Path, workers: str) -> list:
+def launch_with(stub_launch, runs_dir: Path, workers: str, **arguments: str) -> list:
     """The node actions of the launch file run with its declared defaults and these values."""
-    launch = launch_of(stub_launch, runs_dir, workers)
+    launch = launch_of(stub_launch, runs_dir, workers, **arguments)
     return launch.nodes + launch.bring_up()
 
 
 def test_launch_file__the_runners_nodes_packages_and_executables(stub_launch, tmp_path):
     nodes = launch_with(stub_launch, tmp_path / "runs", "1")
     started = [(n.kwargs["package"], n.kwargs["executable"], n.kwargs["name"]) for n in nodes]
-    assert started == [(n.package, n.executable, n.name) for n in NODES]
+    assert started == [(n.package, n.executable, n.name) for n in DEFAULT_NODES]
     for spec in NODES:  # the console script launch starts runs the module the runner runs
         assert console_scripts(spec.package)[spec.executable] == spec.module
 
@@ -179,6 +182,30 @@ def test_launch_file__w_workers_in_their_namespaces_with_the_runners_config(stub
     assert params["asv_mission"]["workers"] == 3
     assert params["asv_learner"]["workers"] == [f"/worker_{i}" for i in range(3)]
     assert params["asv_recorder"]["workers"] == params["asv_learner"]["workers"]
+    assert params["asv_foxglove_bridge"]["workers"] == params["asv_learner"]["workers"]
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_launch_file__live_true__the_bridge_after_the_recorder_and_the_runs_layout(
+    stub_launch, tmp_path, capsys, workers
+):
+    nodes = launch_with(stub_launch, tmp_path / "runs", workers, live="true")
+    names = [(n.kwargs["name"], n.kwargs.get("namespace", "/")) for n in nodes]
+    assert names[:2] == [("asv_recorder", "/"), ("asv_foxglove_bridge", "/")]
+    bridge = nodes[1]
+    assert (bridge.kwargs["package"], bridge.kwargs["executable"]) == (
+        "asv_live",
+        "foxglove_bridge",
+    )
+    (run,) = list((tmp_path / "runs").iterdir())
+    assert read_params_file(run / "config.yaml")["asv_mission"]["live"] is True
+    layout = json.loads((run / "foxglove_layout.json").read_text())
+    odom = "/odom" if workers == "1" else "/worker_1/odom"
+    assert odom in layout["configById"]["3D!asv_map"]["topics"]
+    assert "live view: open ws://127.0.0.1:8765 in Foxglove" in capsys.readouterr().out
+    assert launch_with(stub_launch, tmp_path / "off", "1", live="false")[1].kwargs["name"] != (
+        "asv_foxglove_bridge"
+    )
 
 
 def test_launch_file__runs_the_nodes_with_the_runners_config_yaml(stub_launch, tmp_path):
@@ -197,7 +224,7 @@ def test_launch_file__runs_the_nodes_with_the_runners_config_yaml(stub_launch, t
     opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
     # one worker: the single stack in the root namespace, as the runner starts it
     nodes = launched(opaque, {**declared, "workers": "1", "runs_dir": str(tmp_path / "runs")})
-    assert [n.kwargs["name"] for n in nodes] == [n.name for n in NODES]
+    assert [n.kwargs["name"] for n in nodes] == [n.name for n in DEFAULT_NODES]
     assert {n.kwargs.get("namespace", "/") for n in nodes} == {"/"}
     (run,) = list((tmp_path / "runs").iterdir())
     config = run / "config.yaml"
