@@ -57,6 +57,18 @@ def only_run(runs: Path) -> RunFolder:
     return RunFolder(folders[0])
 
 
+RECORD = {"vessel_state", "thruster_command", "policy_sensitivity"}  # the episode's record
+
+
+def record_counts(path: Path) -> dict[str, int]:
+    """rosbags' counts of the record topics (the standard view topics beside them left out:
+    docs/standard-topics.md); the file must hold the view topics too."""
+    counts = rosbags_counts(path)
+    view = {t for t in counts if t.rsplit("/", 1)[-1] not in RECORD}
+    assert {t.rsplit("/", 1)[-1] for t in view} >= {"scenario_markers", "odom"}, counts
+    return {t: n for t, n in counts.items() if t not in view}
+
+
 def rosbags_counts(path: Path) -> dict[str, int]:
     """Messages per topic, decoded by an independent reader (every message deserialized)."""
     counts: dict[str, int] = {}
@@ -107,7 +119,7 @@ def check_complete_folder(folder: RunFolder, episodes: int, updates: int) -> dic
     assert summary["problems"] == []
     totals: dict[str, int] = {}
     for path, entry in zip(files, summary["episodes"], strict=True):
-        counts = rosbags_counts(path)
+        counts = record_counts(path)
         assert entry["messages"] == counts
         for topic, n in counts.items():
             totals[topic] = totals.get(topic, 0) + n
@@ -444,7 +456,7 @@ def test_mission__in_process__two_workers__consistent_folder_per_worker_files(tm
     assert sorted(per) == ["/worker_0", "/worker_1"], per
     assert sum(w["episodes"] for w in per.values()) == EPISODES
     for entry in summary["episodes"]:  # real topic names, the worker from them
-        assert entry["messages"] == rosbags_counts(folder.episodes / entry["file"])
+        assert entry["messages"] == record_counts(folder.episodes / entry["file"])
         assert set(entry["messages"]) == {
             f"{entry['worker']}/{t}"
             for t in ("vessel_state", "thruster_command", "policy_sensitivity")
