@@ -12,7 +12,11 @@ SIGINT stops the node."""
 from __future__ import annotations
 
 import signal
+from collections.abc import Callable
 from types import FrameType
+from typing import Any
+
+from asv_common.ros_env import ensure_ros_env
 
 
 def _ignore(signum: int, frame: FrameType | None) -> None:
@@ -24,4 +28,47 @@ def sigint_stops_through_rclpy() -> None:
     signal.signal(signal.SIGINT, _ignore)
 
 
-__all__ = ["sigint_stops_through_rclpy"]
+def spin_until_shutdown(
+    make_node: Callable[[], Any],
+    name: str,
+    *,
+    args: list[str] | None = None,
+    stopped_line: Callable[[Any], str] | None = None,
+    fatal: tuple[type[BaseException], ...] = (),
+) -> None:
+    """A spinning node's ``main``: SIGINT/SIGTERM stop it through rclpy (exit 0), an invalid
+    configuration (ConfigError) or one of ``fatal`` exits 1 with ``<name>: <reason>`` on
+    stderr and no traceback; ``stopped_line(node)`` is logged at the end (not through the
+    node's logger: its /rosout publisher dies with the context)."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from asv_common.config_io import ConfigError
+
+    ensure_ros_env()
+    sigint_stops_through_rclpy()  # before init: rclpy's handler chains to it
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as exc:
+        raise SystemExit(f"{name}: invalid configuration: {exc}") from exc
+    except fatal as exc:
+        raise SystemExit(f"{name}: {exc}") from exc
+    except RuntimeError:
+        # SIGINT shuts the context down asynchronously; spin can then fail to build its wait
+        # set ("context is not valid", ros2/ros2cli#854). That is a shutdown, not an error.
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            if stopped_line is not None:
+                rclpy.logging.get_logger(f"{node.get_name()}.exit").info(stopped_line(node))
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+__all__ = ["sigint_stops_through_rclpy", "spin_until_shutdown"]

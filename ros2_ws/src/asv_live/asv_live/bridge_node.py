@@ -21,16 +21,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
 
-from asv_common.config_io import ConfigError
-from asv_common.node_signals import sigint_stops_through_rclpy
+from asv_common.node_signals import spin_until_shutdown
 from asv_common.qos import reliable_qos
-from asv_common.ros_env import ensure_ros_env
 from asv_common.ros_params import ConfigParameters, reject_unknown_overrides
 from asv_common.workers import find_workers, normalize_namespace
 from asv_live.bridge_config import BridgeConfig
@@ -158,32 +154,13 @@ class FoxgloveBridgeNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Serve until SIGINT/SIGTERM (see the module docstring)."""
-    ensure_ros_env()
-    sigint_stops_through_rclpy()  # before init: rclpy's handler chains to it
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = FoxgloveBridgeNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except LiveServerError as exc:
-        raise SystemExit(f"{NODE_NAME}: {exc}") from exc
-    except RuntimeError:
-        # SIGINT shuts the context down asynchronously; spin can then fail to build its wait
-        # set ("context is not valid", ros2/ros2cli#854). That is a shutdown, not an error.
-        if rclpy.ok():
-            raise
-    except ConfigError as exc:
-        raise SystemExit(f"{NODE_NAME}: invalid configuration: {exc}") from exc
-    finally:
-        if node is not None:
-            # not through the node's logger: its /rosout publisher dies with the context
-            rclpy.logging.get_logger(f"{node.get_name()}.exit").info(
-                f"bridge stopped: {node.stats_line()}"
-            )
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_shutdown(
+        FoxgloveBridgeNode,
+        NODE_NAME,
+        args=args,
+        stopped_line=lambda node: f"bridge stopped: {node.stats_line()}",
+        fatal=(LiveServerError,),
+    )
 
 
 __all__ = ["NODE_NAME", "FoxgloveBridgeNode", "main"]

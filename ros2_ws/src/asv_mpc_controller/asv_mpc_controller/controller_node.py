@@ -32,16 +32,14 @@ from collections import Counter
 from typing import Any
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 
 from asv_common.config_io import ConfigError
 from asv_common.delivery import CurrentPublisher
 from asv_common.diagnostics import DiagnosticsPublisher, diagnostic_name
 from asv_common.lifecycle import ManagedNode, declare_autostart
-from asv_common.node_signals import sigint_stops_through_rclpy
+from asv_common.node_signals import spin_until_shutdown
 from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
 from asv_common.ros_params import (
@@ -375,20 +373,7 @@ class MpcControllerNode(ManagedNode):
 
 
 def main(args: list[str] | None = None) -> None:
-    sigint_stops_through_rclpy()  # before init: rclpy's handler chains to it
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MpcControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as exc:  # exit status 1 with the reason on stderr
-        raise SystemExit(f"asv_mpc_controller: invalid configuration: {exc}") from exc
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_shutdown(MpcControllerNode, "asv_mpc_controller", args=args)
 
 
 if __name__ == "__main__":

@@ -32,17 +32,14 @@ from collections import Counter
 from typing import Any
 
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
-from asv_common.config_io import ConfigError
 from asv_common.delivery import CurrentPublisher
 from asv_common.diagnostics import DiagnosticsPublisher, diagnostic_name
 from asv_common.lifecycle import ManagedNode, declare_autostart
-from asv_common.node_signals import sigint_stops_through_rclpy
+from asv_common.node_signals import spin_until_shutdown
 from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
 from asv_common.ros_params import ConfigParameters, reject_unknown_overrides
@@ -356,29 +353,12 @@ class SimulatorNode(ManagedNode):
 
 
 def main(args: list[str] | None = None) -> None:
-    sigint_stops_through_rclpy()  # before init: rclpy's handler chains to it
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimulatorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # SIGINT shuts the context down asynchronously; spin can then fail to build its wait
-        # set ("context is not valid", ros2/ros2cli#854). That is a shutdown, not an error.
-        if rclpy.ok():
-            raise
-    except ConfigError as exc:
-        raise SystemExit(f"asv_simulator: invalid configuration: {exc}") from exc
-    finally:
-        if node is not None:
-            # not through the node's logger: its /rosout publisher dies with the context
-            rclpy.logging.get_logger(f"{node.get_name()}.exit").info(
-                f"simulator stopped: {node.stats_line()}"
-            )
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_shutdown(
+        SimulatorNode,
+        "asv_simulator",
+        args=args,
+        stopped_line=lambda node: f"simulator stopped: {node.stats_line()}",
+    )
 
 
 __all__ = ["SimulatorNode", "main"]
