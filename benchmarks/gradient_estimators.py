@@ -82,12 +82,16 @@ def main() -> None:
                     "unsafe": unsafe,
                 }
             )
+            if args.json:  # after every batch: a long run stopped early keeps what it did
+                with open(args.json, "w") as fh:
+                    json.dump({"estimator": str(estimator), "batches": rows}, fh, indent=1)
             print(
                 f"batch {b} (base seed {base}, {len(specs)} episodes, "
                 f"{time.perf_counter() - started:.0f} s): cosine {agr.cosine:+.2f}, signs "
                 f"{agr.sign_agreement:.0%} of {len(agr.significant)} significant "
                 f"(wrong: {', '.join(agr.wrong_sign) or '-'}), norm ratio {agr.norm_ratio:.2f}, "
-                f"batch J {est.batch_cost:.1f}, mean sum xi {xi:.1f}, unsafe {unsafe}"
+                f"batch J {est.batch_cost:.1f}, mean sum xi {xi:.1f}, unsafe {unsafe}",
+                flush=True,
             )
     pairs = [cosine(a, b) for a, b in itertools.combinations(estimates, 2)]
     mean_cos = np.mean([r["cosine"] for r in rows])
