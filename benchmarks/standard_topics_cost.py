@@ -8,7 +8,7 @@ recording:
     asv_learner.diagnostics_period=0, asv_recorder.record_view_topics=false
 
 Each run is ``./asv mission`` (the quick preset unless ``--preset``) in a temp runs folder;
-the figure is the command's wall time and the run's own (summary.json ``wall_time``). The
+the figure is the command's wall time and the run's own (summary.json ``run.wall_time_s``). The
 ratio is on / off of the medians, measured in one sitting so that both see the same machine.
 
     .venv/bin/python benchmarks/standard_topics_cost.py --repeats 2
@@ -28,10 +28,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 OFF = [
     "asv_simulator.standard_topics=false",
-    "asv_simulator.diagnostics_period=0",
+    "asv_simulator.diagnostics_period=0.0",
     "asv_mpc_controller.standard_topics=false",
-    "asv_mpc_controller.diagnostics_period=0",
-    "asv_learner.diagnostics_period=0",
+    "asv_mpc_controller.diagnostics_period=0.0",
+    "asv_learner.diagnostics_period=0.0",
     "asv_recorder.record_view_topics=false",
 ]
 
@@ -48,7 +48,8 @@ def one_run(runs_dir: Path, preset: str, off: bool) -> dict:
         raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
     (run,) = [p for p in runs_dir.iterdir() if p.is_dir()]
     summary = json.loads((run / "summary.json").read_text())
-    return {"off": off, "command_s": wall, "run_s": summary.get("wall_time"), "run": str(run)}
+    run_s = (summary.get("run") or {}).get("wall_time_s")
+    return {"off": off, "command_s": wall, "run_s": run_s, "run": str(run)}
 
 
 def main() -> None:
