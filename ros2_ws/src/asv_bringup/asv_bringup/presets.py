@@ -482,8 +482,31 @@ def resolve(
         except ValueError as exc:  # ConfigError, or a node's own validation error
             raise ConfigError(f"{spec.name}: {exc}") from exc
         # rcl cannot infer a type from [] in a params file: leave those at their default
-        params[spec.name] = {k: v for k, v in values.items() if v != []}
+        params[spec.name] = {
+            k: _as_declared_type(v, declared.get(k)) for k, v in values.items() if v != []
+        }
     return ResolvedConfig(mission, params, inputs)
+
+
+def _as_declared_type(value: Any, default: Any) -> Any:
+    """A whole number where the parameter is a double (YAML ``0`` for ``0.0``; a double
+    array given as integers) written as the double the node declares: rcl refuses an
+    INTEGER for a DOUBLE parameter and the node would exit at start."""
+
+    def is_int(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    if isinstance(default, float) and is_int(value):
+        return float(value)
+    if (
+        isinstance(default, list | tuple)
+        and default
+        and all(isinstance(d, float) for d in default)
+        and isinstance(value, list | tuple)
+        and all(is_int(v) or isinstance(v, float) for v in value)
+    ):
+        return [float(v) for v in value]
+    return value
 
 
 def _derived_from_mission(mission: MissionConfig) -> dict[str, dict[str, Any]]:

@@ -279,3 +279,38 @@ def test_live__flag_url_workers_and_the_runs_layout(tmp_path):
 def test_live__bad_bridge_parameters_fail_before_anything_starts(override, message):
     with pytest.raises(ConfigError, match=message):
         resolved("quick", [parse_override(override)])
+
+
+def test_resolve__whole_numbers_for_doubles_are_written_as_doubles(tmp_path, ros_domain_id):
+    """``--set asv_simulator.diagnostics_period=0`` is YAML's integer 0: the params file must
+    carry 0.0, or rcl refuses it for the DOUBLE parameter and the node exits at start."""
+    params = resolved(
+        "quick",
+        [
+            ("asv_simulator", "diagnostics_period", 0),
+            ("asv_mpc_controller", "theta_g", [1]),
+            ("asv_learner", "updates", 3),  # an int parameter stays an int
+        ],
+    ).params
+    assert params["asv_simulator"]["diagnostics_period"] == 0.0
+    assert isinstance(params["asv_simulator"]["diagnostics_period"], float)
+    assert params["asv_mpc_controller"]["theta_g"] == [1.0]
+    assert isinstance(params["asv_mpc_controller"]["theta_g"][0], float)
+    assert params["asv_learner"]["updates"] == 3 and isinstance(
+        params["asv_learner"]["updates"], int
+    )
+    path = write_params_file(tmp_path / "c.yaml", params, "header")
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    context = Context()
+    rclpy.init(args=["--ros-args", "--params-file", str(path)], context=context)
+    try:
+        node = Node(
+            "asv_simulator", context=context, automatically_declare_parameters_from_overrides=True
+        )
+        assert node.get_parameter("diagnostics_period").value == 0.0
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
