@@ -43,6 +43,14 @@ class ControllerConfig:
         default=True,
         metadata=_meta("publish mpc_horizon (nav_msgs/Path) and mpc_markers (tightened circles)"),
     )
+    view_every: int = field(
+        default=5,
+        metadata=_meta(
+            "lockstep: publish mpc_horizon every this many steps (realtime: every answer), "
+            "as the simulator's view_every",
+            range=(1, 100000),
+        ),
+    )
     diagnostics_period: float = field(
         default=1.0,
         metadata=_meta("wall seconds between /diagnostics messages; 0 = none", range=(0.0, 3600.0)),
@@ -53,3 +61,4 @@ class ControllerConfig:
         require(self.qos_depth >= 1, "qos_depth", "must be >= 1")
         require(self.inject_failures >= 0, "inject_failures", "must be >= 0")
         require(self.diagnostics_period >= 0.0, "diagnostics_period", "must be >= 0")
+        require(self.view_every >= 1, "view_every", "must be >= 1")

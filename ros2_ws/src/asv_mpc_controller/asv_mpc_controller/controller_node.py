@@ -133,7 +133,10 @@ class MpcControllerNode(ManagedNode):
         self._state_sub = self.create_subscription(
             VesselState, cfg.state_topic, self._on_state, reliable_qos(depth)
         )
-        self._standard = ControllerStandardTopics(self, scenario) if cfg.standard_topics else None
+        every = 1 if cfg.mode == "realtime" else cfg.view_every
+        self._standard = (
+            ControllerStandardTopics(self, scenario, every) if cfg.standard_topics else None
+        )
         if self._standard is not None:
             self._standard.on_theta(theta)
         self.get_logger().info(
@@ -338,7 +341,7 @@ class MpcControllerNode(ManagedNode):
             self._answered = state
         self._last_out = out
         self._sources[out.source.name.lower()] += 1
-        if self._standard is not None:
+        if self._standard is not None and self._standard.wants(state.step):
             ok = out.status == SolveStatus.SUCCESS and out.solution is not None
             predicted = self.policy.solver.predicted_states(out.solution) if ok else None
             self._standard.on_answer(stamp, predicted)

@@ -2,7 +2,8 @@
 their thin wiring to publishers.
 
 - ``mpc_horizon`` (nav_msgs/Path): the positions the last solve predicts, eta_0 .. eta_N,
-  with every answer; empty when the solve failed (there is no valid plan to show);
+  with every ``view_every``-th answer (the node passes 1 in realtime mode); empty when the
+  solve failed (there is no valid plan to show);
 - ``mpc_markers`` (MarkerArray, latched): the tightened obstacle circles the plan keeps,
   sqrt(1 + theta_g) (r_n + r0) (eq. mpc_4), again whenever theta changes;
 - ``/diagnostics``: ``controller_diagnostic``.
@@ -85,8 +86,9 @@ def controller_diagnostic(
 
 
 class ControllerStandardTopics:
-    def __init__(self, node: Node, scenario: Scenario) -> None:
+    def __init__(self, node: Node, scenario: Scenario, view_every: int = 1) -> None:
         self._scenario = scenario
+        self._view_every = view_every
         self._clock = node.get_clock()
         self._horizon = node.create_publisher(Path, names.MPC_HORIZON, reliable_qos(DEPTH))
         self._markers = node.create_publisher(
@@ -102,6 +104,10 @@ class ControllerStandardTopics:
             self._theta_g = theta_g
             stamp = self._clock.now().to_msg()
             self._markers.publish(tightened_markers(self._scenario, theta_g, stamp))
+
+    def wants(self, step: int) -> bool:
+        """Whether the answer to ``step`` is shown (every ``view_every``-th step)."""
+        return step % self._view_every == 0
 
     def on_answer(self, stamp: Time, predicted_states: ArrayLike | None) -> None:
         """The horizon of this answer: the poses updated in place (new ones cost ~2 ms)."""

@@ -109,7 +109,11 @@ def test_node__horizon_follows_each_answer_and_circles_follow_theta_g(
         context=ros_context, parameter_overrides=[Parameter("scenario_file", value=str(scenario))]
     )
     ctrl = MpcControllerNode(
-        context=ros_context, parameter_overrides=[Parameter("diagnostics_period", value=0.2)]
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("diagnostics_period", value=0.2),
+            Parameter("view_every", value=1),
+        ],
     )
     viewer = Viewer(ros_context)
     spin(sim, ctrl, viewer)

@@ -84,6 +84,15 @@ class SimulatorConfig:
             "scenario_markers, thruster_markers; REP 103 frames map / base_link)"
         ),
     )
+    view_every: int = field(
+        default=5,
+        metadata=_meta(
+            "lockstep: publish odom and thruster_markers every this many steps (and an "
+            "episode's first and last state; realtime: every state): recording every step "
+            "of them slowed the main job by 24 %",
+            range=(1, 100000),
+        ),
+    )
     travelled_path_every: int = field(
         default=10,
         metadata=_meta(
@@ -107,6 +116,7 @@ class SimulatorConfig:
         require(self.time_scale > 0.0, "time_scale", "must be > 0")
         require(self.resend_period >= 0.0, "resend_period", "must be >= 0")
         require(self.travelled_path_every >= 1, "travelled_path_every", "must be >= 1")
+        require(self.view_every >= 1, "view_every", "must be >= 1")
         require(self.diagnostics_period >= 0.0, "diagnostics_period", "must be >= 0")
         require(self.qos_depth >= 100, "qos_depth", "must be >= 100 (lockstep must never drop)")
         for name in ("state_topic", "command_topic", "reset_service", "clock_topic"):

@@ -110,7 +110,11 @@ class SimulatorNode(ManagedNode):
             self.create_timer(0.25, self._resend_if_stalled)
         if cfg.standard_topics:
             self._standard = SimulatorStandardTopics(
-                self, self.sim.scenario, self.sim.vessel, cfg.travelled_path_every
+                self,
+                self.sim.scenario,
+                self.sim.vessel,
+                cfg.travelled_path_every,
+                1 if cfg.mode == "realtime" else cfg.view_every,
             )
         self.get_logger().info(f"configured: scenario {scenario.name!r}, dt {self.sim.dt:g} s")
 

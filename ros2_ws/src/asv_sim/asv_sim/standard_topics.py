@@ -1,7 +1,8 @@
 """The simulator node's standard topics (docs/live-view.md): the thin wiring of
 ``asv_sim.scene_msgs`` and ``asv_common.standard_msgs`` to publishers.
 
-- ``odom`` (nav_msgs/Odometry) and ``thruster_markers`` with every new state;
+- ``odom`` (nav_msgs/Odometry) and ``thruster_markers`` every ``view_every`` steps and with
+  an episode's first and last state (the node passes 1 in realtime mode: every state);
 - ``travelled_path`` (nav_msgs/Path) of the episode so far, every ``travelled_path_every``
   steps and with the episode's last state;
 - ``reference_path`` and ``scenario_markers``, latched, once at start.
@@ -35,10 +36,16 @@ class SimulatorStandardTopics:
     """Publishes the standard mirror of each VesselState (``on_state``)."""
 
     def __init__(
-        self, node: Node, scenario: Scenario, vessel: VesselConfig, travelled_path_every: int
+        self,
+        node: Node,
+        scenario: Scenario,
+        vessel: VesselConfig,
+        travelled_path_every: int,
+        view_every: int = 1,
     ) -> None:
         self._vessel = vessel
         self._every = travelled_path_every
+        self._view_every = view_every
         qos, latched = reliable_qos(DEPTH), reliable_qos(1, latched=True)
         self._odom = node.create_publisher(Odometry, names.ODOMETRY, qos)
         self._travelled = node.create_publisher(Path, names.TRAVELLED_PATH, qos)
@@ -58,6 +65,14 @@ class SimulatorStandardTopics:
     def on_state(self, msg: Any) -> None:
         """A new VesselState (not a repeat) was published."""
         stamp = msg.header.stamp
+        if self._path is None or msg.episode != self._episode or msg.step == 0:
+            self._path, self._episode = sm.path([], stamp), msg.episode
+        self._path.poses.append(sm.pose_stamped(np.asarray(msg.eta), stamp))
+        self._path.header.stamp = stamp
+        if msg.done or msg.step % self._every == 0:
+            self._travelled.publish(self._path)
+        if not (msg.done or msg.step % self._view_every == 0):
+            return
         sm.set_odometry(self._odom_msg, msg.eta, msg.nu, stamp)
         self._odom.publish(self._odom_msg)
         scene_msgs.set_thruster_markers(
@@ -69,12 +84,6 @@ class SimulatorStandardTopics:
             stamp,
         )
         self._thrusters.publish(self._thruster_msg)
-        if self._path is None or msg.episode != self._episode or msg.step == 0:
-            self._path, self._episode = sm.path([], stamp), msg.episode
-        self._path.poses.append(sm.pose_stamped(np.asarray(msg.eta), stamp))
-        self._path.header.stamp = stamp
-        if msg.done or msg.step % self._every == 0:
-            self._travelled.publish(self._path)
 
 
 def simulator_diagnostic(

@@ -154,6 +154,7 @@ def test_node__standard_topics_mirror_the_vessel_states(ros_context, spin, wait_
         parameter_overrides=[
             Parameter("scenario_file", value=str(scenario)),
             Parameter("travelled_path_every", value=10),
+            Parameter("view_every", value=1),
             Parameter("diagnostics_period", value=0.2),
         ],
     )
@@ -274,3 +275,39 @@ def test_thruster_markers__in_place_update_matches_the_frames_module(vessel):
             got = [(p.x, p.y) for p in marker.points]
             assert got[0] == pytest.approx(tuple(frames.body_to_world_enu(eta, tail)))
             assert got[1] == pytest.approx(tuple(frames.body_to_world_enu(eta, head)))
+
+
+def test_node__view_every__odom_and_thrusters_every_kth_step_and_the_last(
+    ros_context, spin, wait_until, tmp_path
+):
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text("step_cap: 25\n")
+    sim = SimulatorNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("scenario_file", value=str(scenario)),
+            Parameter("view_every", value=10),
+            Parameter("diagnostics_period", value=0.0),
+        ],
+    )
+    viewer = Viewer(ros_context)
+    spin(sim, viewer)
+    assert wait_until(
+        lambda: (
+            viewer.cmd.get_subscription_count() >= 1
+            and sim._state_out.get_subscription_count() >= 1
+        ),
+        timeout=10.0,
+    )
+    sim.start_episode(seed=1)
+    assert wait_until(lambda: viewer.got["state"] and viewer.got["state"][-1].done, timeout=30.0)
+    stamps = {(s.header.stamp.sec, s.header.stamp.nanosec): s.step for s in viewer.got["state"]}
+    assert wait_until(lambda: len(viewer.got[names.ODOMETRY]) == 4, timeout=5.0)
+    steps = [
+        stamps[(o.header.stamp.sec, o.header.stamp.nanosec)] for o in viewer.got[names.ODOMETRY]
+    ]
+    assert steps == [0, 10, 20, 25]  # every 10th state and the episode's last
+    assert len(viewer.got[names.THRUSTER_MARKERS]) == 4
+    # the travelled path still holds every state
+    assert wait_until(lambda: viewer.got[names.TRAVELLED_PATH], timeout=5.0)
+    assert wait_until(lambda: len(viewer.got[names.TRAVELLED_PATH][-1].poses) == 26, timeout=5.0)
