@@ -108,8 +108,8 @@ def test_multithreaded_executor__learner_driven_episodes__recorded_mcap_matches_
         }, view
         assert view.get("/mpc_markers", 0) >= 1, view
         # by arrival: a message at an episode boundary may sit in the neighbouring file;
-        # odom of steps 0, 5, 10 and the last (view_every 5), plans of steps 0, 5, 10
-        assert 3 <= view["/odom"] <= 5 and 2 <= view["/mpc_horizon"] <= 4, view
+        # odom of steps 0, 10 and the last (view_every 10), plans of steps 0 and 10
+        assert 2 <= view["/odom"] <= 4 and 1 <= view["/mpc_horizon"] <= 3, view
     drawn = scene_figure(run_dir / "episode_0001.mcap", tmp_path / "scene.png")
     assert drawn["scenario_markers"] == 8  # 3 obstacles, 3 collision circles, S, the dock
     assert drawn["mpc_markers"] == 3 and drawn["mpc_horizon"] == ctrl.policy.config.horizon + 1

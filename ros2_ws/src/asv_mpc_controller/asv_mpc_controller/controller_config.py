@@ -44,7 +44,7 @@ class ControllerConfig:
         metadata=_meta("publish mpc_horizon (nav_msgs/Path) and mpc_markers (tightened circles)"),
     )
     view_every: int = field(
-        default=5,
+        default=10,
         metadata=_meta(
             "lockstep: publish mpc_horizon every this many steps (realtime: every answer), "
             "as the simulator's view_every",

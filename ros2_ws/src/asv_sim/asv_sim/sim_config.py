@@ -85,16 +85,16 @@ class SimulatorConfig:
         ),
     )
     view_every: int = field(
-        default=5,
+        default=10,
         metadata=_meta(
             "lockstep: publish odom and thruster_markers every this many steps (and an "
             "episode's first and last state; realtime: every state): recording every step "
-            "of them slowed the main job by 24 %",
+            "of them slowed the main job by 24 %, every 5th by 8 %",
             range=(1, 100000),
         ),
     )
     travelled_path_every: int = field(
-        default=10,
+        default=20,
         metadata=_meta(
             "publish travelled_path every this many steps (and at an episode's end)",
             range=(1, 100000),
