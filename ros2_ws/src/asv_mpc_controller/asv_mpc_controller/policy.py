@@ -7,6 +7,7 @@ reports its status, iterations and times.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -67,6 +68,13 @@ class PolicyOutput:
     solution: MpcSolution | None
 
 
+# CasADi's symbolic graphs are not thread-safe: two controllers configured at once in one
+# process (the in-process mission with W = 2 configures every controller in parallel on a
+# MultiThreadedExecutor) crashed it with a segmentation fault in ``jacobian`` (CI, 2026-12-18).
+# Building is serialised; solving distinct MPCs in parallel threads is not affected.
+_BUILD_LOCK = threading.Lock()
+
+
 class MpcPolicy:
     def __init__(
         self,
@@ -78,8 +86,9 @@ class MpcPolicy:
         compute_sensitivity: bool = True,
     ) -> None:
         self.vessel, self.scenario, self.config = vessel, scenario, config
-        self.solver = MpcSolver(vessel, scenario, config)
-        self.sensitivity = PolicySensitivity(self.solver) if compute_sensitivity else None
+        with _BUILD_LOCK:  # one MPC graph at a time per process (see _BUILD_LOCK)
+            self.solver = MpcSolver(vessel, scenario, config)
+            self.sensitivity = PolicySensitivity(self.solver) if compute_sensitivity else None
         self.exploration = Exploration(
             vessel, config.action_coordinates, exploration or ExplorationConfig()
         )

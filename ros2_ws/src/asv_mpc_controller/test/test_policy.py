@@ -130,3 +130,29 @@ def test_status__an_ipopt_exception_on_a_warm_step_is_an_exception(
     assert out.status == SolveStatus.EXCEPTION and out.source == CommandSource.SHIFTED_PLAN
     assert out.solver_message.startswith("interior_point: stalled line search; IPOPT: exception")
     assert "nlp_grad_f failed" in out.solver_message
+
+
+def test_policy__built_in_two_threads_at_once__both_work(vessel, scenario, mpc_config):
+    """CasADi graphs are not thread-safe: the in-process mission configures its controllers
+    in parallel (MultiThreadedExecutor), which crashed in ``jacobian`` before the build lock."""
+    import threading
+
+    built: list[MpcPolicy] = []
+    errors: list[BaseException] = []
+
+    def build() -> None:
+        try:
+            built.append(MpcPolicy(vessel, scenario, mpc_config))
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=build) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    assert not errors and len(built) == 2
+    state = np.array([0.0, 0.0, np.pi / 4, 0.4, 0.0, 0.0])
+    outs = [p.act(state) for p in built]
+    assert all(o.status == SolveStatus.SUCCESS for o in outs)
+    np.testing.assert_allclose(outs[0].force, outs[1].force, atol=1e-9)
