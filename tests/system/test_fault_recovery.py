@@ -241,7 +241,7 @@ def test_simulator_restarted_mid_run__learner_excludes_the_cut_episode_and_finis
 
     recorded: dict[str, Counter] = {f"/{t}": Counter() for t in TOPICS}
     for path in files:
-        for topic, messages in read_episode(path).items():
+        for topic, messages in read_episode(path, matching=TOPICS).items():  # the record
             steps = [m.step for _, m in messages]
             assert steps == sorted(set(steps)), (path.name, topic, steps)  # one episode each
             recorded[topic].update(key(m) for _, m in messages)
@@ -251,7 +251,7 @@ def test_simulator_restarted_mid_run__learner_excludes_the_cut_episode_and_finis
     summary = json.loads((run_dir / "recording.json").read_text())
     late = summary["late_written_apart"]
     for path in sorted(run_dir.glob("late_episode_*.mcap")):
-        for topic, messages in read_episode(path).items():
+        for topic, messages in read_episode(path, matching=TOPICS).items():
             recorded[topic].update(key(m) for _, m in messages)
     for topic, seen in zip(TOPICS, probe.snapshot(), strict=True):
         assert recorded[f"/{topic}"] == Counter(key(m) for m in seen), (topic, summary)

@@ -40,6 +40,10 @@ def test_sigint__shuts_rclpy_down_and_raises_no_keyboard_interrupt(subprocess_en
     assert fixed.returncode == 0, fixed.stdout + fixed.stderr
     assert "context ok: False" in fixed.stdout  # rclpy's handler did shut the context down
     assert "KeyboardInterrupt" not in fixed.stderr
-    # without it Python's default handler raises KeyboardInterrupt at the next line
-    default = _run("default", subprocess_env())
-    assert default.returncode != 0 and "KeyboardInterrupt" in default.stderr, default.stderr
+    # without it Python's default handler raises KeyboardInterrupt at the next line: where it
+    # lands depends on timing (one fresh-clone CI run saw none), so the hazard must show in at
+    # least one of three runs
+    runs = [_run("default", subprocess_env()) for _ in range(3)]
+    assert any(r.returncode != 0 and "KeyboardInterrupt" in r.stderr for r in runs), [
+        (r.returncode, r.stderr[-300:]) for r in runs
+    ]
