@@ -12,6 +12,8 @@ import rclpy.logging
 from asv_common.node_signals import sigint_stops_through_rclpy
 if sys.argv[1] == "fixed":
     sigint_stops_through_rclpy()
+else:  # Python's own default, also when this process inherited SIGINT ignored (nohup, &)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 rclpy.init()
 os.kill(os.getpid(), signal.SIGINT)
 deadline = time.monotonic() + 10.0
@@ -40,10 +42,6 @@ def test_sigint__shuts_rclpy_down_and_raises_no_keyboard_interrupt(subprocess_en
     assert fixed.returncode == 0, fixed.stdout + fixed.stderr
     assert "context ok: False" in fixed.stdout  # rclpy's handler did shut the context down
     assert "KeyboardInterrupt" not in fixed.stderr
-    # without it Python's default handler raises KeyboardInterrupt at the next line: where it
-    # lands depends on timing (one fresh-clone CI run saw none), so the hazard must show in at
-    # least one of three runs
-    runs = [_run("default", subprocess_env()) for _ in range(3)]
-    assert any(r.returncode != 0 and "KeyboardInterrupt" in r.stderr for r in runs), [
-        (r.returncode, r.stderr[-300:]) for r in runs
-    ]
+    # without it Python's default handler raises KeyboardInterrupt at the next line
+    default = _run("default", subprocess_env())
+    assert default.returncode != 0 and "KeyboardInterrupt" in default.stderr, default.stderr
