@@ -5,9 +5,10 @@ messages for a client that subscribes later, a port in use."""
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
-from websockets.exceptions import InvalidStatus
+from websockets.exceptions import ConnectionClosed, InvalidMessage, InvalidStatus
 from websockets.sync.client import connect
 
 from asv_live.live_server import SUBPROTOCOL, LiveServer, LiveServerError
@@ -115,8 +116,24 @@ def test_port_in_use__error_names_the_url(server):
 
 
 def test_stop__idempotent_and_refuses_new_connections(server):
+    """No WebSocket session opens after stop. The SDK closes its listener on its own runtime: a
+    connection accepted in that moment is dropped before the handshake (ConnectionClosed or
+    InvalidMessage: 10 of 300 stops under a CPU hog, one failed CI); the port must then refuse
+    connections (OSError) within 10 s."""
     url = server.url
     server.stop()
     server.stop()
-    with pytest.raises(OSError):
-        connect(url, subprotocols=[SUBPROTOCOL], open_timeout=5.0)
+    deadline = time.monotonic() + 10.0
+    dropped = 0
+    while True:
+        try:
+            opened = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=5.0)
+        except OSError:
+            break  # refused: the listener is gone
+        except (ConnectionClosed, InvalidMessage):
+            dropped += 1  # accepted while stopping, closed before any handshake
+        else:
+            opened.close()
+            pytest.fail(f"a WebSocket session opened on {url} after stop()")
+        assert time.monotonic() < deadline, f"{url} still accepts after 10 s ({dropped} dropped)"
+        time.sleep(0.05)
