@@ -434,6 +434,7 @@ class ProcessMission:
                 "pid": c.pid,
                 "log": str(c.log_path.relative_to(self.folder.path)),
                 "exit": c.describe_exit(),
+                "cpu_s": None if c.cpu_s is None else round(c.cpu_s, 2),
             }
             for name, c in self.group.children.items()
         }
@@ -810,6 +811,9 @@ def run(args: argparse.Namespace) -> int:
         report_time_s=round(time.monotonic() - started - wall, 3),
     )
     _print(format_summary(summary))
+    cpu = {name: node["cpu_s"] for name, node in nodes.items() if node.get("cpu_s") is not None}
+    if cpu:  # where the machine's time went (separate processes only)
+        _print("CPU time per node: " + ", ".join(f"{n} {t:.1f} s" for n, t in cpu.items()))
     if outcome.status == "interrupted":
         state = "consistent" if not summary["problems"] else "with problems (see above)"
         _print(f"mission: interrupted; every node stopped; run folder {state}: {folder.path}")

@@ -145,9 +145,33 @@ class Child:
     def pid(self) -> int:
         return self.process.pid
 
+    cpu_s: float | None = None  # user + system CPU time, known once the runner reaped it
+
     @property
     def returncode(self) -> int | None:
-        return self.process.poll()
+        self._reap()
+        return self.process.returncode
+
+    def _reap(self) -> None:
+        """Reap the child if it exited, with its CPU time (``wait4``: its own and its
+        threads', and of the children it reaped)."""
+        if self.process.returncode is not None:
+            return
+        try:
+            pid, status, usage = os.wait4(self.pid, os.WNOHANG)
+        except ChildProcessError:  # reaped elsewhere (Popen.wait): its code, no CPU time
+            self.process.poll()
+            return
+        if pid == self.pid:
+            self.process.returncode = os.waitstatus_to_exitcode(status)
+            self.cpu_s = usage.ru_utime + usage.ru_stime
+
+    def wait(self, timeout: float) -> int | None:
+        """The exit code once the child exited within ``timeout`` s, else None."""
+        deadline = time.monotonic() + timeout
+        while self.returncode is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return self.returncode
 
     def describe_exit(self) -> str:
         code = self.returncode
@@ -205,8 +229,7 @@ class ProcessGroup:
             child.stopped_by = sig.name
             with contextlib.suppress(ProcessLookupError):
                 os.kill(child.pid, sig)
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                child.process.wait(timeout=self.stop_timeout)
+            child.wait(self.stop_timeout)
         return child
 
     def stop_all(self) -> list[Child]:

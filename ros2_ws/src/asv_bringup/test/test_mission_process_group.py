@@ -87,6 +87,30 @@ def test_exited__reports_only_unexpected_exits(group):
         group.start("quick", [sys.executable, "-c", "pass"])
 
 
+BUSY_THEN_POLITE = (
+    "import time\n"
+    "end = time.process_time() + 0.4\n"
+    "while time.process_time() < end:\n    pass\n"
+    "print('ready', flush=True)\n"
+    "try:\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    pass\n"
+)
+
+
+def test_cpu_time__of_a_stopped_child_and_of_one_that_exited(group):
+    """The runner reaps its children with their CPU time (run.json ``cpu_s``): a child that
+    burnt 0.4 s of CPU and then slept reports 0.4 s and more, not its wall time."""
+    busy = group.start("busy", [sys.executable, "-c", BUSY_THEN_POLITE])
+    sleeper = group.start("sleeper", [sys.executable, "-c", "import time; time.sleep(0.5)"])
+    wait_for_line(busy.log_path, "ready")
+    time.sleep(1.0)  # wall time that costs no CPU
+    group.stop("busy")
+    assert busy.returncode == 0 and busy.cpu_s is not None
+    assert 0.4 <= busy.cpu_s < 0.4 + (time.monotonic() - busy.started) - 1.0
+    assert sleeper.wait(30.0) == 0  # exited on its own: reaped by the poll, CPU time known
+    assert sleeper.cpu_s is not None and sleeper.cpu_s < 0.5
+    assert group.exited() == [sleeper]
+
+
 IGNORING_RUNNER = """
 import os, signal, sys
 from pathlib import Path
