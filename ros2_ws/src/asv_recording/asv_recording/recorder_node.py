@@ -10,7 +10,10 @@ as late and written apart, to ``late_episode_NNNN.mcap`` beside it (nothing is d
 An exact repeat of a topic's last message (the stack resends what a subscriber may have
 missed) is counted, not written twice; a restarted simulator's episode
 with an id recorded before gets a file of its own (``asv_recording.mcap_episode_writer``).
-``recording.json`` in the run folder is rewritten at every close and at shutdown.
+``recording.json`` in the run folder is rewritten at every close and at shutdown. A message's
+log and publish time are when the recorder took it. ``main`` spins the events executor
+(``asv_common.executors``: a flat cost per message whatever the number of topics), which
+passes no message info (no source timestamps).
 SIGINT/SIGTERM: ``main`` stops spinning, drains the messages already delivered to the
 subscriptions (until quiet for 0.2 s, at most 3 s), then closes every open file; a second
 signal more than ``SIGNAL_REPEAT_WINDOW`` s later exits at once (repeats within it are the
@@ -30,7 +33,7 @@ from typing import Any
 
 import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
-from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -39,6 +42,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from asv_common import names
 from asv_common.config_io import ConfigError
+from asv_common.executors import make_executor
 from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
 from asv_common.ros_env import ensure_ros_env
@@ -118,6 +122,7 @@ class RecorderNode(Node):
         cfg = self.config
         self._lock = threading.Lock()
         self._last_log: dict[str, float] = {}
+        self._publisher_counts: dict[str, int] = {}  # topic -> publishers matched (events)
         self._streams: dict[str, _Stream] = {}  # recorded (resolved) name -> what it carries
         self._qos = reliable_qos(cfg.qos_depth)
         self._episode_types: dict[str, str] = {}  # configured topic -> type, per worker
@@ -228,15 +233,20 @@ class RecorderNode(Node):
             self.recorder.grace_period = config.grace_period
             self.recorder.flush_period = config.flush_period
 
-    def _callback(self, topic: str) -> Callable[[bytes, dict[str, Any]], None]:
-        return lambda data, info: self._on_message(topic, data, info)
+    def _callback(self, topic: str) -> Callable[[bytes], None]:
+        # one argument: the events executor passes no message info (its timestamps)
+        return lambda data: self._on_message(topic, data)
 
     def _lost_cb(self, topic: str) -> Callable[[Any], None]:
         return lambda event: self._on_lost(topic, event)
 
     def _matched_cb(self, topic: str) -> Callable[[Any], None]:
         def matched(info: Any) -> None:
-            if info.current_count_change > 0:  # from here on its messages reach the recorder
+            # compared with the count seen before: the events executor can report a match
+            # with current_count_change 0 (the status read after a first, unreported one)
+            before = self._publisher_counts.get(topic, 0)
+            self._publisher_counts[topic] = info.current_count
+            if info.current_count > before:  # from here on its messages reach the recorder
                 self.get_logger().info(f"matched {topic}: {info.current_count} publisher(s)")
 
         return matched
@@ -248,9 +258,8 @@ class RecorderNode(Node):
             self._last_log[key] = now
             self.get_logger().warning(text)
 
-    def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
-        log_ns = info.get("received_timestamp") or time.time_ns()
-        publish_ns = info.get("source_timestamp") or log_ns
+    def _on_message(self, topic: str, data: bytes) -> None:
+        log_ns = publish_ns = time.time_ns()  # when the recorder took it
         name = topic
         stream = self._streams[topic]
         if stream.view:
@@ -352,7 +361,7 @@ def main(args: list[str] | None = None) -> None:
         # thread of a dying parent): still graceful
 
     previous = {sig: signal.signal(sig, on_signal) for sig in signals}
-    executor = SingleThreadedExecutor()
+    executor = make_executor()  # the events executor: its cost per message is flat
     node = None
     try:
         node = RecorderNode()
