@@ -39,6 +39,7 @@ class CurrentPublisher:
         self._lock = threading.Lock()
         self._current: Any = None
         self.resends: Counter[str] = Counter()
+        self._matches_seen = 0  # subscriptions matched so far (the event's total_count)
         events = PublisherEventCallbacks(matched=self._on_matched)
         try:
             self.publisher = node.create_publisher(msg_type, topic, qos, event_callbacks=events)
@@ -75,7 +76,12 @@ class CurrentPublisher:
         return self.publisher.get_subscription_count()
 
     def _on_matched(self, info: Any) -> None:
-        if info.current_count_change > 0:
+        # a match since the last event: the cumulative count grew (the events executor can
+        # report one with current_count_change 0, the status read after an unreported one)
+        with self._lock:
+            grew = info.total_count > self._matches_seen
+            self._matches_seen = max(self._matches_seen, info.total_count)
+        if grew:
             self.resend("matched")
 
 

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from types import FrameType
 from typing import Any
 
+from asv_common.executors import make_executor
 from asv_common.ros_env import ensure_ros_env
 
 
@@ -35,11 +36,14 @@ def spin_until_shutdown(
     args: list[str] | None = None,
     stopped_line: Callable[[Any], str] | None = None,
     fatal: tuple[type[BaseException], ...] = (),
+    executor_kind: str | None = None,
 ) -> None:
     """A spinning node's ``main``: SIGINT/SIGTERM stop it through rclpy (exit 0), an invalid
     configuration (ConfigError) or one of ``fatal`` exits 1 with ``<name>: <reason>`` on
     stderr and no traceback; ``stopped_line(node)`` is logged at the end (not through the
-    node's logger: its /rosout publisher dies with the context)."""
+    node's logger: its /rosout publisher dies with the context). ``executor_kind``: "single"
+    for a node that needs what the events executor lacks (guard conditions); by default the
+    one ``asv_common.executors`` chooses."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
@@ -49,9 +53,12 @@ def spin_until_shutdown(
     sigint_stops_through_rclpy()  # before init: rclpy's handler chains to it
     rclpy.init(args=args)
     node = None
+    executor = make_executor(kind=executor_kind)  # spun in a loop: the events one's spin() hangs
     try:
         node = make_node()
-        rclpy.spin(node)
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as exc:
@@ -68,6 +75,7 @@ def spin_until_shutdown(
             if stopped_line is not None:
                 rclpy.logging.get_logger(f"{node.get_name()}.exit").info(stopped_line(node))
             node.destroy_node()
+        executor.shutdown()
         rclpy.try_shutdown()
 
 

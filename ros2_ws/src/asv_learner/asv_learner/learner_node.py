@@ -44,13 +44,14 @@ import numpy as np
 import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from asv_common.config_io import ConfigError, to_mapping
 from asv_common.diagnostics import DiagnosticsPublisher, diagnostic_name
+from asv_common.executors import make_executor
 from asv_common.node_signals import sigint_stops_through_rclpy
 from asv_common.qos import reliable_qos
 from asv_common.ros_params import ConfigParameters, reject_unknown_overrides
@@ -653,7 +654,7 @@ def main(args: list[str] | None = None) -> int:
     sigint_stops_through_rclpy()  # before init: rclpy's handler chains to it
     rclpy.init(args=args)
     node: LearnerNode | None = None
-    executor = SingleThreadedExecutor()
+    executor = make_executor()  # asv_common.executors
     code = 0
     try:
         node = LearnerNode()

@@ -160,6 +160,7 @@ def main(args: list[str] | None = None) -> None:
         args=args,
         stopped_line=lambda node: f"bridge stopped: {node.stats_line()}",
         fatal=(LiveServerError,),
+        executor_kind="single",  # its guard condition: the events executor has none
     )
 
 

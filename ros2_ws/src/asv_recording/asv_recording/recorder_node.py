@@ -122,7 +122,7 @@ class RecorderNode(Node):
         cfg = self.config
         self._lock = threading.Lock()
         self._last_log: dict[str, float] = {}
-        self._publisher_counts: dict[str, int] = {}  # topic -> publishers matched (events)
+        self._matches_seen: dict[str, int] = {}  # topic -> publishers matched so far
         self._streams: dict[str, _Stream] = {}  # recorded (resolved) name -> what it carries
         self._qos = reliable_qos(cfg.qos_depth)
         self._episode_types: dict[str, str] = {}  # configured topic -> type, per worker
@@ -242,11 +242,12 @@ class RecorderNode(Node):
 
     def _matched_cb(self, topic: str) -> Callable[[Any], None]:
         def matched(info: Any) -> None:
-            # compared with the count seen before: the events executor can report a match
-            # with current_count_change 0 (the status read after a first, unreported one)
-            before = self._publisher_counts.get(topic, 0)
-            self._publisher_counts[topic] = info.current_count
-            if info.current_count > before:  # from here on its messages reach the recorder
+            # a match since the last event: the cumulative count grew (the events executor
+            # can report one with current_count_change 0: the status read after an unreported
+            # one)
+            before = self._matches_seen.get(topic, 0)
+            self._matches_seen[topic] = max(before, info.total_count)
+            if info.total_count > before:  # from here on its messages reach the recorder
                 self.get_logger().info(f"matched {topic}: {info.current_count} publisher(s)")
 
         return matched
