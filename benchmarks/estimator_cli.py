@@ -1,10 +1,15 @@
-"""The estimator sub-commands the learning benchmarks share (parameter_space / lstd_dpg)."""
+"""The estimator sub-commands the learning benchmarks share (parameter_space /
+finite_difference / lstd_dpg)."""
 
 from __future__ import annotations
 
 import argparse
 
-from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
+from asv_learner.estimators import (
+    FiniteDifferenceEstimator,
+    LstdDpgEstimator,
+    ParameterSpaceEstimator,
+)
 from asv_mpc_controller.exploration import ExplorationConfig
 
 
@@ -14,6 +19,10 @@ def add_estimator_arguments(ap: argparse.ArgumentParser, required: bool = True) 
     ps.add_argument("--pairs", type=int, default=6)
     ps.add_argument("--sigma", type=float, default=0.1)
     ps.add_argument("--gaussian", action="store_true", help="iid directions, not orthogonal")
+    fd = sub.add_parser("finite_difference")
+    fd.add_argument("--pairs", type=int, default=FiniteDifferenceEstimator.pairs)
+    fd.add_argument("--step", type=float, default=FiniteDifferenceEstimator.step)
+    fd.add_argument("--uniform", action="store_true", help="the same weight for every entry")
     ld = sub.add_parser("lstd_dpg")
     ld.add_argument("--episodes", type=int, default=10)
     ld.add_argument("--space", choices=("physical", "action"), default="physical")
@@ -23,7 +32,12 @@ def add_estimator_arguments(ap: argparse.ArgumentParser, required: bool = True) 
     ld.add_argument("--relative-ridge", type=float, default=0.0, help="w in normalised theta")
 
 
-def estimator_from_args(args: argparse.Namespace) -> ParameterSpaceEstimator | LstdDpgEstimator:
+def estimator_from_args(
+    args: argparse.Namespace,
+) -> ParameterSpaceEstimator | FiniteDifferenceEstimator | LstdDpgEstimator:
+    if args.estimator == "finite_difference":
+        weights = (1.0,) * 14 if args.uniform else FiniteDifferenceEstimator.allocation
+        return FiniteDifferenceEstimator(pairs=args.pairs, step=args.step, allocation=weights)
     if args.estimator == "parameter_space":
         return ParameterSpaceEstimator(
             pairs=args.pairs, sigma=args.sigma, orthogonal=not args.gaussian

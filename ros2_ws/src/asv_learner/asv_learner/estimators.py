@@ -7,6 +7,8 @@ finite-difference truth (:mod:`asv_learner.gradient_truth`) is measured in.
 - :class:`LstdDpgEstimator`: the paper's MPC-LSTD-based compatible DPG (Algorithm 1, eqs.
   ``lstdq_1``, ``lstdq_2``, ``new_theta``): m episodes with action exploration, LSTD critic
   and advantage weights w, gradient E_m sum_k grad_theta pi grad_theta pi^T w.
+- :class:`FiniteDifferenceEstimator`: central differences along theta's entries with the
+  pairs shared out by each entry's seed-to-seed spread (stratified, Neyman allocation).
 - :class:`ParameterSpaceEstimator`: theta perturbed per episode, no action noise.
   P antithetic pairs theta +- sigma delta_p share a disturbance seed (common random numbers:
   the pair's difference is free of the seed's own cost level); the directions delta_p are
@@ -170,6 +172,93 @@ class ParameterSpaceEstimator:
                 # benchmarks/estimator_batch_size.py for the cosine against the batch size)
                 "pair_contributions": c.tolist(),
             },
+        )
+
+
+# -- coordinate finite differences ---------------------------------------------------------
+# Where the pairs go by default: each entry's per-seed spread of its central difference at
+# theta_0 (the finite-difference truth's standard errors on seeds 8-15 times sqrt(8), rounded;
+# docs/learning.md item 9). theta_l's two entries vary 5-10 times more from seed to seed than the
+# others (an episode leaving S), so most pairs go there.
+DEFAULT_ALLOCATION = (740, 420, 135, 83, 126, 112, 81, 117, 122, 59, 80, 74, 55, 67)
+
+
+def allocate_pairs(pairs: int, weights: Sequence[float]) -> NDArray[np.int64]:
+    """Pairs per entry: one each, the rest greedily where the variance of the mean falls most
+    (weights^2 / n -> weights^2 / (n + 1): Neyman allocation for spreads ``weights``)."""
+    w = np.asarray(weights, dtype=float)
+    if pairs < w.size:
+        raise ValueError(f"pairs: must be >= {w.size} (one per entry)")
+    if w.shape != (THETA_SCALE.size,) or not np.all(w > 0):
+        raise ValueError(f"allocation: must be {THETA_SCALE.size} weights > 0")
+    n = np.ones(w.size, dtype=np.int64)
+    for _ in range(pairs - w.size):
+        n[np.argmax(w**2 / n - w**2 / (n + 1))] += 1
+    return n
+
+
+@dataclass(frozen=True)
+class FiniteDifferenceEstimator:
+    """Central differences along theta's entries, one disturbance seed per pair (common random
+    numbers within the pair), P pairs shared out by ``allocate_pairs`` (stratified: entry i's
+    derivative is the mean of its n_i pairs, (J+ - J-) / (2 step)). The same measurement as
+    the finite-difference truth, on the batch's own seeds and with P pairs instead of 14 S."""
+
+    pairs: int = 24
+    step: float = 0.2  # h in normalised units (the truth's)
+    allocation: tuple[float, ...] = DEFAULT_ALLOCATION
+    name: str = "finite_difference"
+
+    def __post_init__(self) -> None:
+        if not self.step > 0:
+            raise ValueError("step: must be > 0")
+        allocate_pairs(self.pairs, self.allocation)  # raises on a bad P or allocation
+
+    def entries(self) -> NDArray[np.int64]:
+        """The entry of each pair, in order."""
+        return np.repeat(
+            np.arange(len(self.allocation)), allocate_pairs(self.pairs, self.allocation)
+        )
+
+    def plan(self, theta: FloatArray, update_index: int, base_seed: int) -> list[EpisodeSpec]:
+        theta = np.asarray(theta, dtype=float)
+        specs = []
+        for p, entry in enumerate(self.entries()):
+            seed = episode_seed(base_seed, update_index, p)
+            offset = np.zeros(theta.size)
+            offset[entry] = self.step
+            for sign, mark in ((1.0, "+"), (-1.0, "-")):
+                t = perturbed_theta(theta, sign * offset)
+                specs.append(
+                    EpisodeSpec(tuple(t), seed, tag=f"u{update_index} entry {entry} {mark}")
+                )
+        return specs
+
+    def estimate(
+        self, theta: FloatArray, specs: Sequence[EpisodeSpec], outcomes: Sequence[EpisodeOutcome]
+    ) -> GradientEstimate:
+        if len(outcomes) != 2 * self.pairs or len(specs) != len(outcomes):
+            raise ValueError(f"expected {2 * self.pairs} outcomes, got {len(outcomes)}")
+        entries = self.entries()
+        slopes: list[list[float]] = [[] for _ in self.allocation]
+        for p, entry in enumerate(entries):
+            plus, minus = outcomes[2 * p], outcomes[2 * p + 1]
+            # the actual distance (the box may have clipped a side: one-sided then)
+            dz = (plus.spec.theta[entry] - minus.spec.theta[entry]) / THETA_SCALE[entry]
+            if dz != 0.0:
+                slopes[entry].append((plus.cost - minus.cost) / dz)
+        if any(not s for s in slopes):
+            raise ValueError("an entry's every pair collapsed onto theta's bounds")
+        gradient = np.array([np.mean(s) for s in slopes])
+        se = None
+        if all(len(s) > 1 for s in slopes):
+            se = np.array([np.std(s, ddof=1) / np.sqrt(len(s)) for s in slopes])
+        costs = [o.cost for o in outcomes]
+        return GradientEstimate(
+            gradient=gradient,
+            standard_error=se,
+            batch_cost=float(np.mean(costs)),
+            details={"pairs_per_entry": [len(s) for s in slopes], "slopes": slopes},
         )
 
 

@@ -10,8 +10,11 @@ import numpy as np
 import pytest
 
 from asv_learner.estimators import (
+    DEFAULT_ALLOCATION,
+    FiniteDifferenceEstimator,
     LstdDpgEstimator,
     ParameterSpaceEstimator,
+    allocate_pairs,
     orthogonal_directions,
 )
 from asv_learner.gradient_truth import (
@@ -24,6 +27,7 @@ from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_mpc_controller.theta import (
     THETA,
     THETA_0,
+    THETA_LOWER,
     THETA_SCALE,
     from_normalized,
     to_normalized,
@@ -174,6 +178,60 @@ def test_parameter_space__rejects_wrong_batches(runner) -> None:
         ParameterSpaceEstimator(pairs=0)
     with pytest.raises(ValueError):
         ParameterSpaceEstimator(sigma=0.0)
+
+
+def test_allocate_pairs__one_each_then_where_the_spread_is() -> None:
+    assert allocate_pairs(N, DEFAULT_ALLOCATION).tolist() == [1] * N
+    n = allocate_pairs(24, DEFAULT_ALLOCATION)
+    assert n.sum() == 24 and n.tolist() == [8, 4] + [1] * (N - 2)  # theta_l's spread
+    assert allocate_pairs(2 * N, [1.0] * N).tolist() == [2] * N  # equal weights: equal shares
+    # Neyman's optimum for two entries with spreads 3:1 and 40 pairs: 30 and 10
+    weights = [3.0, 1.0] + [1e-6] * (N - 2)
+    assert allocate_pairs(40 + N - 2, weights).tolist()[:2] == [30, 10]
+    with pytest.raises(ValueError, match="must be >= 14"):
+        allocate_pairs(N - 1, DEFAULT_ALLOCATION)
+    with pytest.raises(ValueError, match="14 weights > 0"):
+        allocate_pairs(N, [1.0] * (N - 1))
+    with pytest.raises(ValueError, match="14 weights > 0"):
+        allocate_pairs(N, [0.0] + [1.0] * (N - 1))
+
+
+def test_finite_difference__exact_on_a_quadratic_and_the_seed_level_cancels(runner) -> None:
+    """Central differences are exact on a quadratic; each pair shares its seed, so the
+    per-seed level (100 x seed) cancels; every pair has a seed of its own."""
+    theta = from_normalized(np.full(N, 0.3))
+    est = FiniteDifferenceEstimator(pairs=20, step=0.2)
+    specs = est.plan(theta, update_index=1, base_seed=7)
+    assert len(specs) == 40
+    assert all(specs[2 * p].seed == specs[2 * p + 1].seed for p in range(20))
+    assert len({specs[2 * p].seed for p in range(20)}) == 20
+    offsets = [to_normalized(np.asarray(s.theta)) - 0.3 for s in specs]
+    assert all(np.count_nonzero(np.abs(o) > 1e-12) == 1 for o in offsets)  # one entry each
+    assert np.allclose([np.abs(o).max() for o in offsets], 0.2)
+    g = est.estimate(theta, specs, runner.run_many(specs))
+    assert np.allclose(g.gradient, runner.grad_z(theta), rtol=1e-9, atol=1e-8)
+    assert g.details["pairs_per_entry"] == allocate_pairs(20, DEFAULT_ALLOCATION).tolist()
+    assert g.standard_error is None  # entries with one pair have no spread
+
+
+def test_finite_difference__one_sided_at_a_bound_and_rejects_wrong_batches(runner) -> None:
+    est = FiniteDifferenceEstimator(pairs=2 * N, allocation=(1.0,) * N)
+    linear = AnalyticRunner(np.zeros(N), runner.b)
+    theta = THETA_0.copy()
+    theta[-1] = THETA_LOWER[-1]  # theta_g on its lower bound: its minus side is clipped
+    specs = est.plan(theta, 1, 0)
+    assert specs[-1].theta[-1] == THETA_LOWER[-1]
+    g = est.estimate(theta, specs, linear.run_many(specs))
+    # the clipped entry divides by the distance actually taken (one-sided, exact on a linear
+    # J); two pairs per entry give a standard error (0: the runner has no noise)
+    assert np.allclose(g.gradient, runner.b, rtol=1e-9, atol=1e-8)
+    assert g.standard_error is not None and np.allclose(g.standard_error, 0.0, atol=1e-6)
+    with pytest.raises(ValueError, match=f"expected {4 * N} outcomes"):
+        est.estimate(theta, specs, runner.run_many(specs[:-1]))
+    with pytest.raises(ValueError, match="step"):
+        FiniteDifferenceEstimator(step=0.0)
+    with pytest.raises(ValueError, match="must be >= 14"):
+        FiniteDifferenceEstimator(pairs=3)
 
 
 def test_lstd_dpg__plans_exploring_episodes_with_transitions() -> None:
