@@ -247,6 +247,7 @@ def _config_summary(inputs: RunInputs) -> dict[str, Any]:
     keys = (
         "estimator",
         "perturbation_pairs",
+        "difference_pairs",
         "episodes_per_update",
         "evaluation_episodes",
         "updates",

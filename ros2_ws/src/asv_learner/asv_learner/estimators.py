@@ -237,16 +237,20 @@ class FiniteDifferenceEstimator:
     def estimate(
         self, theta: FloatArray, specs: Sequence[EpisodeSpec], outcomes: Sequence[EpisodeOutcome]
     ) -> GradientEstimate:
-        if len(outcomes) != 2 * self.pairs or len(specs) != len(outcomes):
-            raise ValueError(f"expected {2 * self.pairs} outcomes, got {len(outcomes)}")
-        entries = self.entries()
+        """Each pair's entry is read from its two thetas (so recorded pairs in any number
+        and order give the same estimate: the offline update)."""
+        if len(outcomes) % 2 or len(specs) != len(outcomes) or not outcomes:
+            raise ValueError(f"expected pairs of outcomes, got {len(outcomes)}")
         slopes: list[list[float]] = [[] for _ in self.allocation]
-        for p, entry in enumerate(entries):
+        for p in range(len(outcomes) // 2):
             plus, minus = outcomes[2 * p], outcomes[2 * p + 1]
             # the actual distance (the box may have clipped a side: one-sided then)
-            dz = (plus.spec.theta[entry] - minus.spec.theta[entry]) / THETA_SCALE[entry]
-            if dz != 0.0:
-                slopes[entry].append((plus.cost - minus.cost) / dz)
+            dz = (np.asarray(plus.spec.theta) - np.asarray(minus.spec.theta)) / THETA_SCALE
+            moved = np.flatnonzero(dz)
+            if moved.size > 1:
+                raise ValueError(f"pair {p} differs in {moved.size} entries, not in one")
+            if moved.size == 1:
+                slopes[moved[0]].append((plus.cost - minus.cost) / dz[moved[0]])
         if any(not s for s in slopes):
             raise ValueError("an entry's every pair collapsed onto theta's bounds")
         gradient = np.array([np.mean(s) for s in slopes])

@@ -29,7 +29,11 @@ from asv_common.config_io import parameter_meta as _meta
 from asv_common.workers import check_namespaces
 from asv_learner.config import ConfigError as CoreConfigError
 from asv_learner.config import LearnerConfig
-from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
+from asv_learner.estimators import (
+    FiniteDifferenceEstimator,
+    LstdDpgEstimator,
+    ParameterSpaceEstimator,
+)
 from asv_learner.experiment import ExperimentConfig, StepRule
 from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
@@ -43,12 +47,13 @@ class LearnerNodeConfig:
     """What the learner node learns with (Algorithm 1) and how it drives the other nodes."""
 
     # --- learning: the gradient estimator ------------------------------------------------------
-    estimator: Literal["parameter_space", "lstd_dpg"] = field(
+    estimator: Literal["parameter_space", "finite_difference", "lstd_dpg"] = field(
         default="parameter_space",
         metadata=_meta(
             "gradient estimator: parameter_space (theta perturbed per episode in antithetic "
-            "pairs on shared seeds, no action noise) or lstd_dpg (the paper's compatible DPG "
-            "with an LSTD critic and action exploration)"
+            "pairs on shared seeds, no action noise), finite_difference (central differences "
+            "along theta's entries, pairs shared out by each entry's seed-to-seed spread) or "
+            "lstd_dpg (the paper's compatible DPG with an LSTD critic and action exploration)"
         ),
     )
     perturbation_pairs: int = field(
@@ -58,6 +63,16 @@ class LearnerNodeConfig:
     perturbation_sigma: float = field(
         default=0.1,
         metadata=_meta("parameter_space: perturbation size per entry (normalised units)"),
+    )
+    difference_pairs: int = field(
+        default=FiniteDifferenceEstimator.pairs,
+        metadata=_meta(
+            "finite_difference: pairs P per update (>= 14: one per entry)", range=(14, 10000)
+        ),
+    )
+    difference_step: float = field(
+        default=FiniteDifferenceEstimator.step,
+        metadata=_meta("finite_difference: h per entry (normalised units)"),
     )
     episodes_per_update: int = field(
         default=_CORE.episodes_per_update,
@@ -255,10 +270,12 @@ class LearnerNodeConfig:
         for name in ("controller_node", "reset_service", "state_topic", "sensitivity_topic"):
             require(bool(getattr(self, name).strip()), name, "must not be empty")
         require(
-            self.estimator in ("parameter_space", "lstd_dpg"),
+            self.estimator in ("parameter_space", "finite_difference", "lstd_dpg"),
             "estimator",
-            "must be parameter_space or lstd_dpg",
+            "must be parameter_space, finite_difference or lstd_dpg",
         )
+        require(self.difference_step > 0.0, "difference_step", "must be > 0")
+        require(self.difference_pairs >= 14, "difference_pairs", "must be >= 14 (one per entry)")
         require(
             self.exploration_space in ("physical", "action"),
             "exploration_space",
@@ -314,7 +331,11 @@ class LearnerNodeConfig:
             correlation_time=self.exploration_correlation_time,
         )
 
-    def make_estimator(self) -> ParameterSpaceEstimator | LstdDpgEstimator:
+    def make_estimator(
+        self,
+    ) -> ParameterSpaceEstimator | FiniteDifferenceEstimator | LstdDpgEstimator:
+        if self.estimator == "finite_difference":
+            return FiniteDifferenceEstimator(pairs=self.difference_pairs, step=self.difference_step)
         if self.estimator == "parameter_space":
             return ParameterSpaceEstimator(
                 pairs=self.perturbation_pairs, sigma=self.perturbation_sigma
@@ -339,6 +360,8 @@ class LearnerNodeConfig:
         """Episodes of one update's batch (without the evaluation)."""
         if self.estimator == "parameter_space":
             return 2 * self.perturbation_pairs
+        if self.estimator == "finite_difference":
+            return 2 * self.difference_pairs
         return self.episodes_per_update
 
 

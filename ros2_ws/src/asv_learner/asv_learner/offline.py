@@ -4,11 +4,11 @@ Reads episode MCAP files written by the recorder node (``asv_recording.bag_reade
 VesselState and PolicySensitivity messages exactly as the online learner does (same collector,
 same screening; per file and worker, so the episodes of a run with W > 1 workers join as the
 online learner joined them, by (worker, episode, step)), and computes what the online update
-computed from them: the configured
-estimator's gradient (``estimator``: parameter_space or lstd_dpg) and the step the step rule
-proposes -- so the batch episodes of one online update give its ``gradient_z`` and
-``proposed_step_z``. (Whether the step was then taken is the safety evaluation's verdict,
-which needs new episodes: see the online record's ``safety``.)
+computed from them: the configured estimator's gradient (``estimator``: parameter_space,
+finite_difference or lstd_dpg) and the step the step rule proposes -- so the batch episodes
+of one online update give its ``gradient_z`` and ``proposed_step_z``. (Whether the step was
+then taken is the safety evaluation's verdict, which needs new episodes: see the online
+record's ``safety``.)
 
     python -m asv_learner.offline [--config PARAMS.yaml] --theta-from-first-message FILES...
     python -m asv_learner.offline --theta 0.55 0.55 3 ... FILES...
@@ -16,8 +16,8 @@ which needs new episodes: see the online record's ``safety``.)
 ``--config``: the learner's parameters (a flat YAML mapping of LearnerNodeConfig fields, or
 the ROS params file of ``asv_learner``); default: the node's defaults. The episodes are taken
 in the order of the files (the update's episode records, ``checkpoint.json``, give it: with
-W > 1 workers the ids alone do not). For parameter_space the files are the update's pairs in
-order (+, -, +, -, ...), and
+W > 1 workers the ids alone do not). For parameter_space and finite_difference the files are
+the update's pairs in order (+, -, +, -, ...), and
 ``--theta-from-first-message`` takes theta_before as the midpoint of the first pair.
 """
 
@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from asv_learner.estimators import ParameterSpaceEstimator
+from asv_learner.estimators import FiniteDifferenceEstimator, ParameterSpaceEstimator
 from asv_learner.experiment import apply_step
 from asv_learner.learner_node_config import LearnerNodeConfig, load_node_config
 from asv_learner.learning_loop import (
@@ -119,13 +119,14 @@ def offline_update(
     if not outcomes:
         raise LearningError("no usable episode in the files")
     estimator = cfg.make_estimator()
+    paired = isinstance(estimator, ParameterSpaceEstimator | FiniteDifferenceEstimator)
+    if paired and len(outcomes) % 2:
+        raise LearningError(f"{estimator.name} needs pairs: {len(outcomes)} usable episodes")
     if isinstance(estimator, ParameterSpaceEstimator):
-        if len(outcomes) % 2:
-            raise LearningError(f"parameter_space needs pairs: {len(outcomes)} usable episodes")
         estimator = ParameterSpaceEstimator(pairs=len(outcomes) // 2, sigma=estimator.sigma)
     if theta is not None:
         before = validate_theta(theta)
-    elif isinstance(estimator, ParameterSpaceEstimator):
+    elif paired:
         first = np.asarray(outcomes[0].spec.theta) + np.asarray(outcomes[1].spec.theta)
         before = validate_theta(first / 2)
     else:

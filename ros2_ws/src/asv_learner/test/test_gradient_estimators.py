@@ -226,8 +226,15 @@ def test_finite_difference__one_sided_at_a_bound_and_rejects_wrong_batches(runne
     # J); two pairs per entry give a standard error (0: the runner has no noise)
     assert np.allclose(g.gradient, runner.b, rtol=1e-9, atol=1e-8)
     assert g.standard_error is not None and np.allclose(g.standard_error, 0.0, atol=1e-6)
-    with pytest.raises(ValueError, match=f"expected {4 * N} outcomes"):
+    with pytest.raises(ValueError, match="expected pairs of outcomes, got 55"):
         est.estimate(theta, specs, runner.run_many(specs[:-1]))
+    # recorded pairs in another order and number (the offline update): the same slopes
+    pairs = [specs[i : i + 2] for i in range(0, len(specs), 2)][1::2][::-1]  # one per entry
+    again = est.estimate(theta, sum(pairs, []), linear.run_many(sum(pairs, [])))
+    assert np.allclose(again.gradient, runner.b, rtol=1e-9, atol=1e-8)
+    mixed = [specs[0], specs[5]]  # two sides of different entries: no coordinate pair
+    with pytest.raises(ValueError, match="differs in 2 entries"):
+        est.estimate(theta, mixed, linear.run_many(mixed))
     with pytest.raises(ValueError, match="step"):
         FiniteDifferenceEstimator(step=0.0)
     with pytest.raises(ValueError, match="must be >= 14"):

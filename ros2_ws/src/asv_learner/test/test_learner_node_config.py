@@ -12,7 +12,11 @@ from rclpy.parameter import Parameter
 from asv_common.config_io import ConfigError
 from asv_common.ros_params import ConfigParameters
 from asv_learner.config import LearnerConfig
-from asv_learner.estimators import LstdDpgEstimator, ParameterSpaceEstimator
+from asv_learner.estimators import (
+    FiniteDifferenceEstimator,
+    LstdDpgEstimator,
+    ParameterSpaceEstimator,
+)
 from asv_learner.learner_node_config import LearnerNodeConfig, load_node_config
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 
@@ -33,6 +37,10 @@ def test_defaults__the_critic_mirrors_the_core_and_the_estimators_are_built() ->
     assert est.config.averaging.value == "per_episode" and est.decay == 0.5
     assert est.exploration.enabled and est.exploration.space == "physical"
     assert lstd.batch_episodes() == lstd.episodes_per_update
+    fd = LearnerNodeConfig(estimator="finite_difference", difference_pairs=20)
+    est = fd.make_estimator()
+    assert isinstance(est, FiniteDifferenceEstimator) and (est.pairs, est.step) == (20, 0.2)
+    assert fd.batch_episodes() == 40
     exp = cfg.experiment_config()
     assert exp.step.learning_rate == cfg.learning_rate and exp.step.trust_region == cfg.trust_region
     assert exp.safety_check and exp.evaluation_episodes == cfg.evaluation_episodes
@@ -42,6 +50,9 @@ def test_defaults__the_critic_mirrors_the_core_and_the_estimators_are_built() ->
     ("field", "value"),
     [
         ("learning_rate", 0.0),
+        ("difference_step", 0.0),
+        ("difference_pairs", 13),
+        ("estimator", "finite_differences"),
         ("exploration_decay", 1.5),
         ("trust_region", 0.0),
         ("momentum", 1.0),

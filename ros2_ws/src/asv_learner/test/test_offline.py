@@ -26,6 +26,7 @@ STEP_CAP = 12
 PARAMS = {
     "episodes_per_update": 2,
     "perturbation_pairs": 2,
+    "difference_pairs": 14,
     "evaluation_episodes": 1,
     "safe_updates": False,
     "updates": 1,
@@ -39,7 +40,7 @@ def relative_error(a, b) -> float:
     return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300)))
 
 
-@pytest.mark.parametrize("estimator", ["parameter_space", "lstd_dpg"])
+@pytest.mark.parametrize("estimator", ["parameter_space", "finite_difference", "lstd_dpg"])
 def test_offline__recorded_episodes_give_the_online_update(
     estimator, ros_context, spin, wait_until, subprocess_env, tmp_path
 ):
@@ -94,7 +95,7 @@ def test_offline__recorded_episodes_give_the_online_update(
     recorder.close()
     # the update's batch: its episodes other than the evaluations, in episode order
     batch = [e["episode"] for e in online["episodes"] if "evaluation" not in e["tag"]]
-    assert len(batch) == 4 if estimator == "parameter_space" else 2
+    assert len(batch) == {"parameter_space": 4, "finite_difference": 28, "lstd_dpg": 2}[estimator]
     episodes = [run_dir / f"episode_{e:04d}.mcap" for e in batch]
     assert all(f.exists() for f in episodes), list(run_dir.iterdir())
 
