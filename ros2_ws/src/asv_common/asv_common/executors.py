@@ -9,10 +9,11 @@ directly: ~0.02 ms whatever the count. The node processes spin on it by default.
 ``ASV_EXECUTOR=single`` selects the classic executor instead (for an A-B measurement, or if
 the experimental one misbehaves on a system). What the events executor of these Jazzy
 wheels lacks (measured): its ``spin()`` does not return when a signal shuts the context down
-(it spins on at ~60 % of a core and ignores SIGTERM; spin it with ``spin_once(timeout_sec=...)`` in a loop that checks for the stop); it passes
-no message info (callbacks take the message only); guard conditions are refused
-("Guard conditions not supported": the live bridge stays on the classic executor); a
-matched event can come with ``current_count_change`` 0 (compare ``total_count``).
+(it spins on at ~60 % of a core and ignores SIGTERM): spin it with
+``spin_once(timeout_sec=...)`` in a loop that checks for the stop; it passes no message info
+(callbacks take the message only); guard conditions are refused ("Guard conditions not
+supported": the live bridge stays on the classic executor); a matched event can come with
+``current_count_change`` 0 (compare ``total_count``).
 """
 
 from __future__ import annotations
