@@ -43,6 +43,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 
+from asv_common import gc_freeze
 from asv_common import standard_msgs as sm
 from asv_common.config_io import ConfigError
 
@@ -261,6 +262,7 @@ class ManagedNode(LifecycleNode):
             self.get_logger().error(CONFIGURE_FAILED + reason)
             return FAILURE
         self.configure_error, self._configure_exception = None, None
+        gc_freeze.after_configure()  # a node process only (asv_common.gc_freeze)
         return super().on_configure(state)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:

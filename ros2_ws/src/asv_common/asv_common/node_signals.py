@@ -16,6 +16,7 @@ from collections.abc import Callable
 from types import FrameType
 from typing import Any
 
+from asv_common import gc_freeze
 from asv_common.executors import make_executor
 from asv_common.ros_env import ensure_ros_env
 
@@ -50,6 +51,7 @@ def spin_until_shutdown(
     from asv_common.config_io import ConfigError
 
     ensure_ros_env()
+    gc_freeze.enable_for_this_process()  # the node freezes its objects after configure
     sigint_stops_through_rclpy()  # before init: rclpy's handler chains to it
     rclpy.init(args=args)
     node = None
