@@ -74,8 +74,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="of the sub-batch draws")
     args = ap.parse_args()
 
-    with open(args.truth) as fh:
-        truth = FiniteDifferenceGradient.from_dict(json.load(fh))
+    truth = FiniteDifferenceGradient.load(args.truth)
     with open(args.batches) as fh:
         run = json.load(fh)
     stored = [np.asarray(b["details"]["pair_contributions"], dtype=float) for b in run["batches"]]

@@ -14,17 +14,11 @@ equal shares and with the allocation weighted by each entry's spread. No episode
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
 from asv_learner.estimators import DEFAULT_ALLOCATION, allocate_pairs
 from asv_learner.gradient_truth import FiniteDifferenceGradient, agreement
-
-
-def load(path: str) -> FiniteDifferenceGradient:
-    with open(path) as fh:
-        return FiniteDifferenceGradient.from_dict(json.load(fh))
 
 
 def main() -> None:
@@ -35,7 +29,8 @@ def main() -> None:
     ap.add_argument("--draws", type=int, default=4000)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    rows_truth, truth = load(args.rows), load(args.truth)
+    rows_truth = FiniteDifferenceGradient.load(args.rows)
+    truth = FiniteDifferenceGradient.load(args.truth)
     if set(rows_truth.seeds) & set(truth.seeds):
         raise SystemExit("the rows and the truth share seeds: not an independent check")
     rows = np.asarray(rows_truth.per_seed)

@@ -40,8 +40,7 @@ def main() -> None:
     add_estimator_arguments(ap, required=False)
     args = ap.parse_args()
 
-    with open(args.truth) as fh:
-        truth = FiniteDifferenceGradient.from_dict(json.load(fh))
+    truth = FiniteDifferenceGradient.load(args.truth)
     if args.rescore:
         with open(args.rescore) as fh:
             done = json.load(fh)

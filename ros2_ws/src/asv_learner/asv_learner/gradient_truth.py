@@ -23,6 +23,7 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -83,6 +84,12 @@ class FiniteDifferenceGradient:
             "center_costs": self.center_costs.tolist(),
             "safe_fraction": self.safe_fraction,
         }
+
+    @classmethod
+    def load(cls, path: str | Path) -> FiniteDifferenceGradient:
+        """A truth written by ``--json``."""
+        with open(path) as fh:
+            return cls.from_dict(json.load(fh))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> FiniteDifferenceGradient:
@@ -244,11 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     if args.merge:
-        parts = []
-        for path in args.merge:
-            with open(path) as fh:
-                parts.append(FiniteDifferenceGradient.from_dict(json.load(fh)))
-        fd = merge(parts)
+        fd = merge([FiniteDifferenceGradient.load(path) for path in args.merge])
         print(format_table(fd))
         if args.json:
             with open(args.json, "w") as fh:
