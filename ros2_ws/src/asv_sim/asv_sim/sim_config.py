@@ -89,7 +89,7 @@ class SimulatorConfig:
         metadata=_meta(
             "lockstep: publish odom and thruster_markers every this many steps (and an "
             "episode's first and last state; realtime: every state): recording every step "
-            "of them slowed the main job by 24 %, every 5th by 8 %",
+            "of them slowed the main job by 24 % when the recorder spun the classic executor",
             range=(1, 100000),
         ),
     )

@@ -146,18 +146,16 @@ class Viewer(Node):
             self.cmd.publish(cmd)
 
 
-def test_node__standard_topics_mirror_the_vessel_states(ros_context, spin, wait_until, tmp_path):
+def run_viewed_episode(
+    ros_context, spin, wait_until, tmp_path, seed: int, **params
+) -> tuple[SimulatorNode, Viewer]:
+    """A simulator (step cap 25, ``params``) and a Viewer answering its states, matched both
+    ways and with the latched scene received; one episode of ``seed`` run to its done state."""
     scenario = tmp_path / "scenario.yaml"
     scenario.write_text("step_cap: 25\n")
-    sim = SimulatorNode(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("scenario_file", value=str(scenario)),
-            Parameter("travelled_path_every", value=10),
-            Parameter("view_every", value=1),
-            Parameter("diagnostics_period", value=0.2),
-        ],
-    )
+    overrides = [Parameter("scenario_file", value=str(scenario))]
+    overrides += [Parameter(name, value=value) for name, value in params.items()]
+    sim = SimulatorNode(context=ros_context, parameter_overrides=overrides)
     viewer = Viewer(ros_context)
     spin(sim, viewer)
     assert wait_until(
@@ -169,8 +167,22 @@ def test_node__standard_topics_mirror_the_vessel_states(ros_context, spin, wait_
         ),
         timeout=10.0,
     ), "latched scenario markers and reference path not received"
-    sim.start_episode(seed=3)
+    sim.start_episode(seed=seed)
     assert wait_until(lambda: viewer.got["state"] and viewer.got["state"][-1].done, timeout=30.0)
+    return sim, viewer
+
+
+def test_node__standard_topics_mirror_the_vessel_states(ros_context, spin, wait_until, tmp_path):
+    sim, viewer = run_viewed_episode(
+        ros_context,
+        spin,
+        wait_until,
+        tmp_path,
+        seed=3,
+        travelled_path_every=10,
+        view_every=1,
+        diagnostics_period=0.2,
+    )
     states = viewer.got["state"]
     assert len(states) == 26  # steps 0..25 (truncated at the cap)
     assert wait_until(lambda: len(viewer.got[names.ODOMETRY]) == 26, timeout=5.0)
@@ -280,27 +292,9 @@ def test_thruster_markers__in_place_update_matches_the_frames_module(vessel):
 def test_node__view_every__odom_and_thrusters_every_kth_step_and_the_last(
     ros_context, spin, wait_until, tmp_path
 ):
-    scenario = tmp_path / "scenario.yaml"
-    scenario.write_text("step_cap: 25\n")
-    sim = SimulatorNode(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("scenario_file", value=str(scenario)),
-            Parameter("view_every", value=10),
-            Parameter("diagnostics_period", value=0.0),
-        ],
+    sim, viewer = run_viewed_episode(
+        ros_context, spin, wait_until, tmp_path, seed=1, view_every=10, diagnostics_period=0.0
     )
-    viewer = Viewer(ros_context)
-    spin(sim, viewer)
-    assert wait_until(
-        lambda: (
-            viewer.cmd.get_subscription_count() >= 1
-            and sim._state_out.get_subscription_count() >= 1
-        ),
-        timeout=10.0,
-    )
-    sim.start_episode(seed=1)
-    assert wait_until(lambda: viewer.got["state"] and viewer.got["state"][-1].done, timeout=30.0)
     stamps = {(s.header.stamp.sec, s.header.stamp.nanosec): s.step for s in viewer.got["state"]}
     assert wait_until(lambda: len(viewer.got[names.ODOMETRY]) == 4, timeout=5.0)
     steps = [
