@@ -1,11 +1,11 @@
-"""Accuracy and speed of the MPC's fast path against IPOPT, from the same warm starts.
+"""Accuracy and speed of the MPC's solver (IPOPT at its default tolerance), from warm starts.
 
-An IPOPT-only closed loop at theta_0 provides, at every step, the state, the reference and the
-shifted warm start. From that same warm start three solvers solve the same NLP, interleaved
-(machine noise hits them alike): the default solver (interior-point fast path, IPOPT where it
-fails), IPOPT at the default tolerance, and IPOPT at tol 1e-12 (the reference). Prints, for the
-first two, the deviation of u0 = pi_theta(s) and of the cost from the reference, how often they
-are the reference's optimum (|du0| <= 1e-3 N), and their CPU time per solve and its ratio.
+A closed loop at theta_0 provides, at every step, the state, the reference and the shifted warm
+start. From that same warm start the default solver and IPOPT at tol 1e-12 (the reference)
+solve the same NLP. Prints the default's deviation of u0 = pi_theta(s) and of the cost from the
+reference, how often it is the reference's optimum (|du0| <= 1e-3 N), and its CPU time per
+solve. (Until the interior-point fast path was removed, this compared it against IPOPT:
+docs/benchmarks.md, "The fast path, removed".)
 
     .venv/bin/python benchmarks/mpc_accuracy.py --seeds 0 3 --steps 200
 """
@@ -43,12 +43,9 @@ def main() -> None:
             dataclasses.replace(cfg, solver=dataclasses.replace(cfg.solver, **solver_fields)),
         )
 
-    chain = variant(fast_path=False)
-    solvers = {
-        "default (fast path)": MpcSolver(vessel, scenario, cfg),
-        f"IPOPT tol {cfg.solver.tol:g}": variant(fast_path=False),
-    }
-    reference = variant(fast_path=False, tol=1e-12, acceptable_tol=1e-12, max_iter=500)
+    chain = MpcSolver(vessel, scenario, cfg)
+    solvers = {f"default: IPOPT tol {cfg.solver.tol:g}": MpcSolver(vessel, scenario, cfg)}
+    reference = variant(tol=1e-12, acceptable_tol=1e-12, max_iter=500)
     rows: dict[str, list[tuple[float, float, float, bool]]] = {name: [] for name in solvers}
     skipped = 0
     for seed in args.seeds:
@@ -73,25 +70,21 @@ def main() -> None:
                         sol = solver.solve(state, THETA_0, ref, guess=guess)
                         cpu = time.process_time() - c0
                         du = float(np.abs(sol.action - tight.action).max())
-                        fast = sol.status == "Solve_Succeeded (interior_point)"
-                        rows[name].append((du, sol.cost - tight.cost, cpu, fast))
+                        rows[name].append((du, sol.cost - tight.cost, cpu))
             result = sim.step(step.force, step.alpha)
             state = result.state.s
             if result.done:
                 break
     n = len(next(iter(rows.values())))
     print(f"{n} closed-loop states (seeds {args.seeds}); tol 1e-12 reference failed on {skipped}")
-    first_cpu = None
     for name, data in rows.items():
         a = np.array(data)
         du, dcost, cpu = a[:, 0], a[:, 1], a[:, 2] * 1e3
-        first_cpu = first_cpu or float(np.median(cpu))
         print(
             f"{name}: same optimum (|du0| <= 1e-3 N) on {np.mean(du <= 1e-3):.1%}; |du0| median "
             f"{np.median(du):.1e} p95 {np.percentile(du, 95):.1e} max {du.max():.1e} N; cost - ref"
             f" median {np.median(dcost):.1e} [{dcost.min():.1e}, {dcost.max():.1e}]; cpu median "
-            f"{np.median(cpu):.1f} p95 {np.percentile(cpu, 95):.1f} ms (ratio "
-            f"{np.median(cpu) / first_cpu:.2f}); fast path converged on {a[:, 3].mean():.1%}"
+            f"{np.median(cpu):.1f} p95 {np.percentile(cpu, 95):.1f} ms"
         )
 
 

@@ -136,7 +136,6 @@ def main() -> None:
             "max": int(it.max()),
         },
         "total_s": float(step.sum() / 1e3),
-        "fast_path_share": sum(r.fast_path_steps for r in reports) / step.size,
         "all_accepted": all(r.accepted for r in reports),
     }
     print(
@@ -147,7 +146,6 @@ def main() -> None:
         f"{summary['sensitivity_ms_median']:.1f}); iterations median "
         f"{summary['iterations']['median']:.0f}, p95 {summary['iterations']['p95']:.0f}, max "
         f"{summary['iterations']['max']}; total {summary['total_s']:.1f} s over {step.size} steps"
-        f"; fast path solved {summary['fast_path_share']:.1%} (IPOPT the rest)"
     )
     print(f"all seeds accepted: {summary['all_accepted']}")
     if args.json:

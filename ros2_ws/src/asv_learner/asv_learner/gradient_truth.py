@@ -244,7 +244,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--theta", type=float, nargs=THETA.size, default=None, help="default theta_0")
     ap.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     ap.add_argument("--scenario", default=None)
-    ap.add_argument("--fast-path", choices=("on", "off"), default=None, help="MPC fast path")
     ap.add_argument("--json", default=None, help="write the result here")
     ap.add_argument(
         "--merge", nargs="+", default=None, metavar="JSON", help="merge earlier results, run none"
@@ -258,10 +257,7 @@ def main(argv: list[str] | None = None) -> int:
                 json.dump(fd.to_dict(), fh, indent=1)
         return 0
     theta = THETA_0 if args.theta is None else np.asarray(args.theta, dtype=float)
-    overrides: tuple[tuple[str, Any], ...] = ()
-    if args.fast_path is not None:
-        overrides = (("solver", {"fast_path": args.fast_path == "on"}),)
-    setup = RolloutSetup(scenario_file=args.scenario, mpc_overrides=overrides)
+    setup = RolloutSetup(scenario_file=args.scenario)
     started = time.perf_counter()
     with ParallelRunner(setup, args.workers) as runner:
         fd = finite_difference_gradient(runner, theta, args.seeds, args.step)

@@ -31,7 +31,6 @@ class EpisodeReport:
     sensitivity_times: np.ndarray
     iterations: np.ndarray
     trajectory: np.ndarray = field(repr=False)  # (K+1, 6)
-    fast_path_steps: int = 0  # steps solved by the interior-point fast path (the rest: IPOPT)
 
     @property
     def collided(self) -> bool:
@@ -70,7 +69,6 @@ def run_episode(
     outside = failures = fallbacks = 0
     cost = 0.0
     solve_t, sens_t, iters = [], [], []
-    fast = 0
     result = None
     limit = max_steps if max_steps is not None else scenario.config.step_cap
     for _ in range(limit):
@@ -78,7 +76,6 @@ def run_episode(
         solve_t.append(out.solve_time)
         sens_t.append(out.sensitivity_time)
         iters.append(out.iterations)
-        fast += int(out.solver_message.endswith("(interior_point)"))
         failures += int(out.status != 0)
         fallbacks += int(out.source != CommandSource.MPC)
         result = sim.step(out.force, out.alpha)
@@ -107,5 +104,4 @@ def run_episode(
         sensitivity_times=np.array(sens_t),
         iterations=np.array(iters),
         trajectory=np.array(traj),
-        fast_path_steps=fast,
     )

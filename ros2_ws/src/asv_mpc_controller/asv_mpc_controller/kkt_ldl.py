@@ -1,12 +1,10 @@
-"""Sparse LDL^T of the MPC's active-set KKT matrix, with its inertia.
+"""Sparse LDL^T of the MPC's active-set KKT matrix, for the policy sensitivity.
 
-K = [[H + delta I, J^T], [J, 0]] on a fixed pattern (the compiled Hessian and Jacobian), where
-"fixed" rows and columns (inactive multipliers, variables held at a bound, the decoupled
-stage-0 block) are replaced by the identity so the pattern never changes. QDLDL factorises it
+K = [[H, J^T], [J, 0]] on a fixed pattern (the compiled Hessian and Jacobian), where "fixed"
+rows and columns (inactive multipliers, variables held at a bound, the decoupled stage-0
+block) are replaced by the identity so the pattern never changes. QDLDL factorises it
 (measured ~0.1 ms for this 1638 x 1638 matrix, vs ~0.7 ms per MUMPS factorisation inside
-IPOPT) and its diagonal D gives the inertia: with m kept constraint rows, exactly m negative
-entries of D mean a positive-definite reduced Hessian (second-order sufficiency, Sylvester's
-law of inertia). A tiny quasi-definite shift keeps the pivots nonzero; one step of iterative
+IPOPT). A tiny quasi-definite shift keeps the pivots nonzero; one step of iterative
 refinement against the unshifted matrix removes its effect on the solution.
 """
 
@@ -56,29 +54,22 @@ class KktLdl:
         self._solver: qdldl.Solver | None = None
         self._matrix: sps.csc_matrix | None = None
         self._data = np.zeros(self._nnz)
-        self.n_negative = -1  # negative pivots of the last factorisation (its inertia)
-        self.min_abs_pivot = np.nan
 
     def factorise(
         self,
         hessian: np.ndarray,
         jacobian: np.ndarray,
         fixed: np.ndarray | None = None,
-        delta: float = 0.0,
-        diagonal: np.ndarray | None = None,
     ) -> bool:
-        """Factorise K (+ delta on the free w rows, + ``diagonal`` on all rows) for the given
-        nonzeros; False if the factorisation broke down."""
+        """Factorise K for the given nonzeros (``fixed`` rows and columns: identity); False if
+        the factorisation broke down."""
         data = np.zeros(self._nnz)
         data[self._src_pos] = np.concatenate([hessian, jacobian])  # distinct positions
         if fixed is None:
             fixed = self._no_fixed
         else:
             data *= ~(fixed[self._rows] | fixed[self._cols])
-        free_w = np.r_[~fixed[: self.n_w], np.zeros(self.n_g, dtype=bool)]
-        data[self._diag] += fixed + delta * free_w
-        if diagonal is not None:
-            data[self._diag] += np.where(fixed, 0.0, diagonal)
+        data[self._diag] += fixed
         self._data = data.copy()  # unshifted, for the refinement's products
         data[self._diag] += np.where(fixed, 0.0, self._shift)
         if self._matrix is None:
@@ -96,11 +87,7 @@ class KktLdl:
         except (RuntimeError, ValueError):
             self._solver = None
             return False
-        if not np.all(np.isfinite(d)) or np.any(d == 0.0):
-            return False
-        self.n_negative = int(np.sum(d < 0.0))
-        self.min_abs_pivot = float(np.abs(d).min())
-        return True
+        return bool(np.all(np.isfinite(d)) and not np.any(d == 0.0))
 
     def matvec(self, x: np.ndarray) -> np.ndarray:
         """K x (unshifted) from the stored upper triangle."""

@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from asv_mpc_controller.interior_point import InteriorPoint, InteriorPointOptions
 from asv_mpc_controller.mpc_config import MpcConfig
 from asv_mpc_controller.nlp import N_STATE, MpcNlp
 from asv_mpc_controller.oracle import NlpOracle
@@ -81,16 +80,7 @@ class MpcSolver:
                 self.codegen_error = str(exc)
                 warnings.warn(f"MPC code generation unavailable: {exc}", stacklevel=2)
         self._codegen = self.library is not None
-        self.oracle = NlpOracle(self.nlp, self.library)  # derivatives: sensitivity, fast path
-        self.fast_path: InteriorPoint | None = None
-        if s.fast_path:
-            self.fast_path = InteriorPoint(
-                self.nlp,
-                self.oracle,
-                InteriorPointOptions(
-                    tol=s.tol, mu_init=s.mu_init_warm, bound_push=s.warm_start_push
-                ),
-            )
+        self.oracle = NlpOracle(self.nlp, self.library)  # derivatives of the sensitivity
         self._opts_cold = self._ipopt_options(warm=False)
         self._opts_warm = self._ipopt_options(warm=True)
         self._solver_cold = ca.nlpsol("mpc_cold", "ipopt", problem, self._opts_cold)
@@ -272,21 +262,6 @@ class MpcSolver:
             solver = self._solver_cold
             args["x0"] = self.rollout_guess(state, theta)
         t0 = time.perf_counter()
-        fast_iterations, fast_note = 0, ""
-        if guess is not None and self.fast_path is not None:
-            try:
-                fast = self.fast_path.solve(p, w0, lam_g0, lam_w0)
-            except (RuntimeError, ValueError, FloatingPointError) as exc:  # evaluation errors
-                fast, self.fast_path.failure = None, f"exception: {exc}"
-            if fast is not None:
-                return self._solution(
-                    p, fast.w, fast.lam_g, fast.lam_w, fast.cost, True,
-                    "Solve_Succeeded (interior_point)", fast.iterations,
-                    time.perf_counter() - t0, {"fast_path": "converged"},
-                )  # fmt: skip
-            # reported in the status; IPOPT solves the same problem from the same guess
-            fast_iterations = self.fast_path.last_iterations
-            fast_note = f"interior_point: {self.fast_path.failure}; IPOPT: "
         try:
             out = solver(**args)
             stats = solver.stats()
@@ -294,9 +269,6 @@ class MpcSolver:
             stats = {"success": False, "return_status": f"exception: {exc}", "iter_count": 0}
             out = None
         solve_time = time.perf_counter() - t0
-        if fast_note:
-            stats["return_status"] = fast_note + str(stats["return_status"])
-            stats["iter_count"] = int(stats.get("iter_count", 0)) + fast_iterations
         if out is None:
             sol = self.failed_solution(stats["return_status"], state, theta, reference)
             sol.solve_time, sol.stats, sol.raised = solve_time, stats, True

@@ -37,9 +37,6 @@ class SolverConfig:
     # IPOPT's fast_step_computation: no residual check of the search direction (measured 0.85x
     # CPU per warm solve, same iterations, same solution to 2e-13)
     fast_step_computation: bool = True
-    # warm-started solves first try the QDLDL interior-point solver (`interior_point`: IPOPT's
-    # algorithm and tolerance with cheaper linear algebra), IPOPT takes over where it fails
-    fast_path: bool = True
     # "expand": one SX graph for the whole NLP (fast evaluation, no compilation)
     print_level: int = 0
     # compile the NLP functions to C, cached in .cache/mpc_codegen (~40-60 s the first time per
@@ -164,15 +161,28 @@ RETIRED_FIELDS: dict[str, str] = {
 }
 
 
+#: Removed solver options -> why; a mapping that still sets one is refused with this message.
+REMOVED_SOLVER_FIELDS: dict[str, str] = {
+    "fast_path": "the interior-point fast path is removed, IPOPT solves every step: measured "
+    "1.14x faster per solve than IPOPT alone (bar 1.5x) and on IPOPT's optimum on 93 % of the "
+    "steps (docs/benchmarks.md, 'The fast path, removed')",
+}
+
+
 def mpc_config_from_mapping(data: Mapping[str, Any]) -> MpcConfig:
     """MpcConfig from a (YAML-loaded) mapping; a retired newton field raises ConfigError
-    naming the field that replaces it."""
+    naming the field that replaces it, a removed solver option one saying why."""
     retired = [name for name in RETIRED_FIELDS if isinstance(data, Mapping) and name in data]
     if retired:
         name = retired[0]
         raise ConfigError(
             f"{name}: no longer a field (it was in N for one vessel); use {RETIRED_FIELDS[name]}"
         )
+    solver = data.get("solver") if isinstance(data, Mapping) else None
+    removed = [n for n in REMOVED_SOLVER_FIELDS if isinstance(solver, Mapping) and n in solver]
+    if removed:
+        name = removed[0]
+        raise ConfigError(f"solver.{name}: no longer an option: {REMOVED_SOLVER_FIELDS[name]}")
     return from_mapping(MpcConfig, data)
 
 

@@ -1,7 +1,7 @@
-"""Numerical derivatives of the MPC NLP for the interior-point solver and the sensitivity.
+"""Numerical derivatives of the MPC NLP for the policy sensitivity.
 
 With code generation the functions are the ones IPOPT loads from the compiled library
-(`nlp_f`, `nlp_g`, `nlp_grad`, `nlp_jac_g`, `nlp_hess_l`), called through their C API
+(`nlp_g`, `nlp_jac_g`, `nlp_hess_l`), called through their C API
 (`compiled_function`, 4-15x cheaper per call than `casadi.external`); without a compiled
 library the same signatures are built on the SX graph. Every function returns the nonzeros
 of its outputs in CasADi's column-major order. Only the theta-Jacobian of the KKT residual
@@ -40,25 +40,21 @@ class NlpOracle:
         lay = nlp.layout
         w, p = nlp.w, nlp.p
         lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", lay.n_g)
-        names = ("nlp_f", "nlp_g", "nlp_grad", "nlp_jac_g", "nlp_hess_l")
+        names = ("nlp_g", "nlp_jac_g", "nlp_hess_l")
         fns: dict[str, Callable[..., list[np.ndarray]]]
         if library is not None:
             fns = {name: CompiledFunction(library, name) for name in names}
         else:
             grad_l = ca.gradient(lam_f * nlp.f + ca.dot(lam_g, nlp.g), w)
             sx = {
-                "nlp_f": ca.Function("nlp_f", [w, p], [nlp.f]),
                 "nlp_g": ca.Function("nlp_g", [w, p], [nlp.g]),
-                "nlp_grad": ca.Function(
-                    "nlp_grad", [w, p, lam_f, lam_g], [nlp.f, nlp.g, grad_l, ca.SX(lay.n_p, 1)]
-                ),
                 "nlp_jac_g": ca.Function("nlp_jac_g", [w, p], [nlp.g, ca.jacobian(nlp.g, w)]),
                 "nlp_hess_l": ca.Function(
                     "nlp_hess_l", [w, p, lam_f, lam_g], [ca.triu(ca.jacobian(grad_l, w))]
                 ),
             }
             fns = {name: _SxFunction(fn) for name, fn in sx.items()}
-        self._f, self._g, self._grad = fns["nlp_f"], fns["nlp_g"], fns["nlp_grad"]
+        self._g = fns["nlp_g"]
         self._jac, self._hess = fns["nlp_jac_g"], fns["nlp_hess_l"]
         grad_l1 = ca.gradient(nlp.f + ca.dot(lam_g, nlp.g), w)
         rhs = ca.vertcat(ca.jacobian(grad_l1, p), ca.jacobian(nlp.g, p))[:, lay.p_theta]
@@ -73,22 +69,9 @@ class NlpOracle:
             raise ValueError("nlp_hess_l must return the upper triangle")
         self.hessian_sparsity = (h_row, h_col)
         self.jacobian_sparsity = (j_row, j_col)
-        self._h_strict = h_row < h_col
-        self.n_w, self.n_g = lay.n_w, lay.n_g
-        self._zero_g = np.zeros(lay.n_g)
-
-    def objective(self, w: np.ndarray, p: np.ndarray) -> float:
-        return float(self._f(w, p)[0][0])
 
     def constraints(self, w: np.ndarray, p: np.ndarray) -> np.ndarray:
         return self._g(w, p)[0]
-
-    def objective_constraints_gradient(
-        self, w: np.ndarray, p: np.ndarray
-    ) -> tuple[float, np.ndarray, np.ndarray]:
-        """(f, g, grad f) at w."""
-        f, g, grad_f, _ = self._grad(w, p, 1.0, self._zero_g)
-        return float(f[0]), g, grad_f
 
     def hessian_nonzeros(
         self, w: np.ndarray, p: np.ndarray, lam_g: np.ndarray, lam_f: float = 1.0
@@ -99,24 +82,6 @@ class NlpOracle:
     def jacobian_nonzeros(self, w: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Nonzeros of J in the order of `jacobian_sparsity`."""
         return self._jac(w, p)[1]
-
-    def jacobian_product(self, j_nz: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """J x (sparse, no matrix object: cheaper than scipy for one product)."""
-        rows, cols = self.jacobian_sparsity
-        return np.bincount(rows, weights=j_nz * x[cols], minlength=self.n_g)
-
-    def jacobian_transpose_product(self, j_nz: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """J' y."""
-        rows, cols = self.jacobian_sparsity
-        return np.bincount(cols, weights=j_nz * y[rows], minlength=self.n_w)
-
-    def hessian_product(self, h_nz: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """H x from the upper-triangle nonzeros of the symmetric Hessian."""
-        rows, cols = self.hessian_sparsity
-        strict = np.where(self._h_strict, h_nz, 0.0)
-        return np.bincount(rows, weights=h_nz * x[cols], minlength=self.n_w) + np.bincount(
-            cols, weights=strict * x[rows], minlength=self.n_w
-        )
 
     def theta_rhs(self, w: np.ndarray, p: np.ndarray, lam_g: np.ndarray) -> np.ndarray:
         """d/dtheta of the KKT residual [grad_w L; g]: (n_w + n_g) x n_theta."""

@@ -7,12 +7,13 @@ import dataclasses
 
 import pytest
 
-from asv_common.config_io import ConfigError, config_path
+from asv_common.config_io import ConfigError, config_path, to_mapping
 from asv_mpc_controller.mpc_config import (
     RETIRED_FIELDS,
     MpcConfig,
     force_constants,
     load_mpc_config,
+    mpc_config_from_mapping,
 )
 from asv_sim.vessel import PACKAGE_DIR as SIM_DIR
 from asv_sim.vessel import load_vessel
@@ -72,3 +73,11 @@ def test_initial_guess__one_fraction_per_thruster(vessel):
 def test_fractions__validated(field, value):
     with pytest.raises(ConfigError, match=field):
         MpcConfig(**{field: value})
+
+
+def test_removed_solver_option__refused_saying_why(mpc_config):
+    data = to_mapping(mpc_config)
+    assert mpc_config_from_mapping(data) == mpc_config
+    data["solver"]["fast_path"] = True
+    with pytest.raises(ConfigError, match=r"solver\.fast_path: no longer an option: .*IPOPT"):
+        mpc_config_from_mapping(data)

@@ -112,23 +112,18 @@ def test_projection__never_leaves_the_admissible_set(vessel) -> None:
 def test_status__an_ipopt_exception_on_a_warm_step_is_an_exception(
     start, vessel, scenario, mpc_config, monkeypatch
 ):
-    """The fast path fails, then IPOPT raises: SolveStatus.EXCEPTION (not NaN or not converged),
-    with both reasons in the message, and the command comes from the failure ladder."""
+    """IPOPT raises on a warm step: SolveStatus.EXCEPTION (not NaN or not converged), with the
+    reason in the message, and the command comes from the failure ladder."""
     pol = MpcPolicy(vessel, scenario, mpc_config, compute_sensitivity=False)
-    assert pol.act(start.copy()).status == SolveStatus.SUCCESS  # cold: IPOPT
-
-    def fast_fails(*_args: object) -> None:
-        pol.solver.fast_path.failure = "stalled line search"
-        return None
+    assert pol.act(start.copy()).status == SolveStatus.SUCCESS  # cold
 
     def ipopt_raises(**_kwargs: object) -> None:
         raise RuntimeError("nlp_grad_f failed")
 
-    monkeypatch.setattr(pol.solver.fast_path, "solve", fast_fails)
     monkeypatch.setattr(pol.solver, "_solver_warm", ipopt_raises)
     out = pol.act(start.copy())
     assert out.status == SolveStatus.EXCEPTION and out.source == CommandSource.SHIFTED_PLAN
-    assert out.solver_message.startswith("interior_point: stalled line search; IPOPT: exception")
+    assert out.solver_message.startswith("exception: ")
     assert "nlp_grad_f failed" in out.solver_message
 
 
