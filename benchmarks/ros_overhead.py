@@ -87,10 +87,11 @@ def main() -> int:
 
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
+    from asv_common.executors import executor_kind, make_executor
     from asv_common.qos import reliable_qos
     from asv_learner.learner_node import LearnerNode
     from asv_msgs.msg import PolicySensitivity, VesselState
@@ -128,11 +129,24 @@ def main() -> int:
             Parameter("startup_timeout", value=180.0),
         ],
     )
-    executor = MultiThreadedExecutor(num_threads=4, context=context)
-    executor.add_node(learner)
-    executor.add_node(probe)
-    spin = threading.Thread(target=executor.spin, daemon=True)
-    spin.start()
+    # the learner on the executor its process spins in a mission (asv_common.executors); the
+    # probe on the classic one, which passes the message info (source timestamps) it reads
+    learner_executor = make_executor(context)
+    probe_executor = SingleThreadedExecutor(context=context)
+    learner_executor.add_node(learner)
+    probe_executor.add_node(probe)
+    stop = threading.Event()
+
+    def spin(executor: object) -> None:
+        while not stop.is_set() and context.ok():
+            executor.spin_once(timeout_sec=0.1)
+
+    spinners = [
+        threading.Thread(target=spin, args=(e,), daemon=True)
+        for e in (learner_executor, probe_executor)
+    ]
+    for thread in spinners:
+        thread.start()
     rows: list[dict] = []
     ros_cpu: list[float] = []  # this process (learner + probe) during the ROS batches
     try:
@@ -174,7 +188,11 @@ def main() -> int:
                 )
     finally:
         learner.stop()
-        executor.shutdown(timeout_sec=5.0)
+        stop.set()
+        for thread in spinners:
+            thread.join(timeout=5.0)
+        learner_executor.shutdown()
+        probe_executor.shutdown()
         group.stop_all()
         lock.close()
     # what the controllers spent per step (their own clocks), by worker; the first
@@ -225,7 +243,8 @@ def main() -> int:
         f"{total_ros / total_free:.3f}; per worker {per_step_compute}; load {os.getloadavg()}"
     )
     print(
-        f"learner + probe process: {sum(ros_cpu):.2f} s CPU for {4 * ros_steps} messages taken "
+        f"learner ({executor_kind()} executor) + probe (classic) process: {sum(ros_cpu):.2f} s "
+        f"CPU for {4 * ros_steps} messages taken "
         f"in: {per_message_us:.0f} us per message"
     )
     print(
