@@ -16,6 +16,10 @@ One update at theta (1-based index u):
 
 The runner is anything with ``run_many(specs) -> outcomes`` in the same order: the ROS-free
 :class:`~asv_learner.rollout.ParallelRunner` or the learner node's episodes over ROS.
+:func:`run_experiment` drives a whole run (the initial evaluation, then the updates) for
+both: the learner node passes itself as the runner, resumes from its checkpoint with
+``first_update`` / ``previous_gradient``, and does its ROS work (status, theta push,
+checkpoint, ``learning_update``) in the hooks.
 """
 
 from __future__ import annotations
@@ -313,14 +317,36 @@ def run_experiment(
     theta_0: FloatArray,
     config: ExperimentConfig,
     on_update: Callable[[UpdateRecord], None] | None = None,
+    *,
+    first_update: int = 1,
+    previous_gradient: FloatArray | None = None,
+    evaluate_initial: bool = True,
+    on_begin: Callable[[int, str], None] | None = None,
+    on_initial: Callable[[Evaluation], None] | None = None,
 ) -> ExperimentResult:
-    """Evaluate theta_0, then ``config.updates`` updates (see the module docstring)."""
+    """Evaluate theta_0, then updates ``first_update`` .. ``config.updates`` (see the module
+    docstring): the one driver of a learning run, ROS-free or in the learner node.
+
+    A resumed run (the learner node after a restart) starts at ``first_update`` from the
+    checkpoint's theta with its last gradient (``previous_gradient``, for momentum) and skips
+    the initial evaluation (``evaluate_initial`` False). ``on_begin(update, phase)`` is
+    called before the initial evaluation (update 0, "evaluating") and before each update's
+    batch ("collecting"), ``on_initial`` with the initial evaluation, ``on_update`` with each
+    update's record."""
     seeds = evaluation_seeds(config.base_seed, config.evaluation_episodes)
     theta = validate_theta(theta_0)
-    initial = evaluate(runner, theta, seeds, "u0 evaluation") if seeds else None
+    initial = None
+    if evaluate_initial and seeds:
+        if on_begin is not None:
+            on_begin(0, "evaluating")
+        initial = evaluate(runner, theta, seeds, "u0 evaluation")
+        if on_initial is not None:
+            on_initial(initial)
     result = ExperimentResult(theta, initial, [])
-    previous: FloatArray | None = None
-    for u in range(1, config.updates + 1):
+    previous = previous_gradient
+    for u in range(first_update, config.updates + 1):
+        if on_begin is not None:
+            on_begin(u, "collecting")
         rec = run_update(runner, estimator, theta, u, config, seeds, previous)
         result.updates.append(rec)
         previous = rec.gradient_z

@@ -65,12 +65,12 @@ from asv_learner.dispatch import (
     dispatch,
 )
 from asv_learner.experiment import (
+    Evaluation,
     UpdateRecord,
-    evaluate,
     evaluation_seeds,
     history_record,
     is_evaluation_tag,
-    run_update,
+    run_experiment,
 )
 from asv_learner.learner_diagnostics import learner_diagnostic
 from asv_learner.learner_node_config import NODE_NAME, LearnerNodeConfig
@@ -208,24 +208,36 @@ class LearnerNode(Node):
         cfg = self.config
         self._publish_status(phase="waiting", updates=cfg.updates)
         self._wait_for_peers()
-        theta = self._initial_theta()
-        estimator = cfg.make_estimator()
-        experiment = cfg.experiment_config()
-        seeds = evaluation_seeds(cfg.seed, cfg.evaluation_episodes)
-        if self.initial_evaluation is None and seeds:  # the learning curve's point 0: theta_0
-            self._begin_update(0, phase="evaluating", of=len(seeds))
-            ev = evaluate(self, theta, seeds, "u0 evaluation")
+        evaluations = len(evaluation_seeds(cfg.seed, cfg.evaluation_episodes))
+
+        def begin(update: int, phase: str) -> None:
+            batch = cfg.batch_episodes() if update > 0 else 0
+            self._begin_update(update, phase=phase, of=batch + evaluations)
+
+        def initial(ev: Evaluation) -> None:  # the learning curve's point 0: theta_0
             self.initial_evaluation = ev.to_dict()
-            self._save(theta)
-        previous = self._previous_gradient()
-        for u in range(self.update_index + 1, cfg.updates + 1):
-            self._begin_update(u, phase="collecting", of=cfg.batch_episodes() + len(seeds))
-            rec = run_update(self, estimator, theta, u, experiment, seeds, previous)
-            self._publish_status(phase="updating", update=u)
+            self._save(ev.theta)
+
+        def updated(rec: UpdateRecord) -> None:
+            self._publish_status(phase="updating", update=rec.update_index)
             # the controller may hold the last evaluated candidate: it must hold theta_after
             self._push_theta(rec.theta_after)
-            theta, previous = rec.theta_after, rec.gradient_z
-            self._commit(u, theta, rec)
+            self._commit(rec.update_index, rec.theta_after, rec)
+
+        theta = self._initial_theta()  # also the checkpoint's update index and history
+        result = run_experiment(  # asv_learner.experiment: the one driver of a learning run
+            self,
+            cfg.make_estimator(),
+            theta,
+            cfg.experiment_config(),
+            updated,
+            first_update=self.update_index + 1,
+            previous_gradient=self._previous_gradient(),
+            evaluate_initial=self.initial_evaluation is None,
+            on_begin=begin,
+            on_initial=initial,
+        )
+        theta = result.theta
         if cfg.final_evaluation:
             self._evaluate(theta)
         self._publish_status(

@@ -93,6 +93,50 @@ def test_experiment__an_unsafe_candidate_is_shortened_then_rejected() -> None:
         assert 0.0 < u.step_scale < 1.0 and u.evaluation is not None and u.evaluation.safe
 
 
+def test_experiment__resumed_run_equals_the_uninterrupted_one_and_hooks_come_in_order() -> None:
+    """A run stopped after update 3 and resumed from its theta, index and last gradient (as
+    the learner node resumes from its checkpoint) gives the uninterrupted run's updates 4-6
+    exactly, with momentum carried over; the hooks see every phase in order."""
+    target = np.zeros(N)
+    target[G] = 1.0
+    config = _config(momentum=0.5)
+    estimator = ParameterSpaceEstimator(pairs=N, sigma=0.2)
+    calls: list[tuple] = []
+    whole = run_experiment(
+        BowlRunner(target),
+        estimator,
+        THETA_0,
+        config,
+        lambda rec: calls.append(("update", rec.update_index)),
+        on_begin=lambda u, phase: calls.append((phase, u)),
+        on_initial=lambda ev: calls.append(("initial", len(ev.outcomes))),
+    )
+    assert calls == [("evaluating", 0), ("initial", 3)] + [
+        c for u in range(1, 7) for c in (("collecting", u), ("update", u))
+    ]
+    stopped = whole.updates[2]
+    resumed = run_experiment(
+        BowlRunner(target),
+        estimator,
+        stopped.theta_after,
+        config,
+        first_update=4,
+        previous_gradient=stopped.gradient_z,
+        evaluate_initial=False,
+    )
+    assert resumed.initial_evaluation is None and len(resumed.updates) == 3
+    for again, first in zip(resumed.updates, whole.updates[3:], strict=True):
+        assert again.update_index == first.update_index
+        np.testing.assert_array_equal(again.theta_after, first.theta_after)
+        np.testing.assert_array_equal(again.gradient_z, first.gradient_z)
+    # without the last gradient, momentum starts afresh: update 4 differs
+    fresh = run_experiment(
+        BowlRunner(target), estimator, stopped.theta_after, config, first_update=4,
+        evaluate_initial=False,
+    )  # fmt: skip
+    assert not np.array_equal(fresh.updates[0].gradient_z, whole.updates[3].gradient_z)
+
+
 def test_step_rule__trust_region_and_validation() -> None:
     rule = StepRule(learning_rate=1.0, trust_region=0.1)
     dz, clipped = rule.step(np.full(N, 5.0))
