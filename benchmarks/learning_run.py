@@ -21,6 +21,7 @@ from estimator_cli import add_estimator_arguments, estimator_from_args
 from asv_learner.experiment import (
     ExperimentConfig,
     StepRule,
+    UpdateRecord,
     evaluation_seeds,
     heldout_comparison,
     run_experiment,
@@ -57,7 +58,7 @@ def main() -> None:
     print(f"{estimator}\n{config}")
     started = time.perf_counter()
 
-    def show(rec) -> None:  # noqa: ANN001
+    def show(rec: UpdateRecord) -> None:
         ev = rec.evaluation
         ev_text = "-" if ev is None else f"{ev.mean_cost:.1f} (clearance {ev.min_clearance:.3f})"
         print(
