@@ -1,11 +1,13 @@
 """Learner configuration: one frozen dataclass whose defaults are the project's defaults.
 
-Defaults follow the paper where it gives a value (m = 10 episodes per update, 13 updates,
-gamma = 1) and docs/design.md §5 otherwise. Presets (``quick``, ``paper``) are the mission
-runner's YAML files (``asv_bringup/config/presets``), the one preset system of the stack; they
-state only what differs from these defaults. ``from_dict``/``from_yaml`` reject unknown
-keys and bad values with a :class:`ConfigError` whose message starts with the field name.
-"""
+Defaults follow the paper where it gives a value (gamma = 1) and docs/design.md §5 otherwise.
+It holds what the learning core reads; how a run is driven lives where it is used: the number
+of updates in ``experiment.ExperimentConfig``, m (episodes per update) in
+``estimators.LstdDpgEstimator``, the checkpoint in the learner node's config. Presets
+(``quick``, ``paper``) are the mission runner's YAML files (``asv_bringup/config/presets``),
+the one preset system of the stack; they state only what differs from these defaults.
+``from_dict``/``from_yaml`` reject unknown keys and bad values with a :class:`ConfigError`
+whose message starts with the field name."""
 
 from __future__ import annotations
 
@@ -47,10 +49,6 @@ class LearnerConfig:
 
     # alpha of eq. new_theta; the paper gives no value: a conservative default
     learning_rate: float = 1e-3
-    # m, episodes per update (paper: 10)
-    episodes_per_update: int = 10
-    # number of updates (paper: 13)
-    updates: int = 13
     # discount of J and of the LSTD critic (paper Table 1: 1)
     gamma: float = 1.0
     # ridge added to the mean-form LSTD systems (eq. lstdq_1, lstdq_2)
@@ -71,8 +69,6 @@ class LearnerConfig:
     exploration_decay: float = 1.0
     # last transition of a truncated episode: terminal (False) or bootstrapped (True)
     bootstrap_truncated: bool = False
-    # checkpoint of theta and the learning history (JSON)
-    checkpoint_path: str = "runs/learner/checkpoint.json"
     # state normalisation z = (s - offset) / scale before Phi (order STATE_NAMES);
     # offset = dock pose, heading wrapped relative to it
     state_offset: tuple[float, ...] = (21.3, 23.3, _DOCK_HEADING, 0.0, 0.0, 0.0)
@@ -207,10 +203,6 @@ def _validate(c: LearnerConfig) -> None:
         c.learning_rate <= 0
     ):
         _fail("learning_rate", "must be a finite number > 0", c.learning_rate)
-    for name in ("episodes_per_update", "updates"):
-        value = getattr(c, name)
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            _fail(name, "must be an integer >= 1", value)
     if not (isinstance(c.gamma, int | float) and 0.0 < c.gamma <= 1.0):
         _fail("gamma", "must be in (0, 1]", c.gamma)
     if not (isinstance(c.ridge, int | float) and math.isfinite(c.ridge) and c.ridge >= 0.0):
@@ -238,8 +230,6 @@ def _validate(c: LearnerConfig) -> None:
         _fail("exploration_std_fraction", "must be a finite number > 0", c.exploration_std_fraction)
     if not (isinstance(c.exploration_decay, int | float) and 0.0 < c.exploration_decay <= 1.0):
         _fail("exploration_decay", "must be in (0, 1]", c.exploration_decay)
-    if not isinstance(c.checkpoint_path, str) or not c.checkpoint_path.strip():
-        _fail("checkpoint_path", "must be a non-empty path", c.checkpoint_path)
     if len(c.state_offset) != len(c.state_scale) or not c.state_offset:
         _fail(
             "state_scale",

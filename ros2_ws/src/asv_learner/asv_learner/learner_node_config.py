@@ -1,14 +1,16 @@
 """Learner node settings: the single source of the learner node's ROS parameters and defaults.
 
 The learning fields mirror the core :class:`asv_learner.config.LearnerConfig` and take their
-defaults from it (one source); only ROS-friendly encodings differ (``0`` = "no limit" for
-``trust_region`` and ``max_relative_change``, which the core spells ``None``; ``averaging`` by
-name). Two node defaults deliberately differ from the core's paper defaults, see
-``max_relative_change`` below. theta's projection box is always the controller's
-(``asv_mpc_controller.theta.THETA_LOWER/THETA_UPPER``), so it is not a parameter here.
-Field ``metadata`` becomes the ROS parameter descriptor (``asv_common.ros_params``); the
-``__post_init__`` checks (which build the core config) are what the set-parameters callback runs.
-"""
+defaults from it (one source); the run's fields take theirs from where they are used
+(``updates`` from ``ExperimentConfig``, ``episodes_per_update`` from ``LstdDpgEstimator``,
+``difference_pairs`` from ``FiniteDifferenceEstimator``); only ROS-friendly encodings differ
+(``0`` = "no limit" for ``trust_region`` and ``max_relative_change``, which the core spells
+``None``; ``averaging`` by name). Two node defaults deliberately differ from the core's paper
+defaults, see ``max_relative_change`` below. theta's projection box is always the controller's
+(``asv_mpc_controller.theta.THETA_LOWER/THETA_UPPER``), so it is not a parameter here. Field
+``metadata`` becomes the ROS parameter descriptor (``asv_common.ros_params``); the
+``__post_init__`` checks (which build the core config) are what the set-parameters callback
+runs."""
 
 from __future__ import annotations
 
@@ -75,11 +77,12 @@ class LearnerNodeConfig:
         metadata=_meta("finite_difference: h per entry (normalised units)"),
     )
     episodes_per_update: int = field(
-        default=_CORE.episodes_per_update,
+        default=LstdDpgEstimator.episodes,
         metadata=_meta("lstd_dpg: m, exploring episodes per update (paper: 10)", range=(1, 100000)),
     )
     updates: int = field(
-        default=_CORE.updates, metadata=_meta("number of updates (paper: 13)", range=(1, 100000))
+        default=ExperimentConfig.updates,
+        metadata=_meta("number of updates (paper: 13)", range=(1, 100000)),
     )
     # --- learning: the step rule (normalised coordinates z = (theta - theta_0) / scale) --------
     learning_rate: float = field(
@@ -158,7 +161,7 @@ class LearnerNodeConfig:
         default=_CORE.angle_states, metadata=_meta("indices of wrapped angle states")
     )
     checkpoint_path: str = field(
-        default=_CORE.checkpoint_path,
+        default="runs/learner/checkpoint.json",
         metadata=_meta("JSON checkpoint (theta, update index, history); resumed if present"),
     )
     # --- run -----------------------------------------------------------------------------------
@@ -287,6 +290,9 @@ class LearnerNodeConfig:
             "must be >= 1 with safe_updates (the safety check evaluates on them)",
         )
         require(self.learning_rate > 0.0, "learning_rate", "must be > 0")
+        require(self.episodes_per_update >= 1, "episodes_per_update", "must be >= 1")
+        require(self.updates >= 1, "updates", "must be >= 1")
+        require(bool(self.checkpoint_path.strip()), "checkpoint_path", "must be a non-empty path")
         require(self.trust_region > 0.0, "trust_region", "must be > 0")
         require(0.0 <= self.momentum < 1.0, "momentum", "must be in [0, 1)")
         require(self.perturbation_sigma > 0.0, "perturbation_sigma", "must be > 0")
@@ -304,8 +310,6 @@ class LearnerNodeConfig:
     def learner_config(self) -> LearnerConfig:
         """The core configuration; theta's box is the controller's (THETA_LOWER/UPPER)."""
         return LearnerConfig(
-            episodes_per_update=self.episodes_per_update,
-            updates=self.updates,
             gamma=self.gamma,
             ridge=self.ridge,
             averaging=self.averaging,  # type: ignore[arg-type]
@@ -314,7 +318,6 @@ class LearnerNodeConfig:
             exploration_std_fraction=self.exploration_std_fraction,
             exploration_decay=self.exploration_decay,
             bootstrap_truncated=self.bootstrap_truncated,
-            checkpoint_path=self.checkpoint_path,
             state_offset=self.state_offset,
             state_scale=self.state_scale,
             angle_states=self.angle_states,

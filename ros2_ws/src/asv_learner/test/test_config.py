@@ -15,7 +15,7 @@ from asv_mpc_controller.theta import THETA, THETA_LOWER, THETA_UPPER
 
 def test_defaults__paper_values_and_spec_bounds() -> None:
     c = LearnerConfig()
-    assert (c.episodes_per_update, c.updates, c.gamma) == (10, 13, 1.0)
+    assert c.gamma == 1.0
     assert c.ridge == 1e-6 and c.exploration_std_fraction == 0.05
     assert c.averaging is Averaging.POOLED
     assert len(c.theta_lower) == len(c.theta_upper) == len(THETA_NAMES) == 14
@@ -38,8 +38,6 @@ def test_defaults__paper_values_and_spec_bounds() -> None:
     [
         ("learning_rate", 0.0),
         ("learning_rate", -1e-3),
-        ("episodes_per_update", 0),
-        ("updates", 0),
         ("gamma", 0.0),
         ("gamma", 1.01),
         ("ridge", -1e-9),
@@ -48,7 +46,6 @@ def test_defaults__paper_values_and_spec_bounds() -> None:
         ("exploration_std_fraction", 0.0),
         ("exploration_decay", 1.5),
         ("exploration_decay", 0.0),
-        ("checkpoint_path", ""),
         ("state_scale", (1.0, 1.0, 1.0, 1.0, 1.0, 0.0)),
         ("state_scale", (1.0,) * 5),
         ("relative_change_floor", 0.0),
@@ -87,22 +84,29 @@ def test_validation__bounds() -> None:
 def test_from_dict__types_unknown_keys_and_infinities() -> None:
     with pytest.raises(ConfigError, match="^learnin_rate: unknown field"):
         LearnerConfig.from_dict({"learnin_rate": 0.1})
-    with pytest.raises(ConfigError, match="^updates: expected an integer"):
-        LearnerConfig.from_dict({"updates": 2.5})
-    with pytest.raises(ConfigError, match="^updates: expected a number"):
-        LearnerConfig.from_dict({"updates": True})
+    with pytest.raises(ConfigError, match=r"^angle_states\[0\]: expected an integer"):
+        LearnerConfig.from_dict({"angle_states": [2.5]})
+    with pytest.raises(ConfigError, match="^ridge: expected a number"):
+        LearnerConfig.from_dict({"ridge": True})
     with pytest.raises(ConfigError, match="^gamma: expected a number"):
         LearnerConfig.from_dict({"gamma": "high"})
     with pytest.raises(ConfigError, match="^averaging: must be one of"):
         LearnerConfig.from_dict({"averaging": "mean"})
     with pytest.raises(ConfigError, match="^bootstrap_truncated"):
         LearnerConfig.from_dict({"bootstrap_truncated": "yes"})
-    c = LearnerConfig.from_dict({"updates": 3, "averaging": "per_episode", "trust_region": None})
-    assert c.updates == 3 and c.averaging is Averaging.PER_EPISODE
+    c = LearnerConfig.from_dict({"ridge": 1e-4, "averaging": "per_episode", "trust_region": None})
+    assert c.ridge == 1e-4 and c.averaging is Averaging.PER_EPISODE
     assert c.trust_region is None
     # "-inf" is read as a number (and then refused: the controller's box is finite)
     with pytest.raises(ConfigError, match=r"^theta_lower\[0\].*got -inf"):
         LearnerConfig.from_dict({"theta_lower": ["-inf"] * 14})
+
+
+@pytest.mark.parametrize("field", ["episodes_per_update", "updates", "checkpoint_path"])
+def test_orchestration_fields__not_in_the_core(field: str) -> None:
+    """How a run is driven lives where it is used (experiment, estimator, learner node)."""
+    with pytest.raises(ConfigError, match=rf"^{field}: unknown field"):
+        LearnerConfig.from_dict({field: 1})
 
 
 def test_direct_construction__accepts_lists_and_mode_names() -> None:
@@ -123,7 +127,7 @@ def test_from_yaml__fields_over_the_defaults_and_errors(tmp_path: Path) -> None:
     good.write_text(yaml.safe_dump({"learning_rate": 0.02, "theta_upper": upper}))
     c = LearnerConfig.from_yaml(good)
     assert c.learning_rate == 0.02
-    assert c.episodes_per_update == LearnerConfig().episodes_per_update
+    assert c.ridge == LearnerConfig().ridge
     assert c.theta_upper[-1] == 0.9
     bad = tmp_path / "bad.yaml"
     bad.write_text("gamma: 2.0\n")

@@ -25,7 +25,11 @@ def test_defaults__the_critic_mirrors_the_core_and_the_estimators_are_built() ->
     cfg = LearnerNodeConfig()
     node = cfg.learner_config()
     core = LearnerConfig()
-    assert dataclasses.replace(node, checkpoint_path=core.checkpoint_path) == core
+    assert node == core
+    assert (cfg.updates, cfg.episodes_per_update) == (13, 10)  # the paper's
+    for field, value in (("updates", 0), ("episodes_per_update", 0), ("checkpoint_path", " ")):
+        with pytest.raises(ConfigError, match=rf"^{field}: must"):
+            dataclasses.replace(cfg, **{field: value})
     assert node.theta_lower == tuple(THETA_LOWER) and node.theta_upper == tuple(THETA_UPPER)
     est = cfg.make_estimator()
     assert isinstance(est, ParameterSpaceEstimator)
