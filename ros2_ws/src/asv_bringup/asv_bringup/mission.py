@@ -73,7 +73,7 @@ from asv_bringup.process_group import (
     ros_environment,
 )
 from asv_bringup.run_folder import RunFolder, create_run_folder, utc_now
-from asv_common.config_io import ConfigError, from_mapping
+from asv_common.config_io import ConfigError
 from asv_common.lifecycle import failure_in_log
 from asv_common.workers import ROOT, join_name, worker_label
 from asv_learner.learner_node_config import LearnerNodeConfig
@@ -167,15 +167,14 @@ def live_url(resolved: ResolvedConfig) -> str:
     """The WebSocket URL of the run's live view (its bridge's host and port)."""
     from asv_live.bridge_config import ws_url
 
-    bridge = resolved.params[BRIDGE.name]
-    return ws_url(bridge["host"], bridge["port"])
+    return ws_url(resolved.bridge.host, resolved.bridge.port)
 
 
 def write_live_layout(folder: RunFolder, resolved: ResolvedConfig) -> Path:
     """``<run>/foxglove_layout.json``: the shipped layout for the run's workers."""
     from asv_live.layout import LAYOUT_NAME, write_layout
 
-    worker_topics = resolved.params[BRIDGE.name]["worker_topics"]
+    worker_topics = list(resolved.bridge.worker_topics)
     return write_layout(folder.path / LAYOUT_NAME, resolved.mission.namespaces, worker_topics)
 
 
@@ -269,10 +268,9 @@ def _ros_env_for_this_process(folder: RunFolder, domain_id: int, discovery: str)
     os.environ.setdefault("ROS_LOG_DIR", str(folder.ros_logs))
 
 
-def _total_episodes(params: dict[str, dict[str, Any]]) -> tuple[int, int]:
+def _total_episodes(cfg: LearnerNodeConfig) -> tuple[int, int]:
     """Episodes the learner runs when no step needs shortening (each halving of an unsafe
     step adds one evaluation), and its updates."""
-    cfg = from_mapping(LearnerNodeConfig, params["asv_learner"])
     per_update = cfg.batch_episodes() + cfg.evaluation_episodes
     total = cfg.updates * per_update + cfg.evaluation_episodes + int(cfg.final_evaluation)
     return total, cfg.updates
@@ -349,16 +347,16 @@ def _spin_in_thread(executor: Any) -> tuple[threading.Thread, list[BaseException
 
 def _graph_ready(
     monitor: Any,
-    params: dict[str, dict[str, Any]],
+    resolved: ResolvedConfig,
     namespaces: tuple[str, ...],
     live: bool = False,
 ) -> list[str]:
     """What is still missing before the learner may start (empty: ready); with ``live``, the
     bridge forwarding every worker's state too (it subscribes once the state is published)."""
     missing = []
-    state_topic = params["asv_simulator"]["state_topic"].lstrip("/")
+    state_topic = resolved.simulator.state_topic.lstrip("/")
     # (a bridge told not to forward the state is up once started)
-    live = live and state_topic in params[BRIDGE.name]["worker_topics"]
+    live = live and state_topic in resolved.bridge.worker_topics
 
     def subscribed(namespace: str, node: str, topic: str) -> bool:
         name = join_name(namespace, topic.lstrip("/"))
@@ -369,20 +367,20 @@ def _graph_ready(
 
     from asv_recording.msg_definitions import carries_episodes, import_type
 
-    recorder = params["asv_recorder"]
+    recorder = resolved.recorder
     services = {name for name, _ in monitor.get_service_names_and_types()}
-    for topic, type_name in zip(recorder["topics"], recorder["types"], strict=True):
+    for topic, type_name in zip(recorder.topics, recorder.types, strict=True):
         # the recorder records a topic of episodes in every worker's namespace
         spaces = namespaces if carries_episodes(import_type(type_name)) else (ROOT,)
         for ns in spaces:
             if not subscribed(ROOT, "asv_recorder", join_name(ns, topic.lstrip("/"))):
                 missing.append(f"asv_recorder on {join_name(ns, topic.lstrip('/'))}")
     for ns in namespaces:
-        if not subscribed(ns, "asv_mpc_controller", params["asv_mpc_controller"]["state_topic"]):
+        if not subscribed(ns, "asv_mpc_controller", resolved.controller.state_topic):
             missing.append(f"{join_name(ns, 'asv_mpc_controller')} on the state")
         if live and not subscribed(ROOT, BRIDGE.name, join_name(ns, state_topic)):
             missing.append(f"{BRIDGE.name} on {join_name(ns, state_topic)}")
-        reset = join_name(ns, params["asv_simulator"]["reset_service"].lstrip("/"))
+        reset = join_name(ns, resolved.simulator.reset_service.lstrip("/"))
         if reset not in services:
             missing.append(f"{join_name(ns, 'asv_simulator')}'s {reset} service")
     return missing
@@ -527,7 +525,7 @@ class ProcessMission:
             missing = self.bring_up.waiting_for()
             if self.bring_up.done:
                 missing = _graph_ready(
-                    supervisor.monitor, self.resolved.params, namespaces, live=mission.live
+                    supervisor.monitor, self.resolved, namespaces, live=mission.live
                 )
                 if not missing:
                     return _READY
@@ -698,7 +696,7 @@ def execute(
 
     from asv_bringup.progress import MissionMonitor, ProgressDisplay
 
-    total, updates = _total_episodes(resolved.params)
+    total, updates = _total_episodes(resolved.learner)
     interrupts = Interrupts()
     context = Context()
     with interrupts.installed():
@@ -742,9 +740,7 @@ def _print_live_view(folder: RunFolder, resolved: ResolvedConfig) -> None:
     layout = write_live_layout(folder, resolved)
     url = live_url(resolved)
     where = (
-        f"the port the bridge picks: logs/{BRIDGE.name}.log"
-        if resolved.params[BRIDGE.name]["port"] == 0
-        else url
+        f"the port the bridge picks: logs/{BRIDGE.name}.log" if resolved.bridge.port == 0 else url
     )
     _print(
         f"mission: live view on {url}: in Foxglove, Open connection > Foxglove WebSocket > "

@@ -268,12 +268,15 @@ class NodeParameters:
         out.update(self.extra())
         return out
 
-    def check(self, values: Mapping[str, Any]) -> None:
+    def check(self, values: Mapping[str, Any]) -> Any:
+        """The node's config dataclass built from ``values`` (validated), as the node builds
+        it from its parameters; raises on a bad value."""
         from asv_common.ros_params import config_from_values, parameter_fields
 
         cls = self.config_class()
-        config_from_values(cls, parameter_fields(cls), values)
+        config = config_from_values(cls, parameter_fields(cls), values)
         self.check_extra(values)
+        return config
 
 
 _MODEL_FILES = {"scenario_file": _shipped_scenario, "vessel_file": _shipped_vessel}
@@ -387,6 +390,29 @@ class ResolvedConfig:
     mission: MissionConfig
     params: dict[str, dict[str, Any]]  # every node's complete parameters (dotted names)
     inputs: dict[str, str]  # copied file (in the run folder) -> where it came from
+    # every node's config dataclass, built and validated from ``params`` as the node builds
+    # it: what the runner reads (the typed views below); ``params`` is what it writes
+    configs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def simulator(self) -> Any:  # asv_sim.sim_config.SimulatorConfig
+        return self.configs["asv_simulator"]
+
+    @property
+    def controller(self) -> Any:  # asv_mpc_controller.controller_config.ControllerConfig
+        return self.configs["asv_mpc_controller"]
+
+    @property
+    def recorder(self) -> Any:  # asv_recording.recorder_config.RecorderConfig
+        return self.configs["asv_recorder"]
+
+    @property
+    def bridge(self) -> Any:  # asv_live.bridge_config.BridgeConfig
+        return self.configs["asv_foxglove_bridge"]
+
+    @property
+    def learner(self) -> Any:  # asv_learner.learner_node_config.LearnerNodeConfig
+        return self.configs["asv_learner"]
 
 
 def mission_config(values: Mapping[str, Any]) -> MissionConfig:
@@ -448,6 +474,7 @@ def resolve(
     mission = mission_config(given.get(MISSION_NODE, {})).resolved()
     copies = _InputCopies(inputs_dir) if inputs_dir is not None else None
     params: dict[str, dict[str, Any]] = {MISSION_NODE: to_mapping(mission)}
+    configs: dict[str, Any] = {}
     inputs: dict[str, str] = {}
     derived = _derived_from_mission(mission)
     for spec in NODES:
@@ -478,14 +505,14 @@ def resolve(
             inputs[str(target)] = str(source)
             values[name] = str(target)
         try:
-            node.check(values)
+            configs[spec.name] = node.check(values)
         except ValueError as exc:  # ConfigError, or a node's own validation error
             raise ConfigError(f"{spec.name}: {exc}") from exc
         # rcl cannot infer a type from [] in a params file: leave those at their default
         params[spec.name] = {
             k: _as_declared_type(v, declared.get(k)) for k, v in values.items() if v != []
         }
-    return ResolvedConfig(mission, params, inputs)
+    return ResolvedConfig(mission, params, inputs, configs)
 
 
 def _as_declared_type(value: Any, default: Any) -> Any:

@@ -10,6 +10,7 @@ import yaml
 from asv_bringup import mission
 from asv_bringup.presets import (
     MISSION_NODE,
+    NODE_PARAMETERS,
     NODES,
     MissionConfig,
     flatten,
@@ -49,6 +50,19 @@ def test_presets__quick_paper_and_paper_lstd__estimators_and_budgets():
     assert q["learning_rate"] == p["learning_rate"] == pl["learning_rate"] == defaults.learning_rate
     assert q["trust_region"] == p["trust_region"] == defaults.trust_region
     assert q["final_evaluation"] is True and q["safe_updates"] is True
+
+
+def test_resolve__keeps_every_node_config_typed_and_equal_to_its_params():
+    res = resolved("paper", [("asv_simulator", "state_topic", "/boat/state")])
+    assert set(res.configs) == {n.name for n in NODES}
+    assert isinstance(res.learner, LearnerNodeConfig) and res.learner.updates == 13
+    assert isinstance(res.simulator, SimulatorConfig)
+    assert res.simulator.state_topic == res.params["asv_simulator"]["state_topic"] == "/boat/state"
+    assert list(res.recorder.topics) == res.params["asv_recorder"]["topics"]
+    assert res.bridge.port == res.params["asv_foxglove_bridge"]["port"]
+    # each typed config is the one its node builds from those parameters
+    for spec in NODES:
+        assert NODE_PARAMETERS[spec.name].check(res.params[spec.name]) == res.configs[spec.name]
 
 
 def test_resolve__fills_every_declared_parameter_with_its_default():
