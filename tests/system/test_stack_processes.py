@@ -1,7 +1,8 @@
 """The simulator and the MPC controller as separate OS processes (docs/architecture.md), with the
 product's default settings: nothing here waits for the simulator's publisher to be matched
 with the controller's subscription (the stack itself makes sure a late match loses nothing,
-``asv_common.delivery``); the probe waits only for its own subscriptions to be matched.
+``asv_common.delivery``); the probe waits for its own subscriptions to be matched and, where it
+checks every answer, for the controller's publishers to have matched it (their log line).
 
 ``load``: with ASV_LOAD_REPEATS each test runs under a CPU hog (tests/system/conftest.py,
 docs/usage.md "Load tests"), the full episode also in the default suite."""
@@ -17,6 +18,13 @@ import pytest
 from rclpy.time import Time
 
 
+def matched_at_least(topic: str, count: int) -> str:
+    """A regex of the line ``asv_common.delivery`` logs when a publisher of ``topic`` has
+    matched a subscription, with at least ``count`` matched then."""
+    at_least = "|".join(str(n) for n in range(count, 10)) + r"|\d{2,}"
+    return rf"{topic}: a subscription matched \((?:{at_least}) now\)"
+
+
 @pytest.mark.hog_runs(2)  # the default suite: also twice with every core saturated
 def test_full_episode_across_processes__docks_with_no_drop_or_duplicate(
     load, probe, steps, stack, wait_until
@@ -24,6 +32,16 @@ def test_full_episode_across_processes__docks_with_no_drop_or_duplicate(
     stack.start("asv_simulator")
     stack.start("asv_mpc_controller")
     assert wait_until(probe.sees, timeout=60.0), stack.logs_text()
+    # the probe observes every answer only once the controller's publishers matched it too
+    # (the publisher's side can match seconds after the probe's side under load; it logs it,
+    # asv_common.delivery): 3 of 20 runs under the hog missed the first answers without this.
+    # The simulator's state is not waited for: its first state must reach the controller
+    # whenever they match (the product's late-match handling is what this test exercises)
+    stack.wait_log(
+        "asv_mpc_controller",
+        matched_at_least("thruster_command", 2),  # the simulator and the probe
+        matched_at_least("policy_sensitivity", 1),  # the probe
+    )
     # at once: the controller may still be building its MPC (its subscription not yet matched
     # with the simulator's publisher); the episode's first state must reach it anyway
     response = probe.reset(wait_until, seed=3)

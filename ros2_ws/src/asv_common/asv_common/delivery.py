@@ -7,6 +7,11 @@ the graph may not be matched with the publisher yet (under CPU load for a second
 and a message published meanwhile never reaches it. In lockstep that would stall an
 episode: the simulator waits for the command of a state the controller never got.
 
+A subscription the publisher matches is logged (``<topic>: a subscription matched (N now)``):
+whether the *publisher's* side has matched a subscription can be seen only in its own
+process, and a message published before that never reaches it, however early the
+subscription's side saw the match.
+
 ``CurrentPublisher`` keeps the message that is *current* (the state waiting for its command;
 the controller's answer to it) and publishes it again, unchanged, when a subscription
 matches after it was published (the publisher's ``matched`` event) and when the node asks
@@ -40,6 +45,7 @@ class CurrentPublisher:
         self._current: Any = None
         self.resends: Counter[str] = Counter()
         self._matches_seen = 0  # subscriptions matched so far (the event's total_count)
+        self._logger = node.get_logger()
         events = PublisherEventCallbacks(matched=self._on_matched)
         try:
             self.publisher = node.create_publisher(msg_type, topic, qos, event_callbacks=events)
@@ -82,6 +88,10 @@ class CurrentPublisher:
             grew = info.total_count > self._matches_seen
             self._matches_seen = max(self._matches_seen, info.total_count)
         if grew:
+            self._logger.info(
+                f"{self.publisher.topic_name}: a subscription matched "
+                f"({self.publisher.get_subscription_count()} now)"
+            )
             self.resend("matched")
 
 

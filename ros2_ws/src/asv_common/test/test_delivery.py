@@ -35,3 +35,21 @@ def test_matched__resends_once_per_new_match_whatever_current_count_change(ros_c
         assert pub.resends["matched"] == 2  # a match seen before it was published
     finally:
         node.destroy_node()
+
+
+def test_matched__each_new_match_is_logged_with_the_publishers_count(ros_context):
+    """Only the publisher's process sees that its side matched a subscription: it says so, so
+    another process can wait for that line (tests/system: the probe before the first state)."""
+    node = Node("delivery_log_probe", context=ros_context)
+    lines: list[str] = []
+    try:
+        pub = CurrentPublisher(node, String, "delivery_log_probe", reliable_qos(10))
+        pub._logger = SimpleNamespace(info=lines.append)
+        sub = node.create_subscription(String, "delivery_log_probe", lambda _: None, 10)
+        pub._on_matched(SimpleNamespace(total_count=1, current_count_change=1))
+        pub._on_matched(SimpleNamespace(total_count=1, current_count_change=-1))  # an unmatch
+        count = pub.get_subscription_count()
+        assert lines == [f"/delivery_log_probe: a subscription matched ({count} now)"]
+        node.destroy_subscription(sub)
+    finally:
+        node.destroy_node()
