@@ -52,8 +52,13 @@ def test_full_episode_across_processes__docks_with_no_drop_or_duplicate(
         stack.logs_text()
     )
     wall = time.monotonic() - t0
+    # every answer taken in: the last command can come after the done state (another topic;
+    # the sensitivity is published first), so both streams are waited for
     assert wait_until(
-        lambda: len(steps(probe.snapshot()[2], episode)) == len(probe.episode_states(episode)) - 1,
+        lambda: all(
+            len(steps(answers, episode)) == len(probe.episode_states(episode)) - 1
+            for answers in probe.snapshot()[1:]
+        ),
         timeout=10.0,
     ), [steps(m, episode)[:5] + [len(steps(m, episode))] for m in probe.snapshot()]
     states, commands, sens = probe.snapshot()
