@@ -31,7 +31,7 @@ class KktLdl:
         if np.any(h_rows > h_cols):
             raise ValueError("the Hessian sparsity must be upper triangular")
         n = n_w + n_g
-        self.n_w, self.n_g, self.n = n_w, n_g, n
+        self.n = n
         rows = np.concatenate([h_rows, j_cols, np.arange(n)])
         cols = np.concatenate([h_cols, n_w + j_rows, np.arange(n)])
         pattern = sps.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n))
