@@ -127,7 +127,7 @@ def test_lstd_dpg__estimate_from_messages_equals_the_core_on_independent_episode
     for o in outcomes:
         assert o.steps == STEP_CAP and o.truncated and not o.docked and not o.safe
         assert o.min_clearance == pytest.approx(1.5 - 0.01 * STEP_CAP)  # the states' minimum
-    cfg = LearnerConfig(episodes_per_update=EPISODES, updates=1)
+    cfg = LearnerConfig()  # m is the estimator's (episodes=EPISODES)
     est = LstdDpgEstimator(episodes=EPISODES, config=cfg).estimate(THETA_0, specs, outcomes)
     # the same gradient straight from the core on episodes built independently
     builders = {}
@@ -158,7 +158,7 @@ def test_lstd_dpg__estimate_from_messages_equals_the_core_on_independent_episode
     # w solved in normalised coordinates is the same gradient (a change of variables) when
     # neither ridge matters (to 2e-3: the 12-step systems are ill-conditioned; a wrong change
     # of variables would be off by the scales' ratios, up to 60)
-    tiny = LearnerConfig(episodes_per_update=EPISODES, updates=1, ridge=1e-14)
+    tiny = LearnerConfig(ridge=1e-14)
     plain = LstdDpgEstimator(config=tiny).estimate(THETA_0, specs, outcomes).gradient
     normalised = LstdDpgEstimator(config=tiny, relative_ridge=1e-14)
     np.testing.assert_allclose(
