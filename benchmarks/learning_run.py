@@ -7,6 +7,9 @@ held-out seeds that neither the training nor the per-update evaluation used.
 
     .venv/bin/python benchmarks/learning_run.py --updates 13 parameter_space --pairs 6
     .venv/bin/python benchmarks/learning_run.py --updates 13 lstd_dpg --episodes 10
+
+Another vessel: ``--vessel FILE --scenario FILE --length-scale A/B`` (theta_0 scaled as in
+``benchmarks/mpc_closed_loop.py``; theta's normalised coordinates are the vessel's).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import time
 
 import numpy as np
 from estimator_cli import add_estimator_arguments, estimator_from_args
+from mpc_closed_loop import ratio
 
 from asv_learner.experiment import (
     ExperimentConfig,
@@ -27,7 +31,7 @@ from asv_learner.experiment import (
     run_experiment,
 )
 from asv_learner.rollout import ParallelRunner, RolloutSetup
-from asv_mpc_controller.theta import THETA, THETA_0
+from asv_mpc_controller.theta import THETA, THETA_0, theta_0_for_length_scale
 
 
 def main() -> None:
@@ -42,18 +46,29 @@ def main() -> None:
     ap.add_argument("--backtracks", type=int, default=2)
     ap.add_argument("--no-safety", action="store_true")
     ap.add_argument("--scenario", default=None)
+    ap.add_argument("--vessel", default=None, help="vessel YAML (default: the shipped one)")
+    ap.add_argument(
+        "--length-scale",
+        type=ratio,
+        default=None,
+        help="theta_0 for a scenario scaled by this number or ratio A/B (1.255/7.62 for "
+        "scenario_cybership2.yaml); default: theta_0",
+    )
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--json", default=None)
     add_estimator_arguments(ap)
     args = ap.parse_args()
 
     estimator = estimator_from_args(args)
+    setup = RolloutSetup(vessel_file=args.vessel, scenario_file=args.scenario)
+    theta_0 = THETA_0 if args.length_scale is None else theta_0_for_length_scale(args.length_scale)
     config = ExperimentConfig(
         updates=args.updates,
         base_seed=args.base_seed,
         evaluation_episodes=args.evaluation_episodes,
         safety_check=not args.no_safety,
         step=StepRule(args.learning_rate, args.trust_region, args.momentum, args.backtracks),
+        coordinates=setup.coordinates(),
     )
     print(f"{estimator}\n{config}")
     started = time.perf_counter()
@@ -69,9 +84,8 @@ def main() -> None:
             flush=True,
         )
 
-    setup = RolloutSetup(scenario_file=args.scenario)
     with ParallelRunner(setup, args.workers) as runner:
-        result = run_experiment(runner, estimator, THETA_0, config, on_update=show)
+        result = run_experiment(runner, estimator, theta_0, config, on_update=show)
         print(f"curve (evaluation J): {np.round(result.curve(), 1).tolist()}")
         theta = result.theta
         print(
@@ -80,7 +94,7 @@ def main() -> None:
         )
         report = {"result": result.to_dict(), "wall_s": time.perf_counter() - started}
         if args.heldout:
-            cmp = heldout_comparison(runner, THETA_0, theta, args.base_seed, args.heldout)
+            cmp = heldout_comparison(runner, theta_0, theta, args.base_seed, args.heldout)
             assert not set(cmp.seeds) & set(
                 evaluation_seeds(args.base_seed, args.evaluation_episodes)
             )

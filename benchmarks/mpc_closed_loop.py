@@ -32,7 +32,7 @@ from asv_sim.simulator import Simulator
 from asv_sim.vessel import load_vessel
 
 
-def _ratio(text: str) -> float:
+def ratio(text: str) -> float:
     """A number or a ratio ``A/B`` of two numbers."""
     num, _, den = text.partition("/")
     return float(num) / float(den) if den else float(num)
@@ -53,7 +53,7 @@ def main() -> None:
     )
     ap.add_argument(
         "--length-scale",
-        type=_ratio,
+        type=ratio,
         default=None,
         help="theta_0 for a scenario scaled by this number or ratio A/B (theta_0_for_length_scale;"
         " 1.255/7.62 for scenario_cybership2.yaml); default: theta_0",

@@ -172,7 +172,7 @@ def main() -> int:
             outs = learner.run_many(specs)
             batch_wall = time.perf_counter() - started
             ros_cpu.append(time.process_time() - cpu)
-            ran_on = {r["tag"]: r["worker"] for r in learner._update_records[-len(specs) :]}
+            ran_on = {r.tag: r.worker for r in learner._update_records[-len(specs) :]}
             for f, out in zip(free, outs, strict=True):
                 ns = ran_on[out.spec.tag]
                 rows.append(

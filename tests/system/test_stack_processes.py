@@ -52,8 +52,8 @@ def test_full_episode_across_processes__docks_with_no_drop_or_duplicate(
         stack.logs_text()
     )
     wall = time.monotonic() - t0
-    # every answer taken in: the last command can come after the done state (another topic;
-    # the sensitivity is published first), so both streams are waited for
+    # every answer taken in: the last sensitivity can come after the done state (another
+    # topic; the command is published first), so both streams are waited for
     assert wait_until(
         lambda: all(
             len(steps(answers, episode)) == len(probe.episode_states(episode)) - 1

@@ -802,8 +802,8 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_CODES["interrupted"]
     folder.write_status(
         outcome.status,
-        consistent=not summary["problems"],
-        problems=summary["problems"],
+        consistent=summary.consistent,
+        problems=summary.problems,
         report_time_s=round(time.monotonic() - started - wall, 3),
     )
     _print(format_summary(summary))
@@ -811,7 +811,7 @@ def run(args: argparse.Namespace) -> int:
     if cpu:  # where the machine's time went (separate processes only)
         _print("CPU time per node: " + ", ".join(f"{n} {t:.1f} s" for n, t in cpu.items()))
     if outcome.status == "interrupted":
-        state = "consistent" if not summary["problems"] else "with problems (see above)"
+        state = "consistent" if summary.consistent else "with problems (see above)"
         _print(f"mission: interrupted; every node stopped; run folder {state}: {folder.path}")
     return EXIT_CODES[outcome.status]
 

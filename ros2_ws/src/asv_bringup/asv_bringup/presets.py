@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import shutil
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -216,6 +216,12 @@ def _learner_config() -> type[Any]:
     return LearnerNodeConfig
 
 
+def _check_learner_names(names: Iterable[str]) -> None:
+    from asv_learner.learner_node_config import check_renamed
+
+    check_renamed(names)
+
+
 def _theta_parameters() -> dict[str, Any]:
     """The controller's theta parameters (declared outside its config dataclass)."""
     from asv_mpc_controller.theta import THETA, THETA_0
@@ -260,6 +266,8 @@ class NodeParameters:
     check_extra: Callable[[Mapping[str, Any]], None] = lambda values: None
     # parameters naming a YAML the node loads, with the file that "" stands for
     files: Mapping[str, Callable[[], Path]] = field(default_factory=dict)
+    # raises ConfigError for a parameter name of an earlier version, naming its new name
+    check_names: Callable[[Iterable[str]], None] = lambda names: None
 
     def declared(self) -> dict[str, Any]:
         from asv_common.ros_params import parameter_fields
@@ -290,7 +298,7 @@ NODE_PARAMETERS: dict[str, NodeParameters] = {
         _check_theta,
         files={**_MODEL_FILES, "mpc_file": _shipped_mpc},
     ),
-    "asv_learner": NodeParameters(_learner_config),
+    "asv_learner": NodeParameters(_learner_config, check_names=_check_learner_names),
 }
 
 
@@ -482,6 +490,10 @@ def resolve(
         declared = node.declared()
         values = {**declared}
         stated = {**given.get(spec.name, {}), **run_specific.get(spec.name, {})}
+        try:
+            node.check_names(stated)
+        except ConfigError as exc:
+            raise ConfigError(f"{spec.name}: {exc}") from exc
         typos = sorted(set(stated) - set(declared))
         if typos:
             raise ConfigError(

@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import importlib.metadata
 import json
-import math
 import platform
 import subprocess
 import sys
@@ -57,6 +56,7 @@ from asv_bringup.report_learning import (
     read_checkpoint,
     read_updates,
 )
+from asv_bringup.report_summary import RunInfo, RunSummary, Totals
 from asv_bringup.run_folder import NotARunFolder, RunFolder, write_json
 
 FOLDER_FILES = ("config.yaml", "run.json", "checkpoint.json")  # listed when they exist
@@ -105,22 +105,9 @@ def software_versions() -> dict[str, Any]:
 
 
 # --- the summary -----------------------------------------------------------------------------
-def _finite(value: Any) -> Any:
-    """JSON-safe: non-finite floats as "inf"/"-inf"/"nan" (the checkpoint's convention)."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    if isinstance(value, float | np.floating) and not math.isfinite(value):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
 @dataclass
 class Report:
-    summary: dict[str, Any]
+    summary: RunSummary
     episodes: list[Episode]
     inputs: RunInputs
 
@@ -162,42 +149,17 @@ def build_report(run_dir: str | Path) -> Report:
     final = final_episode(metrics, checkpoint, len(updates))
     status = folder.read_status()
     recording = _read_json(folder.recording)
-    totals_messages: Counter[str] = Counter(learning_counts)
-    for m in metrics:
-        totals_messages.update(m["messages"])
-    summary = {
-        "run": {
-            "folder": str(folder.path),
-            **{k: status.get(k) for k in ("status", "reason", "preset", "mode", "domain_id")},
-            "wall_time_s": status.get("wall_time_s"),
-            "started_utc": status.get("started_utc"),
-            "finished_utc": status.get("finished_utc"),
-            "nodes": status.get("nodes"),
-        },
-        "config": _config_summary(inputs),
-        "updates": updates,
-        "learning_curve": learning_curve(checkpoint, updates),
-        "episodes": metrics,
-        "final_episode": final,
-        "totals": {
-            "episodes": len(metrics),
-            "updates": len(updates),
-            "docked": sum(m["success"] for m in metrics),
-            "truncated": sum(m["truncated"] for m in metrics),
-            "collisions": sum(m["collision"] for m in metrics),
-            "solver_failures": sum(m["solver_failures"] for m in metrics),
-            "sensitivity_invalid": sum(m["sensitivity_invalid"] for m in metrics),
-            "docking_steps_outside_S": sum(m["docking_steps_outside_S"] for m in metrics),
-            "transitions_used": sum(u["transitions_used"] for u in updates),
-            "transitions_excluded": sum(u["transitions_excluded"] for u in updates),
-            "state_steps_missing": sum(m["state_steps"]["missing"] for m in metrics),
-            "state_steps_duplicated": sum(m["state_steps"]["duplicated"] for m in metrics),
-            "J_consistent": all(u["J_consistent"] for u in updates),
-            "messages": dict(sorted(totals_messages.items())),
-        },
-        "workers": worker_summary(metrics, checkpoint, status),
-        "recording": _recording_summary(recording),
-        "files": {
+    summary = RunSummary(
+        run=RunInfo.of(str(folder.path), status),
+        config=_config_summary(inputs),
+        updates=updates,
+        learning_curve=learning_curve(checkpoint, updates),
+        episodes=metrics,
+        final_episode=final,
+        totals=Totals.of(metrics, updates, learning_counts),
+        workers=worker_summary(metrics, checkpoint, status),
+        recording=_recording_summary(recording),
+        files={
             **{name: (folder.path / name).is_file() for name in FOLDER_FILES},
             "episode_files": len(episodes) + len(unreadable),
             "episode_files_damaged": sorted(
@@ -206,11 +168,11 @@ def build_report(run_dir: str | Path) -> Report:
             "episode_files_unreadable": unreadable,
             "learning_files": len(folder.learning_files()),
         },
-        "checkpoint": checkpoint_info(checkpoint, updates),
-        "software": status.get("software") or {**software_versions(), "at": "report time"},
-        "problems": problems,
-    }
-    return Report(_finite(summary), episodes, inputs)
+        checkpoint=checkpoint_info(checkpoint, updates),
+        software=status.get("software") or {**software_versions(), "at": "report time"},
+        problems=problems,
+    )
+    return Report(summary, episodes, inputs)
 
 
 def worker_summary(
@@ -303,8 +265,8 @@ def write_figures(report: Report, folder: Path) -> list[Path]:
         start=np.array(scenario.config.start_pose),
         dock=scenario.dock_pose,
     )
-    final = s["final_episode"]
-    by_file = {m["file"]: m for m in s["episodes"]}
+    final = s.final_episode
+    by_file = {m["file"]: m for m in s.episodes}
     traces = [
         figures.PathTrace(
             ep.eta[:, :2],
@@ -314,9 +276,9 @@ def write_figures(report: Report, folder: Path) -> list[Path]:
         for ep in report.episodes
         if ep.eta.size
     ]
-    out = [figures.plot_paths(geometry, traces, len(s["updates"]), folder / figures.FILES["paths"])]
-    if s["updates"]:
-        theta = [s["updates"][0]["theta_before"]] + [u["theta_after"] for u in s["updates"]]
+    out = [figures.plot_paths(geometry, traces, len(s.updates), folder / figures.FILES["paths"])]
+    if s.updates:
+        theta = [s.updates[0]["theta_before"]] + [u["theta_after"] for u in s.updates]
         out.append(
             figures.plot_theta(
                 np.array(theta), THETA.labels(), THETA.slices(), folder / figures.FILES["theta"]
@@ -324,14 +286,14 @@ def write_figures(report: Report, folder: Path) -> list[Path]:
         )
         out.append(
             figures.plot_learning(
-                np.array([u["update"] for u in s["updates"]]),
-                np.array([u["j_estimate"] for u in s["updates"]], dtype=float),
-                np.array([u["gradient_normalized_norm"] for u in s["updates"]], dtype=float),
+                np.array([u["update"] for u in s.updates]),
+                np.array([u["j_estimate"] for u in s.updates], dtype=float),
+                np.array([u["gradient_normalized_norm"] for u in s.updates], dtype=float),
                 folder / figures.FILES["learning"],
                 final["J"] if final is not None and final["evaluation"] else None,
-                [u["episode_costs"] for u in s["updates"]],
-                evaluation=(s.get("learning_curve") or {}).get("J"),
-                clearance=(s.get("learning_curve") or {}).get("min_clearance"),
+                [u["episode_costs"] for u in s.updates],
+                evaluation=s.learning_curve.get("J"),
+                clearance=s.learning_curve.get("min_clearance"),
             )
         )
     if final is not None:
@@ -361,18 +323,18 @@ def write_figures(report: Report, folder: Path) -> list[Path]:
     return out
 
 
-def write_report(run_dir: str | Path, *, figures: bool = True) -> dict[str, Any]:
+def write_report(run_dir: str | Path, *, figures: bool = True) -> RunSummary:
     """Build and write ``summary.json`` (and the figures); returns the summary."""
     folder = RunFolder(Path(run_dir).resolve())
     report = build_report(folder.path)
     if figures:
         try:
             paths = write_figures(report, folder.figures)
-            report.summary["figures"] = [str(p.relative_to(folder.path)) for p in paths]
+            report.summary.figures = [str(p.relative_to(folder.path)) for p in paths]
         except Exception as exc:  # a figure problem must not lose the summary
-            report.summary["problems"].append(f"figures: {type(exc).__name__}: {exc}")
-            report.summary["figures"] = []
-    write_json(folder.summary, report.summary)
+            report.summary.problems.append(f"figures: {type(exc).__name__}: {exc}")
+            report.summary.figures = []
+    write_json(folder.summary, report.summary.to_dict())
     return report.summary
 
 
@@ -381,26 +343,26 @@ def _g(value: Any, spec: str = ".4g") -> str:
     return format(value, spec) if isinstance(value, int | float) else str(value)
 
 
-def format_summary(s: dict[str, Any]) -> str:
+def format_summary(s: RunSummary) -> str:
     """The one-screen summary printed after a run."""
-    run, totals = s["run"], s["totals"]
-    status = run.get("status") or "status unknown (no run.json)"
-    wall = run.get("wall_time_s")
+    run, totals = s.run, s.totals
+    status = run.status or "status unknown (no run.json)"
+    wall = run.wall_time_s
     lines = [
-        f"run {status}: {run.get('reason') or ''}".rstrip(": "),
-        f"  {totals['episodes']} episodes, {totals['updates']} updates"
+        f"run {status}: {run.reason or ''}".rstrip(": "),
+        f"  {totals.episodes} episodes, {totals.updates} updates"
         + (f", wall time {_g(wall, '.1f')} s" if isinstance(wall, int | float) else ""),
     ]
-    curve = s.get("learning_curve") or {}
+    curve = s.learning_curve
     if curve.get("initial_J") is not None:
         lines.append(
             f"  evaluation of theta_0 on the evaluation seeds: J = {_g(curve['initial_J'], '.5g')}"
         )
-    if s["updates"]:
+    if s.updates:
         lines.append(
             "  update   J_batch  J_evaluation  clearance  outside S  |dtheta|  step  docked"
         )
-        for u in s["updates"]:
+        for u in s.updates:
             lines.append(
                 f"  {u['update']:>6}  {_g(u['j_estimate'], '8.5g')}  "
                 f"{_g(u['evaluation_j'], '12.5g')}  {_g(u['evaluation_min_clearance'], '9.3f')}"
@@ -410,7 +372,7 @@ def format_summary(s: dict[str, Any]) -> str:
             )
             if u["safety"] not in ("passed", "off", ""):
                 lines.append(f"          safety: {u['safety'][:150]}")
-    final = s["final_episode"]
+    final = s.final_episode
     if final is not None:
         kind = "final policy" if final["evaluation"] else "last episode (with exploration)"
         lines.append(
@@ -424,22 +386,22 @@ def format_summary(s: dict[str, Any]) -> str:
             f"terminal speed {_g(final['terminal_speed'], '.3f')} m/s"
         )
     lines.append(
-        f"  all episodes: docked {totals['docked']}, truncated {totals['truncated']}, "
-        f"collisions {totals['collisions']}, solver failures {totals['solver_failures']}, "
-        f"invalid sensitivities {totals['sensitivity_invalid']}"
+        f"  all episodes: docked {totals.docked}, truncated {totals.truncated}, "
+        f"collisions {totals.collisions}, solver failures {totals.solver_failures}, "
+        f"invalid sensitivities {totals.sensitivity_invalid}"
     )
     lines.append(
-        f"    missing/duplicated states {totals['state_steps_missing']}/"
-        f"{totals['state_steps_duplicated']}, recorded J = learner's J: {totals['J_consistent']}"
+        f"    missing/duplicated states {totals.state_steps_missing}/"
+        f"{totals.state_steps_duplicated}, recorded J = learner's J: {totals.J_consistent}"
     )
     excluded: Counter[str] = Counter()
-    for u in s["updates"]:
+    for u in s.updates:
         excluded.update(u.get("transitions_excluded_by_reason") or {})
-    learner = (s.get("checkpoint") or {}).get("learner_message_counts") or {}
-    rec = s.get("recording") or {}
+    learner = (s.checkpoint or {}).get("learner_message_counts") or {}
+    rec = s.recording or {}
     lines.append(
-        f"  transitions used {totals['transitions_used']}, excluded "
-        f"{totals['transitions_excluded']} {dict(excluded) or ''}"
+        f"  transitions used {totals.transitions_used}, excluded "
+        f"{totals.transitions_excluded} {dict(excluded) or ''}"
     )
     lines.append(
         f"    learner: gaps {learner.get('gaps', '-')}, duplicates "
@@ -447,7 +409,7 @@ def format_summary(s: dict[str, Any]) -> str:
         f"repeats {rec.get('step_repeats', '-')}, lost {rec.get('lost_in_middleware', '-')}, "
         f"late {rec.get('late_written_apart', '-')}"
     )
-    workers = s.get("workers") or {}
+    workers = s.workers
     per = workers.get("per_worker") or {}
     if len(per) > 1:
         lines.append(
@@ -465,29 +427,29 @@ def format_summary(s: dict[str, Any]) -> str:
         )
     for lost in workers.get("runner_lost") or []:
         lines.append(f"  runner: {lost}")
-    lines += _files_lines(Path(run["folder"]), s)
-    for problem in s["problems"][:5]:
+    lines += _files_lines(Path(run.folder), s)
+    for problem in s.problems[:5]:
         lines.append(f"  problem: {problem}")
-    if len(s["problems"]) > 5:
-        lines.append(f"  ... {len(s['problems']) - 5} more problems in summary.json")
+    if len(s.problems) > 5:
+        lines.append(f"  ... {len(s.problems) - 5} more problems in summary.json")
     return "\n".join(lines)
 
 
-def _files_lines(folder: Path, s: dict[str, Any]) -> list[str]:
+def _files_lines(folder: Path, s: RunSummary) -> list[str]:
     """Where the files are: only those that exist, the MCAP files counted on disk."""
-    files = s.get("files") or {}
+    files = s.files
     rerun = {"config.yaml": "config.yaml (rerun: ./asv mission --config <it>)"}
     names = [rerun.get(n, n) for n in FOLDER_FILES if files.get(n)]
     names.append("summary.json")
-    count = files.get("episode_files", len(s["episodes"]))
+    count = files.get("episode_files", len(s.episodes))
     episodes = f"episodes/ ({count} episode MCAP file{'s' if count != 1 else ''}"
     damaged = files.get("episode_files_damaged") or []
     episodes += f", {len(damaged)} damaged: {', '.join(damaged)})" if damaged else ")"
     names.append(episodes)
     if (folder / "logs").is_dir():
         names.append("logs/")
-    if s.get("figures"):
-        names.append(f"figures/ ({len(s['figures'])} PNG)")
+    if s.figures:
+        names.append(f"figures/ ({len(s.figures)} PNG)")
     return [f"  files: {folder}", *(f"    {n}" for n in names)]
 
 
@@ -505,10 +467,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"report: {exc}", file=sys.stderr)
         return 2
     print(format_summary(summary))
-    if summary["problems"]:
-        count = len(summary["problems"])
+    if summary.problems:
+        count = len(summary.problems)
         print(
-            f"report: {count} problem{'s' if count != 1 else ''} in {summary['run']['folder']}"
+            f"report: {count} problem{'s' if count != 1 else ''} in {summary.run.folder}"
             " (see above and summary.json)",
             file=sys.stderr,
         )

@@ -50,6 +50,9 @@ def test_presets__quick_paper_and_paper_lstd__estimators_and_budgets():
     assert q["learning_rate"] == p["learning_rate"] == pl["learning_rate"] == defaults.learning_rate
     assert q["trust_region"] == p["trust_region"] == defaults.trust_region
     assert q["final_evaluation"] is True and q["safe_updates"] is True
+    # the core learning config, nested: dotted parameters (learning: {...} in a params file)
+    assert q["learning.gamma"] == defaults.learning.gamma == 1.0
+    assert q["learning.averaging"] == "pooled"
 
 
 def test_resolve__keeps_every_node_config_typed_and_equal_to_its_params():
@@ -83,6 +86,11 @@ def test_resolve__fills_every_declared_parameter_with_its_default():
     ("override", "message"),
     [
         (("asv_learner", "updatez", 3), "asv_learner: unknown parameter(s) ['updatez']"),
+        (
+            ("asv_learner", "ridge", 1e-3),
+            "asv_learner: renamed parameter(s): ridge -> learning.ridge",
+        ),
+        (("asv_learner", "learning.gamma", 1.5), "asv_learner: learning: gamma: must be in (0, 1]"),
         (("asv_learner", "updates", 0), "asv_learner"),
         (("asv_simulator", "substeps", "four"), "asv_simulator: substeps"),
         (("asv_mpc_controller", "theta_g", [3.5]), "theta_g = 3.5 outside"),

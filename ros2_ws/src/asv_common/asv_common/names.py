@@ -15,6 +15,8 @@ POLICY_SENSITIVITY = "policy_sensitivity"
 LEARNING_UPDATE = "learning_update"
 LEARNER_STATUS = "learner_status"
 RESET_EPISODE = "reset_episode"
+#: the controller's read-only parameter: theta's normalised-coordinate scale for its vessel
+THETA_SCALE_PARAMETER = "theta_scale"
 
 VESSEL_STATE_TYPE = "asv_msgs/msg/VesselState"
 THRUSTER_COMMAND_TYPE = "asv_msgs/msg/ThrusterCommand"
@@ -73,6 +75,7 @@ __all__ = [
     "POLICY_SENSITIVITY_TYPE",
     "RESET_EPISODE",
     "RESET_EPISODE_TYPE",
+    "THETA_SCALE_PARAMETER",
     "THRUSTER_COMMAND",
     "THRUSTER_COMMAND_TYPE",
     "VESSEL_STATE",

@@ -5,8 +5,10 @@ validation (its ``__post_init__``). Per-field settings come from the field's ``m
 and/or a ``metadata`` dict keyed by parameter name, with the keys ``description``,
 ``read_only``, ``range`` ((lo, hi) or (lo, hi, step); a Floating/IntegerRange on scalars) and
 ``additional_constraints``. Nested dataclasses become dotted names (``stage_cost.safe_distance``).
-Supported field types: bool, int, float, str, Literal, tuples of bool/int/float/str; anything
-else must be listed in ``exclude`` (it then keeps its value from ``defaults``).
+Supported field types: bool, int, float, str, Literal, a str Enum (by value), tuples of
+bool/int/float/str; anything else must be listed in ``exclude`` or have ``ros=False`` in its
+field metadata (it then keeps its value from ``defaults``: a setting of the ROS-free core
+that the node does not use).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import dataclasses
 import typing
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from enum import Enum
 from typing import Any, Generic, TypeVar
 
 from rcl_interfaces.msg import (
@@ -73,10 +76,18 @@ def _ros_type(annotation: Any, where: str) -> tuple[Parameter.Type, tuple[Any, .
             return _ARRAYS[elem], ()
     elif annotation in _SCALARS:
         return _SCALARS[annotation], ()
+    elif (
+        isinstance(annotation, type)
+        and issubclass(annotation, str)
+        and issubclass(annotation, Enum)
+    ):
+        return Parameter.Type.STRING, tuple(m.value for m in annotation)  # by value
     raise TypeError(f"{where}: field type {annotation!r} has no ROS parameter type; exclude it")
 
 
 def _to_ros(value: Any, type_: Parameter.Type) -> Any:
+    if isinstance(value, Enum):
+        return value.value
     if type_ == Parameter.Type.DOUBLE:
         return float(value)
     if type_ == Parameter.Type.DOUBLE_ARRAY:
@@ -134,8 +145,8 @@ def parameter_fields(
         for f in dataclasses.fields(kind):
             fpath = (*path, f.name)
             dotted = ".".join(fpath)
-            if dotted in excluded or not f.init:
-                continue
+            if dotted in excluded or not f.init or f.metadata.get("ros") is False:
+                continue  # not a parameter (it keeps its value from ``defaults``)
             annotation, value = hints[f.name], getattr(instance, f.name)
             if dataclasses.is_dataclass(annotation):
                 walk(annotation, value, fpath)

@@ -14,12 +14,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 
+from asv_common.config_io import parameter_meta as _meta
 from asv_learner.lstd import Averaging
 from asv_mpc_controller.theta import THETA, THETA_LOWER, THETA_UPPER
 
@@ -43,39 +44,80 @@ class ConfigError(ValueError):
     """A learner configuration value is invalid; the message starts with the field name."""
 
 
+#: metadata of a field that is no ROS parameter of the learner node: the paper's literal step
+#: of ``dpg.dpg_update`` (ROS-free; the node steps with ``experiment.StepRule``)
+_PAPER_STEP = {"ros": False}
+
+
 @dataclass(frozen=True)
 class LearnerConfig:
-    """Configuration of the MPC-LSTD-based DPG learner (paper Algorithm 1, docs/design.md §5)."""
+    """Configuration of the MPC-LSTD-based DPG learner (paper Algorithm 1, docs/design.md §5):
+    the objective's discount, the LSTD critic, lstd_dpg's exploration and the paper's literal
+    step. The learner node holds it as its nested ``learning`` parameters (``learning.gamma``,
+    ...); the step fields are ROS-free only (``ros=False``)."""
 
     # alpha of eq. new_theta; the paper gives no value: a conservative default
-    learning_rate: float = 1e-3
-    # discount of J and of the LSTD critic (paper Table 1: 1)
-    gamma: float = 1.0
-    # ridge added to the mean-form LSTD systems (eq. lstdq_1, lstdq_2)
-    ridge: float = 1e-6
-    # E_m over episodes: pooled sums (default) or the paper's per-episode average
-    averaging: Averaging = Averaging.POOLED
+    learning_rate: float = field(default=1e-3, metadata=_PAPER_STEP)
+    gamma: float = field(
+        default=1.0, metadata=_meta("discount of J and of the LSTD critic (paper Table 1: 1)")
+    )
+    ridge: float = field(
+        default=1e-6, metadata=_meta("ridge of the mean-form LSTD systems (lstd_dpg)")
+    )
+    averaging: Averaging = field(
+        default=Averaging.POOLED,
+        metadata=_meta("E_m: pooled LSTD sums (default) or the paper's per-episode average"),
+    )
     # cap on ||delta theta||_2 per update; None: no cap (paper)
-    trust_region: float | None = None
+    trust_region: float | None = field(default=None, metadata=_PAPER_STEP)
     # cap on |delta theta_i| / max(|theta_i|, relative_change_floor); None: no cap (paper)
-    max_relative_change: float | None = None
-    relative_change_floor: float = 1.0
+    max_relative_change: float | None = field(default=None, metadata=_PAPER_STEP)
+    relative_change_floor: float = field(default=1.0, metadata=_PAPER_STEP)
     # box bounds of theta (order THETA_NAMES): weights >= 0, theta_d > 0, theta_g >= 0;
     # default: the controller's own box, which configured bounds may only narrow
-    theta_lower: tuple[float, ...] = CONTROLLER_THETA_LOWER
-    theta_upper: tuple[float, ...] = CONTROLLER_THETA_UPPER
-    # exploration e ~ N(0, (fraction * input range)^2) per input, times decay**update_index
-    exploration_std_fraction: float = 0.05
-    exploration_decay: float = 1.0
-    # last transition of a truncated episode: terminal (False) or bootstrapped (True)
-    bootstrap_truncated: bool = False
+    theta_lower: tuple[float, ...] = field(default=CONTROLLER_THETA_LOWER, metadata=_PAPER_STEP)
+    theta_upper: tuple[float, ...] = field(default=CONTROLLER_THETA_UPPER, metadata=_PAPER_STEP)
+    # lstd_dpg's exploration on the controller (asv_mpc_controller.exploration)
+    exploration_space: Literal["physical", "action"] = field(
+        default="physical",
+        metadata=_meta(
+            "lstd_dpg: noise on thrust magnitude and azimuth angle (physical) or on every "
+            "action coordinate (action, the paper's literal a = pi + e)"
+        ),
+    )
+    exploration_std_fraction: float = field(
+        default=0.05,
+        metadata=_meta("lstd_dpg: thrust noise std as a fraction of each thruster's range"),
+    )
+    exploration_angle_std: float = field(
+        default=0.05, metadata=_meta("lstd_dpg: azimuth angle noise std (rad), physical space")
+    )
+    exploration_correlation_time: float = field(
+        default=0.0, metadata=_meta("lstd_dpg: AR(1) correlation time of the noise (steps)")
+    )
+    exploration_decay: float = field(
+        default=1.0, metadata=_meta("std times exploration_decay**(update index - 1), in (0, 1]")
+    )
+    bootstrap_truncated: bool = field(
+        default=False,
+        metadata=_meta("truncated episode's last transition: bootstrap (true) or terminal"),
+    )
     # state normalisation z = (s - offset) / scale before Phi (order STATE_NAMES);
     # offset = dock pose, heading wrapped relative to it
-    state_offset: tuple[float, ...] = (21.3, 23.3, _DOCK_HEADING, 0.0, 0.0, 0.0)
-    state_scale: tuple[float, ...] = (25.0, 25.0, math.pi, 0.5, 0.5, 0.2)
-    angle_states: tuple[int, ...] = (2,)
-    # refuse an update whose episodes were collected with different theta versions
-    allow_mixed_theta_versions: bool = False
+    state_offset: tuple[float, ...] = field(
+        default=(21.3, 23.3, _DOCK_HEADING, 0.0, 0.0, 0.0),
+        metadata=_meta("lstd_dpg critic: state normalisation offset (x y psi u v r)"),
+    )
+    state_scale: tuple[float, ...] = field(
+        default=(25.0, 25.0, math.pi, 0.5, 0.5, 0.2),
+        metadata=_meta("lstd_dpg critic: state normalisation scale (x y psi u v r)"),
+    )
+    angle_states: tuple[int, ...] = field(
+        default=(2,), metadata=_meta("lstd_dpg critic: indices of wrapped angle states")
+    )
+    allow_mixed_theta_versions: bool = field(
+        default=False, metadata=_meta("accept a batch collected with several theta versions")
+    )
 
     def __post_init__(self) -> None:
         # accept lists for tuple fields and the averaging mode by name, as a YAML would give
@@ -230,6 +272,12 @@ def _validate(c: LearnerConfig) -> None:
         _fail("exploration_std_fraction", "must be a finite number > 0", c.exploration_std_fraction)
     if not (isinstance(c.exploration_decay, int | float) and 0.0 < c.exploration_decay <= 1.0):
         _fail("exploration_decay", "must be in (0, 1]", c.exploration_decay)
+    if c.exploration_space not in ("physical", "action"):
+        _fail("exploration_space", "must be physical or action", c.exploration_space)
+    for name in ("exploration_angle_std", "exploration_correlation_time"):
+        value = getattr(c, name)
+        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
+            _fail(name, "must be a finite number >= 0", value)
     if len(c.state_offset) != len(c.state_scale) or not c.state_offset:
         _fail(
             "state_scale",

@@ -1,8 +1,9 @@
 """Gradient estimators of J(theta) from a batch of closed-loop episodes, ROS-free.
 
-Both return dJ/dz in theta's normalised coordinates z = (theta - theta_0) / scale
-(``asv_mpc_controller.theta``), the coordinates the step rule works in and the
-finite-difference truth (:mod:`asv_learner.gradient_truth`) is measured in.
+Each returns dJ/dz in theta's normalised coordinates z = (theta - theta_0) / scale
+(``asv_mpc_controller.theta.ThetaCoordinates``, given per vessel), the coordinates the step
+rule works in and the finite-difference truth (:mod:`asv_learner.gradient_truth`) is
+measured in.
 
 - :class:`LstdDpgEstimator`: the paper's MPC-LSTD-based compatible DPG (Algorithm 1, eqs.
   ``lstdq_1``, ``lstdq_2``, ``new_theta``): m episodes with action exploration, LSTD critic
@@ -34,7 +35,7 @@ from asv_learner.learning_loop import episode_seed
 from asv_learner.lstd import lstd_advantage, lstd_critic
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_mpc_controller.exploration import ExplorationConfig
-from asv_mpc_controller.theta import THETA_LOWER, THETA_SCALE, THETA_UPPER
+from asv_mpc_controller.theta import DEFAULT_COORDINATES, THETA, ThetaCoordinates
 
 FloatArray = NDArray[np.float64]
 
@@ -47,35 +48,51 @@ class GradientEstimate:
     standard_error: FloatArray | None
     batch_cost: float  # mean J of the batch's episodes (with their perturbation/exploration)
     details: dict[str, Any] = field(default_factory=dict)
+    coordinates: ThetaCoordinates = DEFAULT_COORDINATES  # the z the gradient is in
 
     @property
     def gradient_theta(self) -> FloatArray:
         """dJ/dtheta (theta's own units)."""
-        return self.gradient / THETA_SCALE
+        return self.gradient / self.coordinates.scale
 
 
 class GradientEstimator(Protocol):
     name: str
 
-    def plan(self, theta: FloatArray, update_index: int, base_seed: int) -> list[EpisodeSpec]:
-        """The batch's episodes for an update at ``theta``."""
+    def plan(
+        self,
+        theta: FloatArray,
+        update_index: int,
+        base_seed: int,
+        coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
+    ) -> list[EpisodeSpec]:
+        """The batch's episodes for an update at ``theta`` (perturbations in ``coordinates``)."""
         ...
 
     def estimate(
-        self, theta: FloatArray, specs: Sequence[EpisodeSpec], outcomes: Sequence[EpisodeOutcome]
+        self,
+        theta: FloatArray,
+        specs: Sequence[EpisodeSpec],
+        outcomes: Sequence[EpisodeOutcome],
+        coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
     ) -> GradientEstimate:
-        """dJ/dz from the planned episodes' outcomes (same order)."""
+        """dJ/dz from the planned episodes' outcomes (same order), z in ``coordinates``."""
         ...
 
 
 # -- parameter space ------------------------------------------------------------------------
 def _normalised_compatible_gradient(
-    episodes: Sequence[Any], v: FloatArray, phi: Any, gamma: float, relative_ridge: float
+    episodes: Sequence[Any],
+    v: FloatArray,
+    phi: Any,
+    gamma: float,
+    relative_ridge: float,
+    scale: FloatArray,
 ) -> FloatArray:
     """E_m sum_k grad_z pi grad_z pi^T w_z with w_z of eq. lstdq_2 in normalised coordinates,
     (A + relative_ridge * tr(A)/n I) w_z = b (mean form)."""
     arrays = [e.arrays for e in episodes if e.transitions]
-    sens = np.concatenate([d.policy_sensitivities for d in arrays]) * THETA_SCALE[None, :, None]
+    sens = np.concatenate([d.policy_sensitivities for d in arrays]) * scale[None, :, None]
     noise = np.concatenate([d.actions - d.policy_actions for d in arrays])
     psi = np.einsum("kij,kj->ki", sens, noise)
     td = []
@@ -102,17 +119,12 @@ def orthogonal_directions(count: int, dim: int, rng: np.random.Generator) -> Flo
     return np.sqrt(dim) * np.array(rows)
 
 
-def perturbed_theta(theta: FloatArray, z_offset: FloatArray) -> FloatArray:
-    """theta + scale * z_offset, kept inside theta's box."""
-    return np.clip(theta + THETA_SCALE * z_offset, THETA_LOWER, THETA_UPPER)
-
-
 @dataclass(frozen=True)
 class ParameterSpaceEstimator:
     """Antithetic, orthogonal parameter perturbations on shared seeds (module docstring)."""
 
     pairs: int = 6
-    sigma: float = 0.2  # perturbation size in normalised units
+    sigma: float = 0.1  # perturbation size in normalised units
     orthogonal: bool = True
     name: str = "parameter_space"
 
@@ -128,19 +140,29 @@ class ParameterSpaceEstimator:
             return orthogonal_directions(self.pairs, dim, rng)
         return rng.normal(size=(self.pairs, dim))
 
-    def plan(self, theta: FloatArray, update_index: int, base_seed: int) -> list[EpisodeSpec]:
+    def plan(
+        self,
+        theta: FloatArray,
+        update_index: int,
+        base_seed: int,
+        coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
+    ) -> list[EpisodeSpec]:
         theta = np.asarray(theta, dtype=float)
         deltas = self.directions(update_index, base_seed, theta.size)
         specs = []
         for p, delta in enumerate(deltas):
             seed = episode_seed(base_seed, update_index, p)
             for sign, mark in ((1.0, "+"), (-1.0, "-")):
-                t = perturbed_theta(theta, sign * self.sigma * delta)
+                t = coordinates.moved(theta, sign * self.sigma * delta)
                 specs.append(EpisodeSpec(tuple(t), seed, tag=f"u{update_index} pair {p} {mark}"))
         return specs
 
     def estimate(
-        self, theta: FloatArray, specs: Sequence[EpisodeSpec], outcomes: Sequence[EpisodeOutcome]
+        self,
+        theta: FloatArray,
+        specs: Sequence[EpisodeSpec],
+        outcomes: Sequence[EpisodeOutcome],
+        coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
     ) -> GradientEstimate:
         theta = np.asarray(theta, dtype=float)
         if len(outcomes) != 2 * self.pairs or len(specs) != len(outcomes):
@@ -149,7 +171,7 @@ class ParameterSpaceEstimator:
         for p in range(self.pairs):
             plus, minus = outcomes[2 * p], outcomes[2 * p + 1]
             # the actual offset between the two sides (the box may have clipped one)
-            dz = (np.asarray(plus.spec.theta) - np.asarray(minus.spec.theta)) / THETA_SCALE
+            dz = coordinates.distance(plus.spec.theta, minus.spec.theta)
             span = float(dz @ dz)
             if span == 0.0:
                 continue
@@ -161,6 +183,7 @@ class ParameterSpaceEstimator:
         se = c.std(axis=0, ddof=1) / np.sqrt(len(c)) if len(c) > 1 else None
         costs = [o.cost for o in outcomes]
         return GradientEstimate(
+            coordinates=coordinates,
             gradient=c.mean(axis=0),
             standard_error=se,
             batch_cost=float(np.mean(costs)),
@@ -189,8 +212,8 @@ def allocate_pairs(pairs: int, weights: Sequence[float]) -> NDArray[np.int64]:
     w = np.asarray(weights, dtype=float)
     if pairs < w.size:
         raise ValueError(f"pairs: must be >= {w.size} (one per entry)")
-    if w.shape != (THETA_SCALE.size,) or not np.all(w > 0):
-        raise ValueError(f"allocation: must be {THETA_SCALE.size} weights > 0")
+    if w.shape != (THETA.size,) or not np.all(w > 0):
+        raise ValueError(f"allocation: must be {THETA.size} weights > 0")
     n = np.ones(w.size, dtype=np.int64)
     for _ in range(pairs - w.size):
         n[np.argmax(w**2 / n - w**2 / (n + 1))] += 1
@@ -220,7 +243,13 @@ class FiniteDifferenceEstimator:
             np.arange(len(self.allocation)), allocate_pairs(self.pairs, self.allocation)
         )
 
-    def plan(self, theta: FloatArray, update_index: int, base_seed: int) -> list[EpisodeSpec]:
+    def plan(
+        self,
+        theta: FloatArray,
+        update_index: int,
+        base_seed: int,
+        coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
+    ) -> list[EpisodeSpec]:
         theta = np.asarray(theta, dtype=float)
         specs = []
         for p, entry in enumerate(self.entries()):
@@ -228,14 +257,18 @@ class FiniteDifferenceEstimator:
             offset = np.zeros(theta.size)
             offset[entry] = self.step
             for sign, mark in ((1.0, "+"), (-1.0, "-")):
-                t = perturbed_theta(theta, sign * offset)
+                t = coordinates.moved(theta, sign * offset)
                 specs.append(
                     EpisodeSpec(tuple(t), seed, tag=f"u{update_index} entry {entry} {mark}")
                 )
         return specs
 
     def estimate(
-        self, theta: FloatArray, specs: Sequence[EpisodeSpec], outcomes: Sequence[EpisodeOutcome]
+        self,
+        theta: FloatArray,
+        specs: Sequence[EpisodeSpec],
+        outcomes: Sequence[EpisodeOutcome],
+        coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
     ) -> GradientEstimate:
         """Each pair's entry is read from its two thetas (so recorded pairs in any number
         and order give the same estimate: the offline update)."""
@@ -245,7 +278,7 @@ class FiniteDifferenceEstimator:
         for p in range(len(outcomes) // 2):
             plus, minus = outcomes[2 * p], outcomes[2 * p + 1]
             # the actual distance (the box may have clipped a side: one-sided then)
-            dz = (np.asarray(plus.spec.theta) - np.asarray(minus.spec.theta)) / THETA_SCALE
+            dz = coordinates.distance(plus.spec.theta, minus.spec.theta)
             moved = np.flatnonzero(dz)
             if moved.size > 1:
                 raise ValueError(f"pair {p} differs in {moved.size} entries, not in one")
@@ -259,6 +292,7 @@ class FiniteDifferenceEstimator:
             se = np.array([np.std(s, ddof=1) / np.sqrt(len(s)) for s in slopes])
         costs = [o.cost for o in outcomes]
         return GradientEstimate(
+            coordinates=coordinates,
             gradient=gradient,
             standard_error=se,
             batch_cost=float(np.mean(costs)),
@@ -280,7 +314,13 @@ class LstdDpgEstimator:
     relative_ridge: float = 0.0
     name: str = "lstd_dpg"
 
-    def plan(self, theta: FloatArray, update_index: int, base_seed: int) -> list[EpisodeSpec]:
+    def plan(
+        self,
+        theta: FloatArray,
+        update_index: int,
+        base_seed: int,
+        coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
+    ) -> list[EpisodeSpec]:
         t = tuple(float(v) for v in np.asarray(theta, dtype=float))
         scale = self.decay ** (update_index - 1)
         exploration = dataclasses.replace(
@@ -301,7 +341,11 @@ class LstdDpgEstimator:
         ]
 
     def estimate(
-        self, theta: FloatArray, specs: Sequence[EpisodeSpec], outcomes: Sequence[EpisodeOutcome]
+        self,
+        theta: FloatArray,
+        specs: Sequence[EpisodeSpec],
+        outcomes: Sequence[EpisodeOutcome],
+        coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
     ) -> GradientEstimate:
         episodes = [o.episode for o in outcomes if o.episode is not None and o.episode.transitions]
         if not episodes:
@@ -316,11 +360,12 @@ class LstdDpgEstimator:
         )
         if self.relative_ridge > 0:
             gradient_z = _normalised_compatible_gradient(
-                episodes, critic.solution, phi, cfg.gamma, self.relative_ridge
+                episodes, critic.solution, phi, cfg.gamma, self.relative_ridge, coordinates.scale
             )
         else:
-            gradient_z = compatible_dpg_gradient(episodes, advantage.solution) * THETA_SCALE
+            gradient_z = compatible_dpg_gradient(episodes, advantage.solution) * coordinates.scale
         return GradientEstimate(
+            coordinates=coordinates,
             gradient=gradient_z,
             standard_error=None,
             batch_cost=float(np.mean([o.cost for o in outcomes])),

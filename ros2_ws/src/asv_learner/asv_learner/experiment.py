@@ -6,7 +6,8 @@ One update at theta (1-based index u):
 2. the gradient estimate dJ/dz in normalised coordinates; the step rule
    dz = -learning_rate * g (optionally averaged with the previous updates' estimates,
    ``momentum``), its norm capped at ``trust_region``;
-3. safe update: the candidate theta + scale * dz is evaluated without exploration on the fixed
+3. safe update: the candidate theta + scale * dz (``ExperimentConfig.coordinates``: the
+   vessel's scale) is evaluated without exploration on the fixed
    evaluation seeds; it is taken only if every one of those episodes docks, never comes
    within r_n + r0 of an obstacle and never leaves S while docking. Otherwise the step is
    halved (``backtracks`` times) and then rejected (theta kept); the record says which;
@@ -33,9 +34,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from asv_learner.estimators import GradientEstimator
-from asv_learner.learning_loop import episode_seed
+from asv_learner.learning_loop import EpisodeRecord, episode_seed
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
-from asv_mpc_controller.theta import THETA_LOWER, THETA_SCALE, THETA_UPPER, validate_theta
+from asv_mpc_controller.theta import DEFAULT_COORDINATES, ThetaCoordinates, validate_theta
 
 FloatArray = NDArray[np.float64]
 
@@ -49,7 +50,7 @@ class StepRule:
     """dz = -learning_rate * g (normalised coordinates), ||dz|| <= trust_region."""
 
     learning_rate: float = 0.01
-    trust_region: float = 0.15
+    trust_region: float = 0.2
     momentum: float = 0.0  # g used = momentum * previous + (1 - momentum) * estimate
     backtracks: int = 2  # halvings of a step whose candidate fails the safety evaluation
 
@@ -70,11 +71,6 @@ class StepRule:
         if norm > self.trust_region:
             return dz * (self.trust_region / norm), True
         return dz, False
-
-
-def apply_step(theta: FloatArray, dz: FloatArray) -> FloatArray:
-    """theta + scale * dz, projected onto theta's box."""
-    return np.clip(theta + THETA_SCALE * dz, THETA_LOWER, THETA_UPPER)
 
 
 def evaluation_seeds(base_seed: int, count: int) -> tuple[int, ...]:
@@ -162,6 +158,9 @@ class ExperimentConfig:
     evaluation_episodes: int = 4  # 0: no evaluation (no learning curve, no safety check)
     safety_check: bool = True
     step: StepRule = StepRule()
+    # theta's normalised coordinates (per vessel: theta_a is a force); the learner node takes
+    # the controller's theta_scale
+    coordinates: ThetaCoordinates = DEFAULT_COORDINATES
 
     def __post_init__(self) -> None:
         if self.evaluation_episodes < 0:
@@ -186,6 +185,7 @@ class UpdateRecord:
     safety: str  # "passed", "shortened: <why>", "rejected: <why>" or "off"
     evaluation: Evaluation | None  # of theta_after
     estimator_details: dict[str, Any]
+    coordinates: ThetaCoordinates = DEFAULT_COORDINATES  # the z of gradient_z and the step
 
     @property
     def accepted(self) -> bool:
@@ -219,6 +219,7 @@ def safe_step(
     seeds: Sequence[int],
     backtracks: int,
     tag: str,
+    coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
 ) -> tuple[FloatArray, float, str, Evaluation | None]:
     """theta after the largest safe fraction of the step (1, 1/2, ... 1/2^backtracks), that
     fraction (0: none was safe) and the safety verdict, with the taken theta's evaluation
@@ -226,7 +227,7 @@ def safe_step(
     reasons = []
     scale = 1.0
     for _ in range(backtracks + 1):
-        candidate = apply_step(theta, scale * dz)
+        candidate = coordinates.moved(theta, scale * dz)
         ev = evaluate(runner, candidate, seeds, f"{tag} candidate x{scale:g}")
         if ev.safe:
             verdict = "passed" if not reasons else "shortened: " + " | ".join(reasons)
@@ -246,9 +247,10 @@ def run_update(
     previous_gradient: FloatArray | None = None,
 ) -> UpdateRecord:
     theta = validate_theta(theta)
-    specs = estimator.plan(theta, update_index, config.base_seed)
+    coordinates = config.coordinates
+    specs = estimator.plan(theta, update_index, config.base_seed, coordinates)
     outcomes = runner.run_many(specs)
-    est = estimator.estimate(theta, specs, outcomes)
+    est = estimator.estimate(theta, specs, outcomes, coordinates)
     g = est.gradient
     if previous_gradient is not None and config.step.momentum > 0:
         g = config.step.momentum * previous_gradient + (1 - config.step.momentum) * g
@@ -258,10 +260,10 @@ def run_update(
         if not eval_seeds:
             raise ValueError("the safety check needs evaluation seeds")
         after, scale, verdict, ev = safe_step(
-            runner, theta, dz, eval_seeds, config.step.backtracks, tag
+            runner, theta, dz, eval_seeds, config.step.backtracks, tag, coordinates
         )
     else:
-        after, scale, verdict = apply_step(theta, dz), 1.0, "off"
+        after, scale, verdict = coordinates.moved(theta, dz), 1.0, "off"
         ev = evaluate(runner, after, eval_seeds, f"{tag} evaluation") if eval_seeds else None
     return UpdateRecord(
         update_index=update_index,
@@ -278,6 +280,7 @@ def run_update(
         safety=verdict,
         evaluation=ev,
         estimator_details=est.details,
+        coordinates=coordinates,
     )
 
 
@@ -357,40 +360,38 @@ def run_experiment(
 
 
 def history_record(
-    rec: UpdateRecord, episodes: Sequence[dict[str, Any]], learning_rate: float
+    rec: UpdateRecord, episodes: Sequence[EpisodeRecord], learning_rate: float
 ) -> dict[str, Any]:
     """The learning history's entry of an update (checkpoint, summary, LearningUpdate): the
     record with the batch's J per episode, the gradient in theta's own units and the per-
-    episode records (``episodes``: every episode the update ran, in order, with ``tag``)."""
+    episode records (``episodes``: every episode the update ran, in order)."""
     out = rec.to_dict()
-    batch = [e for e in episodes if not is_evaluation_tag(e["tag"])]
-    used = [e for e in batch if e["used"]]
-    grad = rec.gradient_z / THETA_SCALE
+    batch = [e for e in episodes if not is_evaluation_tag(e.tag)]
+    used = [e for e in batch if e.used]
+    grad = rec.gradient_z / rec.coordinates.scale
     details = rec.estimator_details
     by_reason: Counter[str] = Counter()
     for e in used:
-        by_reason.update(e["slots_excluded"])
-    unused = sum(e["transitions"] for e in batch if not e["used"])
+        by_reason.update(e.slots_excluded)
+    unused = sum(e.transitions for e in batch if not e.used)
     if unused:
         by_reason["episode_excluded"] += unused
     out.update(
-        J=[e["J"] for e in used],
+        J=[e.J for e in used],
         J_mean=rec.batch_cost,
         gradient=grad.tolist(),
         gradient_norm=float(np.linalg.norm(grad)),
         step=(rec.theta_after - rec.theta_before).tolist(),
         step_norm=float(np.linalg.norm(rec.theta_after - rec.theta_before)),
         learning_rate=float(learning_rate),
-        episodes=batch,
-        evaluation_episodes=[e for e in episodes if is_evaluation_tag(e["tag"])],
+        episodes=[e.to_dict() for e in batch],
+        evaluation_episodes=[e.to_dict() for e in episodes if is_evaluation_tag(e.tag)],
         episodes_used=len(used),
         episodes_excluded=[
-            {"episode": e["episode"], "reason": e["excluded_reason"]}
-            for e in episodes
-            if not e["used"]
+            {"episode": e.episode, "reason": e.excluded_reason} for e in episodes if not e.used
         ],
-        transitions_used=sum(e["transitions"] for e in used),
-        transitions_excluded=sum(sum(e["slots_excluded"].values()) for e in used),
+        transitions_used=sum(e.transitions for e in used),
+        transitions_excluded=sum(sum(e.slots_excluded.values()) for e in used),
         transitions_excluded_by_reason=dict(by_reason),
         critic_condition=float(details.get("critic_condition", float("nan"))),
         advantage_condition=float(details.get("advantage_condition", float("nan"))),

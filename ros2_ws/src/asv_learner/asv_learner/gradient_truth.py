@@ -31,11 +31,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec, ParallelRunner, RolloutSetup
 from asv_mpc_controller.theta import (
+    DEFAULT_COORDINATES,
     THETA,
     THETA_0,
-    THETA_LOWER,
-    THETA_SCALE,
-    THETA_UPPER,
+    ThetaCoordinates,
     validate_theta,
 )
 
@@ -103,17 +102,21 @@ class FiniteDifferenceGradient:
         )
 
 
-def _sides(theta: FloatArray, i: int, step: float) -> tuple[FloatArray, FloatArray, float]:
+def _sides(
+    theta: FloatArray, i: int, step: float, coordinates: ThetaCoordinates
+) -> tuple[FloatArray, FloatArray, float]:
     """theta -/+ h e_i in normalised units, kept inside the box; the distance between them (z)."""
     d = np.zeros_like(theta)
-    d[i] = step * THETA_SCALE[i]
-    lo = np.clip(theta - d, THETA_LOWER, THETA_UPPER)
-    hi = np.clip(theta + d, THETA_LOWER, THETA_UPPER)
-    return lo, hi, float((hi[i] - lo[i]) / THETA_SCALE[i])
+    d[i] = step
+    lo, hi = coordinates.moved(theta, -d), coordinates.moved(theta, d)
+    return lo, hi, float(coordinates.distance(hi, lo)[i])
 
 
 def finite_difference_specs(
-    theta: ArrayLike, seeds: Sequence[int], step: float
+    theta: ArrayLike,
+    seeds: Sequence[int],
+    step: float,
+    coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
 ) -> list[EpisodeSpec]:
     """The episodes of one finite-difference gradient: per seed J(theta), then per entry the
     lower and the upper side."""
@@ -122,14 +125,18 @@ def finite_difference_specs(
     for s in seeds:
         specs.append(EpisodeSpec(tuple(t), int(s), tag=f"seed {s} center"))
         for i, label in enumerate(THETA.labels()):
-            lo, hi, _ = _sides(t, i, step)
+            lo, hi, _ = _sides(t, i, step, coordinates)
             specs.append(EpisodeSpec(tuple(lo), int(s), tag=f"seed {s} {label} -"))
             specs.append(EpisodeSpec(tuple(hi), int(s), tag=f"seed {s} {label} +"))
     return specs
 
 
 def finite_difference_from_outcomes(
-    theta: ArrayLike, seeds: Sequence[int], step: float, outcomes: Sequence[EpisodeOutcome]
+    theta: ArrayLike,
+    seeds: Sequence[int],
+    step: float,
+    outcomes: Sequence[EpisodeOutcome],
+    coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
 ) -> FiniteDifferenceGradient:
     t = validate_theta(theta)
     n = t.size
@@ -142,7 +149,7 @@ def finite_difference_from_outcomes(
         block = outcomes[k * per : (k + 1) * per]
         center[k] = block[0].cost
         for i in range(n):
-            _, _, dist = _sides(t, i, step)
+            _, _, dist = _sides(t, i, step, coordinates)
             diffs[k, i] = (block[2 + 2 * i].cost - block[1 + 2 * i].cost) / dist
     safe = float(np.mean([o.safe for o in outcomes]))
     return FiniteDifferenceGradient(
@@ -172,11 +179,17 @@ def merge(parts: Sequence[FiniteDifferenceGradient]) -> FiniteDifferenceGradient
 
 
 def finite_difference_gradient(
-    runner: Any, theta: ArrayLike, seeds: Sequence[int], step: float = 0.2
+    runner: Any,
+    theta: ArrayLike,
+    seeds: Sequence[int],
+    step: float = 0.2,
+    coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
 ) -> FiniteDifferenceGradient:
-    """Run the episodes (``runner.run_many``) and return the finite-difference gradient."""
-    specs = finite_difference_specs(theta, seeds, step)
-    return finite_difference_from_outcomes(theta, seeds, step, runner.run_many(specs))
+    """Run the episodes (``runner.run_many``) and return the finite-difference gradient in
+    ``coordinates`` (the runner's vessel's: ``RolloutSetup.coordinates()``)."""
+    specs = finite_difference_specs(theta, seeds, step, coordinates)
+    outcomes = runner.run_many(specs)
+    return finite_difference_from_outcomes(theta, seeds, step, outcomes, coordinates)
 
 
 @dataclass(frozen=True)
@@ -244,6 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--theta", type=float, nargs=THETA.size, default=None, help="default theta_0")
     ap.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     ap.add_argument("--scenario", default=None)
+    ap.add_argument("--vessel", default=None, help="vessel YAML (default: the shipped one)")
     ap.add_argument("--json", default=None, help="write the result here")
     ap.add_argument(
         "--merge", nargs="+", default=None, metavar="JSON", help="merge earlier results, run none"
@@ -257,10 +271,10 @@ def main(argv: list[str] | None = None) -> int:
                 json.dump(fd.to_dict(), fh, indent=1)
         return 0
     theta = THETA_0 if args.theta is None else np.asarray(args.theta, dtype=float)
-    setup = RolloutSetup(scenario_file=args.scenario)
+    setup = RolloutSetup(vessel_file=args.vessel, scenario_file=args.scenario)
     started = time.perf_counter()
     with ParallelRunner(setup, args.workers) as runner:
-        fd = finite_difference_gradient(runner, theta, args.seeds, args.step)
+        fd = finite_difference_gradient(runner, theta, args.seeds, args.step, setup.coordinates())
     print(format_table(fd))
     n_ep = len(args.seeds) * (1 + 2 * THETA.size)
     print(f"{n_ep} episodes in {time.perf_counter() - started:.0f} s")

@@ -31,6 +31,7 @@ between two steps of this sequence; the checkpoint is only ever replaced atomica
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -49,6 +50,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
+from asv_common import names
 from asv_common.config_io import ConfigError, to_mapping
 from asv_common.diagnostics import DiagnosticsPublisher, diagnostic_name
 from asv_common.executors import make_executor
@@ -73,12 +75,17 @@ from asv_learner.experiment import (
     run_experiment,
 )
 from asv_learner.learner_diagnostics import learner_diagnostic
-from asv_learner.learner_node_config import NODE_NAME, LearnerNodeConfig
-from asv_learner.learning_loop import EpisodeCollector, LearningError, episode_seed
+from asv_learner.learner_node_config import NODE_NAME, LearnerNodeConfig, check_renamed
+from asv_learner.learning_loop import (
+    EpisodeCollector,
+    EpisodeRecord,
+    LearningError,
+    episode_seed,
+)
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_learner.worker_client import LearnerError, WorkerClient, episode_key
 from asv_learner.worker_client import Stopped as _Stopped
-from asv_mpc_controller.theta import THETA
+from asv_mpc_controller.theta import THETA, ThetaCoordinates
 from asv_msgs.msg import LearningUpdate
 
 DISCOVERY_PERIOD = 0.5  # s between two looks at the graph for workers that joined
@@ -110,10 +117,11 @@ class LearnerNode(Node):
         super().__init__(
             node_name, context=context, parameter_overrides=parameter_overrides, **kwargs
         )
+        check_renamed(getattr(self, "_parameter_overrides", {}), f"{node_name}: ")
         self._params = ConfigParameters(self, LearnerNodeConfig)
         reject_unknown_overrides(self)
         cfg = self.config
-        self.learner_config = cfg.learner_config()
+        self.learner_config = cfg.learning
         self._group = ReentrantCallbackGroup()
         self._stop = threading.Event()
         self._lock = threading.RLock()  # status, records and workers: several threads
@@ -135,13 +143,14 @@ class LearnerNode(Node):
         self.theta: np.ndarray | None = None
         self.update_index = 0
         self.history: list[dict[str, Any]] = []
+        self.coordinates: ThetaCoordinates | None = None  # the run's (its vessel's), at start
         self.evaluation: dict[str, Any] | None = None
         self.initial_evaluation: dict[str, Any] | None = None
         self._current_update = 0
         self._update_episodes = 0
         self._update_costs: list[float] = []
         self._update_seeds: dict[str, int] = {}
-        self._update_records: list[dict[str, Any]] = []
+        self._update_records: list[EpisodeRecord] = []
         self.exit_code: int | None = None
         self.error: str | None = None
         self.finished = threading.Event()
@@ -225,11 +234,12 @@ class LearnerNode(Node):
             self._commit(rec.update_index, rec.theta_after, rec)
 
         theta = self._initial_theta()  # also the checkpoint's update index and history
+        assert self.coordinates is not None  # read with theta
         result = run_experiment(  # asv_learner.experiment: the one driver of a learning run
             self,
             cfg.make_estimator(),
             theta,
-            cfg.experiment_config(),
+            dataclasses.replace(cfg.experiment_config(), coordinates=self.coordinates),
             updated,
             first_update=self.update_index + 1,
             previous_gradient=self._previous_gradient(),
@@ -403,11 +413,13 @@ class LearnerNode(Node):
     def run_many(self, specs: list[EpisodeSpec]) -> list[EpisodeOutcome]:
         """Run episode specs over ROS (:class:`~asv_learner.experiment.EpisodeRunner`) on the
         workers: each idle worker takes the next spec; results and records in spec order."""
-        attempts: dict[int, list[dict[str, Any]]] = {i: [] for i in range(len(specs))}
+        attempts: dict[int, list[EpisodeRecord]] = {i: [] for i in range(len(specs))}
 
         def execute(namespace: str, index: int, spec: EpisodeSpec) -> EpisodeOutcome:
             self._episode_started(spec, namespace)
             try:
+                assert self.coordinates is not None  # read with theta, before any episode
+                self.workers[namespace].check_theta_scale(self.coordinates.scale)
                 outcome, records = self.workers[namespace].run_spec(spec, self.learner_config.gamma)
             except WorkerLost as exc:
                 with self._lock:
@@ -456,15 +468,15 @@ class LearnerNode(Node):
         )
 
     def _episode_finished(
-        self, spec: EpisodeSpec, namespace: str, outcome: EpisodeOutcome, record: dict[str, Any]
+        self, spec: EpisodeSpec, namespace: str, outcome: EpisodeOutcome, record: EpisodeRecord
     ) -> None:
         with self._lock:
             if not is_evaluation_tag(spec.tag):
                 self._update_costs.append(outcome.cost)
-            self._update_seeds[episode_key(namespace, record["episode"])] = spec.seed
+            self._update_seeds[episode_key(namespace, record.episode)] = spec.seed
         self.get_logger().info(
             f"update {self._current_update} {spec.tag} ({namespace} episode "
-            f"{record['episode']}): K={outcome.steps} J={outcome.cost:.4g} "
+            f"{record.episode}): K={outcome.steps} J={outcome.cost:.4g} "
             f"docked={outcome.docked} clearance={outcome.min_clearance:.3f} "
             f"outside S={outcome.docking_steps_outside_s} ({outcome.wall_time:.1f} s)"
         )
@@ -521,9 +533,12 @@ class LearnerNode(Node):
         self._sleep(cfg.discovery_settle)
 
     def _initial_theta(self) -> np.ndarray:
+        """theta to start from (the checkpoint's, else the first worker's controller's) and the
+        run's normalised coordinates (the first worker's controller's theta_scale: its vessel)."""
         path = Path(self.config.checkpoint_path)
+        first = self.workers[self.configured_workers[0]]
+        self.coordinates = ThetaCoordinates(first.read_theta_scale())
         if not path.exists():
-            first = self.workers[self.configured_workers[0]]
             theta = first.read_theta()
             self.get_logger().info(
                 f"no checkpoint at {path}: theta from the controller {first.controller} {theta}"
@@ -531,6 +546,13 @@ class LearnerNode(Node):
             self.theta = theta
             return theta
         ckpt = load_checkpoint(path, expected_theta_size=THETA.size)
+        saved_scale = ckpt.metadata.get(names.THETA_SCALE_PARAMETER)
+        if saved_scale is not None and not np.array_equal(saved_scale, self.coordinates.scale):
+            raise LearnerError(
+                f"checkpoint {path} was taken with theta_scale {saved_scale}, controller "
+                f"{first.controller} has {self.coordinates.scale.tolist()} (another vessel): "
+                "move the checkpoint away to start afresh"
+            )
         theta = np.array(ckpt.theta, dtype=float)
         self.update_index, self.history = ckpt.update_index, list(ckpt.history)
         self.initial_evaluation = ckpt.metadata.get("initial_evaluation")
@@ -550,7 +572,7 @@ class LearnerNode(Node):
         seed = episode_seed(cfg.seed, self.update_index, 0, "evaluation")
         spec = EpisodeSpec(tuple(float(v) for v in theta), seed, tag="final evaluation")
         (outcome,) = self.run_many([spec])
-        rec = dict(self._update_records[-1])
+        rec = self._update_records[-1].to_dict()
         rec.update(
             theta=theta.tolist(),
             after_update=self.update_index,
@@ -565,6 +587,9 @@ class LearnerNode(Node):
     def _save(self, theta: np.ndarray) -> None:
         metadata = {
             "config": to_mapping(self.config),
+            names.THETA_SCALE_PARAMETER: (
+                None if self.coordinates is None else self.coordinates.scale.tolist()
+            ),
             "messages": self.counters,
             "initial_evaluation": self.initial_evaluation,
             "final_evaluation": self.evaluation,

@@ -1,20 +1,19 @@
 """Learner node settings: the single source of the learner node's ROS parameters and defaults.
 
-The learning fields mirror the core :class:`asv_learner.config.LearnerConfig` and take their
-defaults from it (one source); the run's fields take theirs from where they are used
-(``updates`` from ``ExperimentConfig``, ``episodes_per_update`` from ``LstdDpgEstimator``,
-``difference_pairs`` from ``FiniteDifferenceEstimator``); only ROS-friendly encodings differ
-(``0`` = "no limit" for ``trust_region`` and ``max_relative_change``, which the core spells
-``None``; ``averaging`` by name). Two node defaults deliberately differ from the core's paper
-defaults, see ``max_relative_change`` below. theta's projection box is always the controller's
+The core learning config (:class:`asv_learner.config.LearnerConfig`: the discount, lstd_dpg's
+critic and exploration) is the nested field ``learning`` (ROS parameters ``learning.gamma``,
+``learning.ridge``, ...; its paper-literal step fields are ROS-free only). The estimators'
+and the step rule's fields take their defaults from the core objects that read them
+(``ParameterSpaceEstimator``, ``FiniteDifferenceEstimator``, ``LstdDpgEstimator``,
+``StepRule``, ``ExperimentConfig``); theta's projection box is always the controller's
 (``asv_mpc_controller.theta.THETA_LOWER/THETA_UPPER``), so it is not a parameter here. Field
 ``metadata`` becomes the ROS parameter descriptor (``asv_common.ros_params``); the
-``__post_init__`` checks (which build the core config) are what the set-parameters callback
-runs."""
+``__post_init__`` checks are what the set-parameters callback runs. Parameters renamed when
+``learning`` was nested are refused naming their new name (:data:`RENAMED_PARAMETERS`)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -29,7 +28,6 @@ from asv_common.config_io import (
 )
 from asv_common.config_io import parameter_meta as _meta
 from asv_common.workers import check_namespaces
-from asv_learner.config import ConfigError as CoreConfigError
 from asv_learner.config import LearnerConfig
 from asv_learner.estimators import (
     FiniteDifferenceEstimator,
@@ -40,8 +38,35 @@ from asv_learner.experiment import ExperimentConfig, StepRule
 from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 
-_CORE = LearnerConfig()
 NODE_NAME = "asv_learner"
+
+#: learner parameters of earlier versions -> their name now (refused with it, never ignored)
+RENAMED_PARAMETERS: dict[str, str] = {
+    name: f"learning.{name}"
+    for name in (
+        "gamma",
+        "ridge",
+        "averaging",
+        "exploration_space",
+        "exploration_std_fraction",
+        "exploration_angle_std",
+        "exploration_correlation_time",
+        "exploration_decay",
+        "bootstrap_truncated",
+        "allow_mixed_theta_versions",
+        "state_offset",
+        "state_scale",
+        "angle_states",
+    )
+}
+
+
+def check_renamed(names: Iterable[str], where: str = "") -> None:
+    """Raise ConfigError for a parameter name that was renamed, saying its new name."""
+    old = sorted(n for n in names if n in RENAMED_PARAMETERS)
+    if old:
+        moved = ", ".join(f"{n} -> {RENAMED_PARAMETERS[n]}" for n in old)
+        raise ConfigError(f"{where}renamed parameter(s): {moved} (the core learning config)")
 
 
 @dataclass(frozen=True)
@@ -59,11 +84,11 @@ class LearnerNodeConfig:
         ),
     )
     perturbation_pairs: int = field(
-        default=6,
+        default=ParameterSpaceEstimator.pairs,
         metadata=_meta("parameter_space: antithetic pairs P per update", range=(1, 10000)),
     )
     perturbation_sigma: float = field(
-        default=0.1,
+        default=ParameterSpaceEstimator.sigma,
         metadata=_meta("parameter_space: perturbation size per entry (normalised units)"),
     )
     difference_pairs: int = field(
@@ -86,13 +111,15 @@ class LearnerNodeConfig:
     )
     # --- learning: the step rule (normalised coordinates z = (theta - theta_0) / scale) --------
     learning_rate: float = field(
-        default=0.01, metadata=_meta("dz = -learning_rate * dJ/dz (normalised coordinates)")
+        default=StepRule.learning_rate,
+        metadata=_meta("dz = -learning_rate * dJ/dz (normalised coordinates)"),
     )
     trust_region: float = field(
-        default=0.2, metadata=_meta("cap on ||dz||_2 per update (normalised coordinates)")
+        default=StepRule.trust_region,
+        metadata=_meta("cap on ||dz||_2 per update (normalised coordinates)"),
     )
     momentum: float = field(
-        default=0.0,
+        default=StepRule.momentum,
         metadata=_meta("gradient used = momentum * previous + (1 - momentum) * estimate"),
     )
     # --- learning: safe updates and the learning curve ----------------------------------------
@@ -105,7 +132,8 @@ class LearnerNodeConfig:
         ),
     )
     backtracks: int = field(
-        default=2, metadata=_meta("halvings of an unsafe step before it is rejected", range=(0, 10))
+        default=StepRule.backtracks,
+        metadata=_meta("halvings of an unsafe step before it is rejected", range=(0, 10)),
     )
     evaluation_episodes: int = field(
         default=4,
@@ -115,51 +143,8 @@ class LearnerNodeConfig:
             range=(0, 1000),
         ),
     )
-    # --- learning: lstd_dpg's critic and exploration -------------------------------------------
-    gamma: float = field(default=_CORE.gamma, metadata=_meta("discount of J and of LSTD"))
-    ridge: float = field(default=_CORE.ridge, metadata=_meta("ridge of the mean-form LSTD"))
-    averaging: Literal["pooled", "per_episode"] = field(
-        default=_CORE.averaging.value,  # type: ignore[assignment]
-        metadata=_meta("E_m: pooled LSTD sums (default) or the paper's per-episode average"),
-    )
-    exploration_space: Literal["physical", "action"] = field(
-        default="physical",
-        metadata=_meta(
-            "lstd_dpg: noise on thrust magnitude and azimuth angle (physical) or on every "
-            "action coordinate (action, the paper's literal a = pi + e)"
-        ),
-    )
-    exploration_std_fraction: float = field(
-        default=_CORE.exploration_std_fraction,
-        metadata=_meta("lstd_dpg: thrust noise std as a fraction of each thruster's range"),
-    )
-    exploration_angle_std: float = field(
-        default=0.05, metadata=_meta("lstd_dpg: azimuth angle noise std (rad), physical space")
-    )
-    exploration_correlation_time: float = field(
-        default=0.0, metadata=_meta("lstd_dpg: AR(1) correlation time of the noise (steps)")
-    )
-    exploration_decay: float = field(
-        default=_CORE.exploration_decay,
-        metadata=_meta("std times exploration_decay**(update index - 1), in (0, 1]"),
-    )
-    bootstrap_truncated: bool = field(
-        default=_CORE.bootstrap_truncated,
-        metadata=_meta("truncated episode's last transition: bootstrap (true) or terminal"),
-    )
-    allow_mixed_theta_versions: bool = field(
-        default=_CORE.allow_mixed_theta_versions,
-        metadata=_meta("accept a batch collected with several theta versions"),
-    )
-    state_offset: tuple[float, ...] = field(
-        default=_CORE.state_offset, metadata=_meta("state normalisation offset (x y psi u v r)")
-    )
-    state_scale: tuple[float, ...] = field(
-        default=_CORE.state_scale, metadata=_meta("state normalisation scale (x y psi u v r)")
-    )
-    angle_states: tuple[int, ...] = field(
-        default=_CORE.angle_states, metadata=_meta("indices of wrapped angle states")
-    )
+    # --- learning: the core learning config (discount, lstd_dpg's critic and exploration) ----
+    learning: LearnerConfig = field(default_factory=LearnerConfig)
     checkpoint_path: str = field(
         default="runs/learner/checkpoint.json",
         metadata=_meta("JSON checkpoint (theta, update index, history); resumed if present"),
@@ -280,11 +265,6 @@ class LearnerNodeConfig:
         require(self.difference_step > 0.0, "difference_step", "must be > 0")
         require(self.difference_pairs >= 14, "difference_pairs", "must be >= 14 (one per entry)")
         require(
-            self.exploration_space in ("physical", "action"),
-            "exploration_space",
-            "must be physical or action",
-        )
-        require(
             self.evaluation_episodes >= 1 or not self.safe_updates,
             "evaluation_episodes",
             "must be >= 1 with safe_updates (the safety check evaluates on them)",
@@ -296,42 +276,24 @@ class LearnerNodeConfig:
         require(self.trust_region > 0.0, "trust_region", "must be > 0")
         require(0.0 <= self.momentum < 1.0, "momentum", "must be in [0, 1)")
         require(self.perturbation_sigma > 0.0, "perturbation_sigma", "must be > 0")
-        require(self.exploration_angle_std >= 0.0, "exploration_angle_std", "must be >= 0")
+        if not isinstance(self.learning, LearnerConfig):  # pragma: no cover - typed
+            raise ConfigError(f"learning: expected a LearnerConfig, got {self.learning!r}")
+        bounds = (tuple(float(v) for v in THETA_LOWER), tuple(float(v) for v in THETA_UPPER))
         require(
-            self.exploration_correlation_time >= 0.0,
-            "exploration_correlation_time",
-            "must be >= 0",
-        )
-        try:
-            self.learner_config()
-        except CoreConfigError as exc:
-            raise ConfigError(str(exc)) from None
-
-    def learner_config(self) -> LearnerConfig:
-        """The core configuration; theta's box is the controller's (THETA_LOWER/UPPER)."""
-        return LearnerConfig(
-            gamma=self.gamma,
-            ridge=self.ridge,
-            averaging=self.averaging,  # type: ignore[arg-type]
-            theta_lower=tuple(float(v) for v in THETA_LOWER),
-            theta_upper=tuple(float(v) for v in THETA_UPPER),
-            exploration_std_fraction=self.exploration_std_fraction,
-            exploration_decay=self.exploration_decay,
-            bootstrap_truncated=self.bootstrap_truncated,
-            state_offset=self.state_offset,
-            state_scale=self.state_scale,
-            angle_states=self.angle_states,
-            allow_mixed_theta_versions=self.allow_mixed_theta_versions,
+            (self.learning.theta_lower, self.learning.theta_upper) == bounds,
+            "learning.theta_lower",
+            "theta's box is the controller's (asv_mpc_controller.theta): not a node setting",
         )
 
     def exploration(self) -> ExplorationConfig:
         """lstd_dpg's exploration on the controller (the std decays per update in the batch)."""
+        core = self.learning
         return ExplorationConfig(
             enabled=True,
-            space=self.exploration_space,
-            std_fraction=self.exploration_std_fraction,
-            angle_std=self.exploration_angle_std,
-            correlation_time=self.exploration_correlation_time,
+            space=core.exploration_space,
+            std_fraction=core.exploration_std_fraction,
+            angle_std=core.exploration_angle_std,
+            correlation_time=core.exploration_correlation_time,
         )
 
     def make_estimator(
@@ -346,8 +308,8 @@ class LearnerNodeConfig:
         return LstdDpgEstimator(
             episodes=self.episodes_per_update,
             exploration=self.exploration(),
-            config=self.learner_config(),
-            decay=self.exploration_decay,
+            config=self.learning,
+            decay=self.learning.exploration_decay,
         )
 
     def experiment_config(self) -> ExperimentConfig:
@@ -384,9 +346,17 @@ def load_node_config(path: str | Path | None) -> LearnerNodeConfig:
         return LearnerNodeConfig()
     data = read_yaml_mapping(path)
     try:
-        return from_mapping(LearnerNodeConfig, dict(_ros_parameters(data)))
+        values = dict(_ros_parameters(data))
+        check_renamed(values)
+        return from_mapping(LearnerNodeConfig, values)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
 
 
-__all__ = ["NODE_NAME", "LearnerNodeConfig", "load_node_config"]
+__all__ = [
+    "NODE_NAME",
+    "RENAMED_PARAMETERS",
+    "LearnerNodeConfig",
+    "check_renamed",
+    "load_node_config",
+]

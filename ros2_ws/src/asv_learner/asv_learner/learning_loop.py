@@ -13,10 +13,11 @@ own transition; the episode is used and J still counts their stage costs.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -366,22 +367,56 @@ def screen_episode(episode: Episode, seen_theta: ArrayLike | None, theta: ArrayL
     return ""
 
 
-def episode_record(episode: Episode, gamma: float, excluded_reason: str = "") -> dict[str, Any]:
-    """Per-episode entry of the update record."""
-    slots = _slot_reasons(episode)
-    return {
-        "episode": episode.episode,
-        "length": episode.length,
-        "terminated": episode.terminated,
-        "truncated": episode.truncated,
-        "J": episode_performance(episode, gamma) if episode.length else float("nan"),
-        "transitions": len(episode.transitions),
-        "slots_excluded": dict(slots),
-        "duplicates": episode.count(ExclusionReason.DUPLICATE),
-        "theta_versions": sorted(episode.theta_versions),
-        "used": not excluded_reason,
-        "excluded_reason": excluded_reason,
-    }
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """One episode the learner ran (an update's record, the checkpoint, the summary): its id
+    on its worker, length and ending, J, transitions and the slots excluded by reason,
+    whether it was used (else why not), and the spec it ran for (seed, tag, worker)."""
+
+    episode: int
+    length: int
+    terminated: bool
+    truncated: bool
+    J: float
+    transitions: int
+    slots_excluded: Mapping[str, int]
+    duplicates: int
+    theta_versions: tuple[int, ...]
+    used: bool
+    excluded_reason: str
+    seed: int | None = None
+    tag: str = ""
+    worker: str = ""
+
+    @classmethod
+    def of(
+        cls,
+        episode: Episode,
+        gamma: float,
+        excluded_reason: str = "",
+        **spec: Any,
+    ) -> EpisodeRecord:
+        """The record of a joined episode; ``spec``: seed, tag and worker."""
+        return cls(
+            episode=episode.episode,
+            length=episode.length,
+            terminated=episode.terminated,
+            truncated=episode.truncated,
+            J=episode_performance(episode, gamma) if episode.length else float("nan"),
+            transitions=len(episode.transitions),
+            slots_excluded=dict(_slot_reasons(episode)),
+            duplicates=episode.count(ExclusionReason.DUPLICATE),
+            theta_versions=tuple(sorted(episode.theta_versions)),
+            used=not excluded_reason,
+            excluded_reason=excluded_reason,
+            **spec,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        out["slots_excluded"] = dict(self.slots_excluded)
+        out["theta_versions"] = list(self.theta_versions)
+        return out
 
 
 __all__ = [
@@ -389,7 +424,7 @@ __all__ = [
     "EpisodeSafety",
     "EpisodeStalled",
     "LearningError",
-    "episode_record",
+    "EpisodeRecord",
     "episode_seed",
     "outcome_from_episode",
     "feed_sensitivity",

@@ -35,7 +35,6 @@ from typing import Any
 import numpy as np
 
 from asv_learner.estimators import FiniteDifferenceEstimator, ParameterSpaceEstimator
-from asv_learner.experiment import apply_step
 from asv_learner.learner_node_config import LearnerNodeConfig, load_node_config
 from asv_learner.learning_loop import (
     EpisodeCollector,
@@ -45,7 +44,14 @@ from asv_learner.learning_loop import (
 )
 from asv_learner.rollout import EpisodeSpec
 from asv_learner.transitions import Episode
-from asv_mpc_controller.theta import THETA, THETA_SCALE, validate_theta
+from asv_mpc_controller.theta import (
+    DEFAULT_COORDINATES,
+    THETA,
+    ThetaCoordinates,
+    coordinates_for_vessel,
+    validate_theta,
+)
+from asv_sim.vessel import load_vessel
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,7 +74,7 @@ def read_episodes(paths: Iterable[str | Path], config: LearnerNodeConfig) -> lis
     for path in paths:
         topics = read_episode(path, matching=(config.state_topic, config.sensitivity_topic))
         collector = EpisodeCollector(
-            bootstrap_truncated=config.bootstrap_truncated, max_pending=10**6
+            bootstrap_truncated=config.learning.bootstrap_truncated, max_pending=10**6
         )
         for _, msg in messages_of(topics, config.state_topic):
             collector.on_state(msg)
@@ -94,8 +100,10 @@ def offline_update(
     *,
     theta: Sequence[float] | None = None,
     update_index: int = 1,
+    coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
 ) -> OfflineUpdate:
-    """The update the recorded episodes give; ``theta`` None: taken from the messages."""
+    """The update the recorded episodes give; ``theta`` None: taken from the messages;
+    ``coordinates``: the run's vessel's (the controller's ``theta_scale``)."""
     cfg = config if config is not None else LearnerNodeConfig()
     recorded = read_episodes(paths, cfg)
     if not recorded:
@@ -132,10 +140,10 @@ def offline_update(
     else:
         before = validate_theta(outcomes[0].spec.theta)
     specs = [o.spec for o in outcomes]
-    est = estimator.estimate(before, specs, outcomes)
+    est = estimator.estimate(before, specs, outcomes, coordinates)
     dz, clipped = cfg.experiment_config().step.step(est.gradient)
-    after = apply_step(before, dz)
-    gradient = est.gradient / THETA_SCALE
+    after = coordinates.moved(before, dz)
+    gradient = est.gradient_theta
     record = {
         "update_index": int(update_index),
         "estimator": estimator.name,
@@ -174,6 +182,12 @@ def _parser() -> argparse.ArgumentParser:
         "--theta", type=float, nargs=THETA.size, metavar="V", help="theta_before (14 values)"
     )
     p.add_argument("--update-index", type=int, default=1, help="index of the update (record)")
+    p.add_argument(
+        "--vessel",
+        type=Path,
+        help="vessel YAML of the recorded run (theta's normalised coordinates; default: the "
+        "shipped default vessel)",
+    )
     p.add_argument("--json", type=Path, help="also write the full update record to this file")
     return p
 
@@ -182,8 +196,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         config = load_node_config(args.config)
+        coordinates = DEFAULT_COORDINATES
+        if args.vessel is not None:
+            coordinates = coordinates_for_vessel(load_vessel(args.vessel))
         outcome = offline_update(
-            args.files, config, theta=args.theta, update_index=args.update_index
+            args.files,
+            config,
+            theta=args.theta,
+            update_index=args.update_index,
+            coordinates=coordinates,
         )
     except Exception as exc:  # a CLI: one readable line, non-zero exit
         print(f"asv_learner.offline: {type(exc).__name__}: {exc}", file=sys.stderr)

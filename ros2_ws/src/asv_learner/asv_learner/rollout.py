@@ -32,6 +32,7 @@ from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.exploration import Exploration, ExplorationConfig
 from asv_mpc_controller.mpc_config import MpcConfig, load_mpc_config
 from asv_mpc_controller.policy import MpcPolicy, PolicyOutput
+from asv_mpc_controller.theta import ThetaCoordinates, coordinates_for_vessel
 from asv_sim.scenario import Scenario, ScenarioConfig, load_scenario_config
 from asv_sim.simulator import SimState, Simulator, StepResult
 from asv_sim.stage_cost import Mode, StageCostBreakdown
@@ -114,6 +115,10 @@ class RolloutSetup:
     mpc_file: str | None = None
     mpc_overrides: tuple[tuple[str, Any], ...] = ()
     scenario_overrides: tuple[tuple[str, Any], ...] = ()
+
+    def coordinates(self) -> ThetaCoordinates:
+        """theta's normalised coordinates for this setup's vessel."""
+        return coordinates_for_vessel(load_vessel(self.vessel_file))
 
     def scenario_config(self) -> ScenarioConfig:
         cfg = load_scenario_config(self.scenario_file)

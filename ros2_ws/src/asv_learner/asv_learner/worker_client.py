@@ -30,14 +30,15 @@ from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
+from asv_common import names
 from asv_common.qos import reliable_qos
 from asv_common.workers import ROOT, join_name
 from asv_learner.dispatch import WorkerLost
 from asv_learner.learner_node_config import LearnerNodeConfig
 from asv_learner.learning_loop import (
     EpisodeCollector,
+    EpisodeRecord,
     EpisodeStalled,
-    episode_record,
     outcome_from_episode,
     screen_episode,
 )
@@ -78,7 +79,7 @@ class WorkerClient:
         self.node, self.namespace, self.config = node, namespace, config
         self._should_stop = should_stop
         cfg = config
-        self.collector = EpisodeCollector(bootstrap_truncated=cfg.bootstrap_truncated)
+        self.collector = EpisodeCollector(bootstrap_truncated=cfg.learning.bootstrap_truncated)
         inputs = reliable_qos(cfg.qos_depth)
         self.state_topic = self.name(cfg.state_topic)
         self.sensitivity_topic = self.name(cfg.sensitivity_topic)
@@ -111,6 +112,7 @@ class WorkerClient:
             ResetEpisode, self.name(cfg.reset_service), callback_group=callback_group
         )
         self.controller_theta: np.ndarray | None = None
+        self._theta_scale_checked = False
         self._controller_exploration: dict[str, Any] | None = None
         self.episodes_run = 0
         self.steps_run = 0
@@ -175,17 +177,49 @@ class WorkerClient:
 
     # --- the controller's parameters ------------------------------------------------------
     def read_theta(self) -> np.ndarray:
-        names = list(THETA.slices())
+        parts_names = list(THETA.slices())
         res = self.call(
-            self._get_params, GetParameters.Request(names=names), "get_parameters (theta)"
+            self._get_params, GetParameters.Request(names=parts_names), "get_parameters (theta)"
         )
-        if len(res.values) != len(names):
+        if len(res.values) != len(parts_names):
             raise LearnerError(
-                f"controller {self.controller} returned {len(res.values)} of {len(names)} "
+                f"controller {self.controller} returned {len(res.values)} of {len(parts_names)} "
                 "theta parts"
             )
         parts = [np.asarray(parameter_value_to_python(v), dtype=float) for v in res.values]
         return np.concatenate(parts)
+
+    def read_theta_scale(self) -> np.ndarray:
+        """The controller's ``theta_scale`` (its vessel's normalised coordinates of theta)."""
+        res = self.call(
+            self._get_params,
+            GetParameters.Request(names=[names.THETA_SCALE_PARAMETER]),
+            f"get_parameters ({names.THETA_SCALE_PARAMETER})",
+        )
+        value = parameter_value_to_python(res.values[0]) if len(res.values) == 1 else None
+        if value is None or len(value) != THETA.size:
+            raise LearnerError(
+                f"controller {self.controller} has no {names.THETA_SCALE_PARAMETER} parameter "
+                f"of {THETA.size} values (got {value!r}): is it this project's controller, and "
+                "did its vessel_file load?"
+            )
+        return np.asarray(value, dtype=float)
+
+    def check_theta_scale(self, expected: np.ndarray) -> None:
+        """Before this worker's first episode: its controller's theta_scale must be the run's
+        (the same vessel); otherwise the worker is not used (:class:`WorkerLost`)."""
+        if self._theta_scale_checked:
+            return
+        try:
+            held = self.read_theta_scale()
+        except LearnerError as exc:
+            raise WorkerLost(str(exc)) from None
+        if not np.array_equal(held, expected):
+            raise WorkerLost(
+                f"controller {self.controller}'s {names.THETA_SCALE_PARAMETER} {held.tolist()} "
+                f"is not the run's {np.asarray(expected).tolist()} (another vessel)"
+            )
+        self._theta_scale_checked = True
 
     def set_controller(self, values: dict[str, Any]) -> None:
         params = [Parameter(name, value=value).to_parameter_msg() for name, value in values.items()]
@@ -264,13 +298,15 @@ class WorkerClient:
             self._controller_exploration = values
 
     # --- episodes -------------------------------------------------------------------------
-    def run_spec(self, spec: EpisodeSpec, gamma: float) -> tuple[EpisodeOutcome, list[dict]]:
+    def run_spec(
+        self, spec: EpisodeSpec, gamma: float
+    ) -> tuple[EpisodeOutcome, list[EpisodeRecord]]:
         """One spec on this worker (see the module docstring): its outcome and the records of
         every episode run for it (the unusable ones first). Raises WorkerLost with those
         records in ``details``."""
         cfg = self.config
         theta = np.asarray(spec.theta, dtype=float)
-        records: list[dict[str, Any]] = []
+        records: list[EpisodeRecord] = []
         for attempt in range(1, cfg.service_retries + 1):
             try:
                 self.ensure_theta(theta, force=attempt > 1)
@@ -303,10 +339,12 @@ class WorkerClient:
         self.busy_time += wall
         return outcome, records
 
-    def _record(self, episode: Episode, spec: EpisodeSpec, gamma: float, reason: str) -> dict:
-        rec = episode_record(episode, gamma, reason)
-        rec.update(seed=spec.seed, tag=spec.tag, worker=self.namespace)
-        return rec
+    def _record(
+        self, episode: Episode, spec: EpisodeSpec, gamma: float, reason: str
+    ) -> EpisodeRecord:
+        return EpisodeRecord.of(
+            episode, gamma, reason, seed=spec.seed, tag=spec.tag, worker=self.namespace
+        )
 
     def run_episode(self, seed: int) -> tuple[Episode, list[Episode]]:
         """Reset with ``seed`` and wait for the episode; returns it and the episodes abandoned

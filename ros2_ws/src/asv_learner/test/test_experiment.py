@@ -3,6 +3,8 @@ or rejected, the learning curve is the exploration-free evaluation."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -15,7 +17,7 @@ from asv_learner.experiment import (
     run_experiment,
 )
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
-from asv_mpc_controller.theta import THETA, THETA_0, to_normalized
+from asv_mpc_controller.theta import THETA, THETA_0, ThetaCoordinates, theta_scale, to_normalized
 
 N = THETA.size
 G = THETA.labels().index("theta_g")
@@ -25,15 +27,21 @@ class BowlRunner:
     """J = 500 + 50 ||z - z*||^2 (+ a seed level); a theta with z_g above ``unsafe_above``
     brings the vessel inside an obstacle's r_n + r0."""
 
-    def __init__(self, target: np.ndarray, unsafe_above: float = np.inf) -> None:
+    def __init__(
+        self,
+        target: np.ndarray,
+        unsafe_above: float = np.inf,
+        coordinates: ThetaCoordinates | None = None,
+    ) -> None:
         self.target, self.unsafe_above = target, unsafe_above
+        self.coordinates = coordinates or ThetaCoordinates()
         self.specs: list[EpisodeSpec] = []
 
     def run_many(self, specs: list[EpisodeSpec]) -> list[EpisodeOutcome]:
         self.specs += specs
         out = []
         for s in specs:
-            z = to_normalized(np.asarray(s.theta))
+            z = self.coordinates.to_normalized(np.asarray(s.theta))
             clearance = 0.9 if z[G] > self.unsafe_above else 1.2
             out.append(
                 EpisodeOutcome(
@@ -151,3 +159,21 @@ def test_step_rule__trust_region_and_validation() -> None:
     ):
         with pytest.raises(ValueError):
             StepRule(**bad)
+
+
+def test_experiment__steps_in_the_vessels_coordinates() -> None:
+    # CyberShip II's coordinates: the bowl's minimum at z_a = 1 is theta_a = 0.05 N, and the
+    # run gets there in theta_a's own units (the default's 5 N scale would overshoot 100 x)
+    cs2 = ThetaCoordinates(theta_scale(2.0, 0.5))
+    a0 = THETA.slices()["theta_a"].start
+    target = np.zeros(N)
+    target[a0] = 1.0
+    runner = BowlRunner(target, coordinates=cs2)
+    config = dataclasses.replace(_config(), coordinates=cs2)
+    res = run_experiment(runner, ParameterSpaceEstimator(pairs=N, sigma=0.2), THETA_0, config)
+    assert res.curve()[-1] < res.curve()[0] - 20
+    assert all(u.coordinates == cs2 for u in res.updates)
+    moved = res.theta[a0] - THETA_0[a0]
+    assert 0.02 < moved < 0.06  # newtons: most of the way to 0.05 N
+    offsets = np.array([s.theta for s in runner.specs])[:, a0] - THETA_0[a0]
+    assert np.max(np.abs(offsets)) < 0.2 * np.sqrt(N) * 0.05 + 0.06

@@ -29,7 +29,9 @@ from asv_mpc_controller.theta import (
     THETA_0,
     THETA_LOWER,
     THETA_SCALE,
+    ThetaCoordinates,
     from_normalized,
+    theta_scale,
     to_normalized,
 )
 
@@ -39,16 +41,19 @@ N = THETA.size
 class AnalyticRunner:
     """J(theta, seed) = q(z) + a per-seed level, z = normalised theta: a known dJ/dz."""
 
-    def __init__(self, a: np.ndarray, b: np.ndarray) -> None:
+    def __init__(
+        self, a: np.ndarray, b: np.ndarray, coordinates: ThetaCoordinates | None = None
+    ) -> None:
         self.a, self.b = a, b  # q(z) = b.z + 0.5 z^T diag(a) z
+        self.coordinates = coordinates or ThetaCoordinates()
         self.calls = 0
 
     def value(self, theta: tuple[float, ...]) -> float:
-        z = to_normalized(np.asarray(theta))
+        z = self.coordinates.to_normalized(np.asarray(theta))
         return float(self.b @ z + 0.5 * z @ (self.a * z))
 
     def grad_z(self, theta: np.ndarray) -> np.ndarray:
-        return self.b + self.a * to_normalized(theta)
+        return self.b + self.a * self.coordinates.to_normalized(theta)
 
     def run_many(self, specs: list[EpisodeSpec]) -> list[EpisodeOutcome]:
         self.calls += len(specs)
@@ -148,6 +153,31 @@ def test_parameter_space__exact_on_a_linear_J_with_a_full_set_of_directions() ->
     g = est.estimate(theta, specs, runner.run_many(specs))
     assert np.allclose(g.gradient, b, rtol=1e-9, atol=1e-9)
     assert np.allclose(g.gradient_theta, b / THETA_SCALE)
+
+
+def test_estimators__perturb_and_measure_in_the_given_vessels_coordinates() -> None:
+    # CyberShip II's scale (2 N azimuths, 0.5 m lever arm): theta_a's unit is 0.05 N, not 5 N
+    cs2 = ThetaCoordinates(theta_scale(2.0, 0.5))
+    a_entries = THETA.slices()["theta_a"]
+    b = np.random.default_rng(4).normal(0.0, 10.0, N)
+    runner = AnalyticRunner(np.zeros(N), b, cs2)
+    theta = cs2.from_normalized(np.full(N, 0.3))
+    ps = ParameterSpaceEstimator(pairs=N, sigma=0.1)
+    specs = ps.plan(theta, 1, 5, cs2)
+    offsets = np.array([s.theta for s in specs]) - theta
+    assert np.max(np.abs(offsets[:, a_entries])) <= 0.1 * np.sqrt(N) * 0.05 + 1e-12
+    g = ps.estimate(theta, specs, runner.run_many(specs), cs2)
+    np.testing.assert_allclose(g.gradient, b, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(g.gradient_theta, b / cs2.scale, rtol=1e-9)
+    fd = FiniteDifferenceEstimator(pairs=N)
+    specs = fd.plan(theta, 1, 5, cs2)
+    g = fd.estimate(theta, specs, runner.run_many(specs), cs2)
+    np.testing.assert_allclose(g.gradient, b, rtol=1e-9, atol=1e-9)
+    truth = finite_difference_gradient(runner, theta, [0, 1], 0.2, cs2)
+    np.testing.assert_allclose(truth.gradient, b, rtol=1e-9, atol=1e-9)
+    # the same batch read in the default vessel's coordinates is another (wrong) gradient
+    wrong = fd.estimate(theta, specs, runner.run_many(specs))
+    assert not np.allclose(wrong.gradient, b)
 
 
 def test_parameter_space__unbiased_on_a_quadratic_with_few_directions(runner) -> None:

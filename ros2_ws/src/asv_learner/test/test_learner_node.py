@@ -3,6 +3,7 @@ a short run completes and changes theta through the parameter service; checkpoin
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import threading
 import time
@@ -15,7 +16,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from asv_learner.checkpoint import load_checkpoint
+from asv_common import names
+from asv_learner.checkpoint import load_checkpoint, save_checkpoint
 from asv_learner.experiment import run_experiment
 from asv_learner.learner_node import LearnerNode
 from asv_learner.rollout import ClosedLoopRunner, RolloutSetup
@@ -199,7 +201,7 @@ def test_learner__lstd_dpg_explores_and_updates(
         estimator="lstd_dpg",
         updates=1,
         final_evaluation=False,
-        exploration_correlation_time=5.0,
+        **{"learning.exploration_correlation_time": 5.0},
     )
     spin(node)
     assert wait_until(node.finished.is_set, timeout=RUN_TIMEOUT), node.status
@@ -288,4 +290,16 @@ def test_learner__restart_resumes_from_the_checkpoint_with_the_same_theta(
     assert done.update_index == 2 and len(done.history) == 2
     assert done.history[0] == saved.history[0]
     np.testing.assert_array_equal(done.theta, resumed.theta_after)
+    np.testing.assert_array_equal(controller_theta(ctrl), resumed.theta_after)
+    # the checkpoint holds the run's normalised coordinates (the controller's vessel's) ...
+    scale = list(ctrl.get_parameter(names.THETA_SCALE_PARAMETER).value)
+    assert done.metadata[names.THETA_SCALE_PARAMETER] == scale
+    # ... and one taken with another vessel's is refused: no episode, theta kept
+    other = {**done.metadata, names.THETA_SCALE_PARAMETER: [1.0] * THETA.size}
+    save_checkpoint(path, dataclasses.replace(done, metadata=other))
+    third = learner(ros_context, path, updates=3, final_evaluation=False)
+    spin(third)
+    assert wait_until(third.finished.is_set, timeout=RUN_TIMEOUT), third.status
+    assert third.exit_code == 1 and "another vessel" in (third.error or ""), third.error
+    assert load_checkpoint(path).update_index == 2
     np.testing.assert_array_equal(controller_theta(ctrl), resumed.theta_after)

@@ -1,4 +1,5 @@
-"""LearnerNodeConfig: one source of defaults, mirrored onto the core config and ROS parameters."""
+"""LearnerNodeConfig: one source of defaults, the core learning config nested (``learning.*``),
+ROS parameters declared from it, renamed parameters refused naming their new name."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from asv_common.config_io import ConfigError
+from asv_common.config_io import ConfigError, from_mapping
 from asv_common.ros_params import ConfigParameters
 from asv_learner.config import LearnerConfig
 from asv_learner.estimators import (
@@ -17,15 +18,28 @@ from asv_learner.estimators import (
     LstdDpgEstimator,
     ParameterSpaceEstimator,
 )
+from asv_learner.experiment import StepRule
 from asv_learner.learner_node_config import LearnerNodeConfig, load_node_config
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 
 
-def test_defaults__the_critic_mirrors_the_core_and_the_estimators_are_built() -> None:
+def test_defaults__the_core_config_is_nested_and_the_estimators_are_built() -> None:
     cfg = LearnerNodeConfig()
-    node = cfg.learner_config()
+    node = cfg.learning
     core = LearnerConfig()
     assert node == core
+    # every default from the core object that reads it
+    assert (cfg.perturbation_pairs, cfg.perturbation_sigma) == (
+        ParameterSpaceEstimator.pairs,
+        ParameterSpaceEstimator.sigma,
+    )
+    step = StepRule()
+    assert (cfg.learning_rate, cfg.trust_region, cfg.momentum, cfg.backtracks) == (
+        step.learning_rate,
+        step.trust_region,
+        step.momentum,
+        step.backtracks,
+    )
     assert (cfg.updates, cfg.episodes_per_update) == (13, 10)  # the paper's
     for field, value in (("updates", 0), ("episodes_per_update", 0), ("checkpoint_path", " ")):
         with pytest.raises(ConfigError, match=rf"^{field}: must"):
@@ -35,7 +49,8 @@ def test_defaults__the_critic_mirrors_the_core_and_the_estimators_are_built() ->
     assert isinstance(est, ParameterSpaceEstimator)
     assert (est.pairs, est.sigma) == (cfg.perturbation_pairs, cfg.perturbation_sigma)
     assert cfg.batch_episodes() == 2 * cfg.perturbation_pairs
-    lstd = LearnerNodeConfig(estimator="lstd_dpg", averaging="per_episode", exploration_decay=0.5)
+    learning = LearnerConfig(averaging="per_episode", exploration_decay=0.5)
+    lstd = LearnerNodeConfig(estimator="lstd_dpg", learning=learning)
     est = lstd.make_estimator()
     assert isinstance(est, LstdDpgEstimator) and est.episodes == lstd.episodes_per_update
     assert est.config.averaging.value == "per_episode" and est.decay == 0.5
@@ -57,13 +72,10 @@ def test_defaults__the_critic_mirrors_the_core_and_the_estimators_are_built() ->
         ("difference_step", 0.0),
         ("difference_pairs", 13),
         ("estimator", "finite_differences"),
-        ("exploration_decay", 1.5),
         ("trust_region", 0.0),
         ("momentum", 1.0),
         ("perturbation_sigma", 0.0),
         ("estimator", "spsa"),
-        ("exploration_space", "polar"),
-        ("state_scale", (1.0, 2.0)),
         ("episode_timeout", 0.0),
         ("service_retries", 0),
     ],
@@ -73,18 +85,53 @@ def test_invalid_values__are_refused_naming_the_field(field: str, value) -> None
         LearnerNodeConfig(**{field: value})
 
 
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("exploration_decay", 1.5),
+        ("exploration_space", "polar"),
+        ("exploration_angle_std", -0.1),
+        ("state_scale", [1.0, 2.0]),
+        ("averaging", "mean"),
+        ("gamma", 0.0),
+    ],
+)
+def test_invalid_learning_values__are_refused_naming_the_nested_field(field: str, value) -> None:
+    with pytest.raises(ConfigError, match=rf"^learning(: |\.){field}"):
+        from_mapping(LearnerNodeConfig, {"learning": {field: value}})
+
+
+def test_learning_theta_box__is_the_controllers_not_a_node_setting() -> None:
+    narrow = list(THETA_UPPER)
+    narrow[-1] = 0.8
+    with pytest.raises(ConfigError, match="learning.theta_lower: theta's box"):
+        LearnerNodeConfig(learning=LearnerConfig(theta_upper=tuple(narrow)))
+
+
 def test_ros_parameters__declared_from_the_dataclass_and_validated(ros_context) -> None:
     node = Node(
         "cfg_probe",
         context=ros_context,
-        parameter_overrides=[Parameter("episodes_per_update", value=3)],
+        parameter_overrides=[
+            Parameter("episodes_per_update", value=3),
+            Parameter("learning.averaging", value="per_episode"),
+            Parameter("learning.state_scale", value=[1.0] * 6),
+        ],
     )
     try:
         params = ConfigParameters(node, LearnerNodeConfig)
         assert params.config.episodes_per_update == 3
-        assert set(params.names) == {f.name for f in dataclasses.fields(LearnerNodeConfig)}
+        assert params.config.learning.averaging == "per_episode"
+        assert params.config.learning.state_scale == (1.0,) * 6
+        flat = {f.name for f in dataclasses.fields(LearnerNodeConfig)} - {"learning"}
+        ros_free = {"learning_rate", "trust_region", "max_relative_change"}
+        ros_free |= {"relative_change_floor", "theta_lower", "theta_upper"}
+        nested = {f"learning.{f.name}" for f in dataclasses.fields(LearnerConfig)}
+        assert set(params.names) == flat | nested - {f"learning.{n}" for n in ros_free}
         assert node.get_parameter("learning_rate").value == LearnerNodeConfig().learning_rate
+        assert node.get_parameter("learning.gamma").value == 1.0
         assert node.describe_parameter("updates").read_only
+        assert "one of" in node.describe_parameter("learning.averaging").additional_constraints
     finally:
         node.destroy_node()
 
@@ -100,3 +147,23 @@ def test_load_node_config__flat_mapping_and_ros_params_file(tmp_path) -> None:
     unknown.write_text(yaml.safe_dump({"learning_rat": 0.01}))
     with pytest.raises(ConfigError, match="learning_rat"):
         load_node_config(unknown)
+    nested = tmp_path / "nested.yaml"
+    nested.write_text(
+        yaml.safe_dump({"asv_learner": {"ros__parameters": {"learning": {"ridge": 1e-3}}}})
+    )
+    assert load_node_config(nested).learning.ridge == 1e-3
+    renamed = tmp_path / "renamed.yaml"
+    renamed.write_text(yaml.safe_dump({"updates": 4, "gamma": 0.9, "ridge": 1e-3}))
+    with pytest.raises(ConfigError, match=r"gamma -> learning.gamma, ridge -> learning.ridge"):
+        load_node_config(renamed)
+
+
+def test_learner_node__a_renamed_parameter_is_refused_with_its_new_name(ros_context) -> None:
+    from asv_learner.learner_node import LearnerNode
+
+    with pytest.raises(ConfigError, match=r"bootstrap_truncated -> learning.bootstrap_truncated"):
+        LearnerNode(
+            context=ros_context,
+            parameter_overrides=[Parameter("bootstrap_truncated", value=True)],
+            autostart=False,
+        )

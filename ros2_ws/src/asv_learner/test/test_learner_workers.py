@@ -121,3 +121,39 @@ def test_workers__a_worker_that_appears_mid_run_is_used(
     assert "/worker_7" in ran_on and ran_on[0] == "/worker_0"
     assert done.metadata["workers"]["/worker_7"]["episodes"] >= 1
     assert node.status["workers"] == ["/worker_0", "/worker_7"]
+
+
+def test_workers__a_worker_of_another_vessel_is_not_used(
+    ros_context, spin, wait_until, scenario, tmp_path
+):
+    """theta's normalised coordinates are the vessel's (theta_a is a force): a worker whose
+    controller offers another vessel's theta_scale is dropped before its first episode and the
+    episode runs on a worker of the run's vessel."""
+    from rclpy.node import Node
+
+    from asv_common import names
+    from asv_common.config_io import config_path
+    from asv_mpc_controller.theta import coordinates_for_vessel
+    from asv_msgs.msg import PolicySensitivity
+    from asv_sim.scenario import PACKAGE_DIR as SIM_DIR
+    from asv_sim.vessel import load_vessel
+
+    good = worker(ros_context, scenario, "/worker_0")
+    simulator = SimulatorNode(context=ros_context, parameter_overrides=scenario, namespace="/w9")
+    # a controller of CyberShip II (only its parameters: no episode may reach it)
+    other = Node("asv_mpc_controller", namespace="/w9", context=ros_context)
+    cs2 = coordinates_for_vessel(load_vessel(config_path(SIM_DIR, "vessel_cybership2.yaml")))
+    other.declare_parameter(names.THETA_SCALE_PARAMETER, cs2.scale.tolist())
+    other.create_publisher(PolicySensitivity, names.POLICY_SENSITIVITY, 10)
+    spin(*good, simulator, other)
+    node = run_learner(
+        ros_context, spin, wait_until, tmp_path / "ckpt.json", ["/worker_0", "/w9"],
+        discover_workers=False,
+    )  # fmt: skip
+    assert sorted(node.lost_workers) == ["/w9"]
+    assert "another vessel" in node.lost_workers["/w9"]["reason"]
+    done = load_checkpoint(tmp_path / "ckpt.json")
+    assert {e["worker"] for r in done.history for e in r["episodes"]} == {"/worker_0"}
+    scale = list(good[1].get_parameter(names.THETA_SCALE_PARAMETER).value)
+    assert done.metadata[names.THETA_SCALE_PARAMETER] == scale
+    other.destroy_node()

@@ -15,7 +15,7 @@ from asv_learner.dpg import dpg_update
 from asv_learner.estimators import LstdDpgEstimator
 from asv_learner.learning_loop import (
     EpisodeCollector,
-    episode_record,
+    EpisodeRecord,
     episode_seed,
     outcome_from_episode,
     screen_episode,
@@ -164,14 +164,14 @@ def test_lstd_dpg__estimate_from_messages_equals_the_core_on_independent_episode
     np.testing.assert_allclose(
         normalised.estimate(THETA_0, specs, outcomes).gradient, plain, rtol=2e-3
     )
-    rec = episode_record(episodes[0], 1.0)
-    assert rec["used"] and rec["theta_versions"] == [0] and rec["length"] == STEP_CAP
+    rec = EpisodeRecord.of(episodes[0], 1.0)
+    assert rec.used and rec.theta_versions == (0,) and rec.length == STEP_CAP
     n_ok = sum(
         p.solver_status == 0 and p.sensitivity_valid
         for p in loop["policies"]
         if p.episode == episodes[0].episode
     )
-    assert rec["transitions"] == n_ok
+    assert rec.transitions == n_ok
     assert collector.counters["gaps"] == 0 and collector.counters["duplicates"] == 0
 
 
@@ -183,9 +183,9 @@ def test_screening__failed_solve_gap_and_foreign_theta(loop) -> None:
     ep2 = [s for s in states if s.episode == states[-1].episode]
     states.remove(ep2[5])  # episode 2: a lost state -> the episode is incomplete
     collector, (first, second) = collect(states, policies)
-    r1 = episode_record(first, 1.0, screen_episode(first, collector.first_theta(1), THETA_0))
-    assert r1["used"] and r1["slots_excluded"] == {"failed_solve": 1}
-    assert r1["transitions"] == STEP_CAP - 1
+    r1 = EpisodeRecord.of(first, 1.0, screen_episode(first, collector.first_theta(1), THETA_0))
+    assert r1.used and r1.slots_excluded == {"failed_solve": 1}
+    assert r1.transitions == STEP_CAP - 1
     reason = screen_episode(second, collector.first_theta(second.episode), THETA_0)
     assert reason.startswith("incomplete")
     assert collector.counters["gaps"] == 1
@@ -208,8 +208,8 @@ def test_collector__duplicates_and_out_of_order_are_counted_not_used(loop) -> No
     counts = collector.counters
     assert counts["duplicates"] == 3 and counts["out_of_order"] == STEP_CAP
     assert counts["late"] == 1 and counts["gaps"] == 0 and episode.finished
-    rec = episode_record(episode, 1.0)
-    assert rec["duplicates"] == 3 and rec["transitions"] == len(episode.transitions)
+    rec = EpisodeRecord.of(episode, 1.0)
+    assert rec.duplicates == 3 and rec.transitions == len(episode.transitions)
     assert len(collector.safety(episode.episode).steps) == STEP_CAP + 1
 
 

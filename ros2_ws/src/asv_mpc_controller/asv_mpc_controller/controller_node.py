@@ -35,6 +35,7 @@ import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
+from asv_common import names
 from asv_common.config_io import ConfigError
 from asv_common.delivery import CurrentPublisher
 from asv_common.diagnostics import DiagnosticsPublisher, diagnostic_name
@@ -56,6 +57,7 @@ from asv_mpc_controller.theta import (
     THETA_0,
     THETA_LOWER,
     THETA_UPPER,
+    coordinates_for_vessel,
     validate_theta,
 )
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
@@ -82,6 +84,7 @@ class MpcControllerNode(ManagedNode):
         self.policy: MpcPolicy | None = None  # before the parameters: their callbacks use it
         self._params = ConfigParameters(self, ControllerConfig, on_change=self._on_config)
         self._declare_theta()
+        self._declare_theta_scale()
         autostart = declare_autostart(self, autostart)
         reject_unknown_overrides(self)
         self.add_post_set_parameters_callback(self._on_inject_failures)
@@ -207,6 +210,30 @@ class MpcControllerNode(ManagedNode):
         self.add_on_set_parameters_callback(self._validate_theta)
         self.add_post_set_parameters_callback(self._apply_theta)
 
+    def _declare_theta_scale(self) -> None:
+        """The read-only ``theta_scale``: theta's normalised-coordinate scale for this vessel
+        (theta_a is a force: a fraction of its thrust), which the learner steps in. Derived
+        from ``vessel_file`` (read-only itself); not declared if the vessel does not load
+        (configure then fails with the vessel's error)."""
+        name = names.THETA_SCALE_PARAMETER
+        if name in getattr(self, "_parameter_overrides", {}):
+            raise ConfigError(f"{name}: derived from the vessel (vessel_file), not settable")
+        try:
+            scale = coordinates_for_vessel(load_vessel(self.config.vessel_file or None)).scale
+        except (ConfigError, OSError, ValueError):
+            return
+        desc = ParameterDescriptor(
+            name=name,
+            type=Parameter.Type.DOUBLE_ARRAY.value,
+            read_only=True,
+            description=(
+                "theta's normalised-coordinate scale for this vessel (order of theta; theta_a: "
+                "a fraction of its largest f_max, its yaw entry times the largest lever arm); "
+                "read by the learner"
+            ),
+        )
+        self.declare_parameter(name, [float(v) for v in scale], desc, ignore_override=True)
+
     def _theta_from_parameters(self, proposed: dict[str, Any]) -> np.ndarray:
         parts = []
         for name, sl in THETA.slices().items():
@@ -315,6 +342,10 @@ class MpcControllerNode(ManagedNode):
         cmd.force = [float(v) for v in out.force]
         cmd.azimuth = [float(v) for v in out.alpha]
         cmd.source = int(out.source)
+        # the command first: the simulator steps while the sensitivity is built and sent (the
+        # learner joins the two streams in any order, the recorder keeps a grace period)
+        current = self.config.mode == "lockstep"
+        self._cmd_out.publish(cmd, current=current)
         sens = PolicySensitivity()
         sens.header.stamp = stamp
         sens.episode, sens.step = state.episode, state.step
@@ -333,10 +364,7 @@ class MpcControllerNode(ManagedNode):
         sens.solve_time = float(out.solve_time)
         sens.sensitivity_time = float(out.sensitivity_time)
         sens.command_source = int(out.source)
-        # sensitivity first: a learner joining (state, sensitivity) has it before the next state
-        current = self.config.mode == "lockstep"
         self._sens_out.publish(sens, current=current)
-        self._cmd_out.publish(cmd, current=current)
         if current:
             self._answered = state
         self._last_out = out

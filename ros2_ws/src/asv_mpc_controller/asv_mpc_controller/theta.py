@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from asv_sim.vessel import VesselConfig
 
 # (name, size, theta_0 entry, lower bound, upper bound, scale) in the order of the paper:
 # theta = {theta_l, theta_eta, theta_nu, theta_a, theta_kappa, theta_d, theta_g}.
@@ -23,8 +27,8 @@ import numpy as np
 #
 # Scale: the unit of theta's normalised coordinates z = (theta - theta_0) / scale, in which
 # the learner steps and finite differences are taken: theta_0 itself where it is a natural
-# magnitude, and a force of a few newtons (a torque of 3.5 m times that) for theta_a, whose
-# theta_0 (1e-7) is no magnitude at all.
+# magnitude, and a fraction of the vessel's thrust for theta_a (whose theta_0, 1e-7, is no
+# magnitude at all): THETA_A_SCALE_FRACTION below; the last column is the default vessel's.
 THETA_BLOCKS: tuple[tuple[str, int, float, float, float, float], ...] = (
     ("theta_l", 2, 0.55, 0.0, 1e3, 0.55),  # path-following weight, Theta_l = diag(theta_l)^2
     ("theta_eta", 3, 3.0, 0.0, 1e3, 3.0),  # terminal pose weight, Theta_eta = diag(theta_eta)^2
@@ -75,8 +79,94 @@ def _expand(column: int) -> np.ndarray:
 THETA_0 = _expand(2)
 THETA_LOWER = _expand(3)
 THETA_UPPER = _expand(4)
-THETA_SCALE = _expand(5)
-THETA_SCALE[THETA.slices()["theta_a"].stop - 1] = 3.5 * 5.0  # yaw: the lever arm x the force
+#: theta_a's unit in normalised coordinates as a fraction of the vessel's largest f_max, its
+#: yaw entry times the largest thruster lever arm |lx|: 0.025 x 200 N = 5 N and 5 N x 3.5 m
+#: = 17.5 N m on the default vessel, 0.05 N and 0.025 N m on CyberShip II (2 N azimuths).
+THETA_A_SCALE_FRACTION = 0.025
+
+
+def theta_scale(largest_force: float = 200.0, lever_arm: float = 3.5) -> np.ndarray:
+    """The scale of theta's normalised coordinates for a vessel whose largest thruster f_max
+    is ``largest_force`` (N) and largest |lx| is ``lever_arm`` (m); the defaults are the default
+    vessel's. Weights: their theta_0 magnitude; theta_a: a fraction of the thrust."""
+    if not (np.isfinite(largest_force) and largest_force > 0.0):
+        raise ValueError(f"largest_force must be finite and > 0, got {largest_force}")
+    if not (np.isfinite(lever_arm) and lever_arm > 0.0):
+        raise ValueError(f"lever_arm must be finite and > 0, got {lever_arm}")
+    scale = _expand(5)
+    sl = THETA.slices()["theta_a"]
+    force = THETA_A_SCALE_FRACTION * largest_force
+    scale[sl] = (force, force, force * lever_arm)
+    return scale
+
+
+THETA_SCALE = theta_scale()  # the default vessel's
+
+
+@dataclass(frozen=True, eq=False)
+class ThetaCoordinates:
+    """theta's normalised coordinates z = (theta - origin) / scale, in which the learner
+    perturbs, steps and takes finite differences. The scale depends on the vessel (theta_a is
+    a force): :func:`coordinates_for_vessel`; the controller offers its own as the read-only
+    parameter ``theta_scale``."""
+
+    scale: np.ndarray = field(default_factory=lambda: THETA_SCALE.copy())
+    origin: np.ndarray = field(default_factory=lambda: THETA_0.copy())
+
+    def __post_init__(self) -> None:
+        for name in ("scale", "origin"):
+            value = np.asarray(getattr(self, name), dtype=float).ravel()
+            if value.size != THETA.size or not np.all(np.isfinite(value)):
+                raise ValueError(f"{name} must be {THETA.size} finite values, got {value}")
+            object.__setattr__(self, name, value)
+        if not np.all(self.scale > 0.0):
+            raise ValueError(f"scale must be > 0 everywhere, got {self.scale}")
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, ThetaCoordinates):
+            return NotImplemented
+        return bool(
+            np.array_equal(self.scale, other.scale) and np.array_equal(self.origin, other.origin)
+        )
+
+    def __hash__(self) -> int:
+        return hash((tuple(self.scale.tolist()), tuple(self.origin.tolist())))
+
+    def to_normalized(self, theta: np.ndarray) -> np.ndarray:
+        return (np.asarray(theta, dtype=float) - self.origin) / self.scale
+
+    def from_normalized(self, z: np.ndarray) -> np.ndarray:
+        return self.origin + self.scale * np.asarray(z, dtype=float)
+
+    def moved(self, theta: np.ndarray, dz: np.ndarray) -> np.ndarray:
+        """theta + scale * dz, projected onto theta's box."""
+        moved = np.asarray(theta, dtype=float) + self.scale * np.asarray(dz, dtype=float)
+        return np.clip(moved, THETA_LOWER, THETA_UPPER)
+
+    def distance(self, theta_a: np.ndarray, theta_b: np.ndarray) -> np.ndarray:
+        """(theta_a - theta_b) / scale: a difference of thetas in normalised units."""
+        return (np.asarray(theta_a, dtype=float) - np.asarray(theta_b, dtype=float)) / self.scale
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {"scale": self.scale.tolist(), "origin": self.origin.tolist()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ThetaCoordinates:
+        return cls(scale=np.asarray(data["scale"]), origin=np.asarray(data["origin"]))
+
+
+DEFAULT_COORDINATES = ThetaCoordinates()
+
+
+def coordinates_for_vessel(
+    vessel: VesselConfig, origin: np.ndarray | None = None
+) -> ThetaCoordinates:
+    """theta's normalised coordinates for ``vessel`` (its largest f_max and lever arm), about
+    ``origin`` (default theta_0)."""
+    scale = theta_scale(
+        max(t.f_max for t in vessel.thrusters), max(abs(t.lx) for t in vessel.thrusters)
+    )
+    return ThetaCoordinates(scale, THETA_0.copy() if origin is None else origin)
 
 
 def theta_0_for_length_scale(length_scale: float) -> np.ndarray:
@@ -94,13 +184,13 @@ def theta_0_for_length_scale(length_scale: float) -> np.ndarray:
 
 
 def to_normalized(theta: np.ndarray) -> np.ndarray:
-    """z = (theta - theta_0) / scale: the coordinates the learner steps in."""
-    return (np.asarray(theta, dtype=float) - THETA_0) / THETA_SCALE
+    """z = (theta - theta_0) / scale in the default vessel's coordinates."""
+    return DEFAULT_COORDINATES.to_normalized(theta)
 
 
 def from_normalized(z: np.ndarray) -> np.ndarray:
     """theta = theta_0 + scale * z (inverse of :func:`to_normalized`)."""
-    return THETA_0 + THETA_SCALE * np.asarray(z, dtype=float)
+    return DEFAULT_COORDINATES.from_normalized(z)
 
 
 def validate_theta(theta: object) -> np.ndarray:
