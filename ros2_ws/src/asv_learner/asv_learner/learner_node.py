@@ -234,12 +234,11 @@ class LearnerNode(Node):
             self._commit(rec.update_index, rec.theta_after, rec)
 
         theta = self._initial_theta()  # also the checkpoint's update index and history
-        assert self.coordinates is not None  # read with theta
         result = run_experiment(  # asv_learner.experiment: the one driver of a learning run
             self,
             cfg.make_estimator(),
             theta,
-            dataclasses.replace(cfg.experiment_config(), coordinates=self.coordinates),
+            dataclasses.replace(cfg.experiment_config(), coordinates=self.run_coordinates()),
             updated,
             first_update=self.update_index + 1,
             previous_gradient=self._previous_gradient(),
@@ -414,12 +413,12 @@ class LearnerNode(Node):
         """Run episode specs over ROS (:class:`~asv_learner.experiment.EpisodeRunner`) on the
         workers: each idle worker takes the next spec; results and records in spec order."""
         attempts: dict[int, list[EpisodeRecord]] = {i: [] for i in range(len(specs))}
+        scale = self.run_coordinates().scale
 
         def execute(namespace: str, index: int, spec: EpisodeSpec) -> EpisodeOutcome:
             self._episode_started(spec, namespace)
             try:
-                assert self.coordinates is not None  # read with theta, before any episode
-                self.workers[namespace].check_theta_scale(self.coordinates.scale)
+                self.workers[namespace].check_theta_scale(scale)
                 outcome, records = self.workers[namespace].run_spec(spec, self.learner_config.gamma)
             except WorkerLost as exc:
                 with self._lock:
@@ -532,12 +531,20 @@ class LearnerNode(Node):
             )
         self._sleep(cfg.discovery_settle)
 
+    def run_coordinates(self) -> ThetaCoordinates:
+        """The run's normalised coordinates of theta: the first configured worker's controller's
+        theta_scale (its vessel's), read once."""
+        if self.coordinates is None:
+            first = self.workers[self.configured_workers[0]]
+            self.coordinates = ThetaCoordinates(first.read_theta_scale())
+        return self.coordinates
+
     def _initial_theta(self) -> np.ndarray:
         """theta to start from (the checkpoint's, else the first worker's controller's) and the
         run's normalised coordinates (the first worker's controller's theta_scale: its vessel)."""
         path = Path(self.config.checkpoint_path)
         first = self.workers[self.configured_workers[0]]
-        self.coordinates = ThetaCoordinates(first.read_theta_scale())
+        coordinates = self.run_coordinates()
         if not path.exists():
             theta = first.read_theta()
             self.get_logger().info(
@@ -547,10 +554,10 @@ class LearnerNode(Node):
             return theta
         ckpt = load_checkpoint(path, expected_theta_size=THETA.size)
         saved_scale = ckpt.metadata.get(names.THETA_SCALE_PARAMETER)
-        if saved_scale is not None and not np.array_equal(saved_scale, self.coordinates.scale):
+        if saved_scale is not None and not np.array_equal(saved_scale, coordinates.scale):
             raise LearnerError(
                 f"checkpoint {path} was taken with theta_scale {saved_scale}, controller "
-                f"{first.controller} has {self.coordinates.scale.tolist()} (another vessel): "
+                f"{first.controller} has {coordinates.scale.tolist()} (another vessel): "
                 "move the checkpoint away to start afresh"
             )
         theta = np.array(ckpt.theta, dtype=float)
