@@ -47,6 +47,11 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=1, help="W worker processes pairs")
     ap.add_argument("--step-cap", type=int, default=None, help="shorter episodes")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument(
+        "--composed",
+        action="store_true",
+        help="each worker's simulator and controller in one process (asv_bringup.worker_process)",
+    )
     args = ap.parse_args()
 
     tmp = Path(tempfile.mkdtemp(prefix="asv-ros-overhead-"))
@@ -75,11 +80,11 @@ def main() -> int:
         )
     )
     group = ProcessGroup(env, tmp / "logs")
+    modules = (("asv_sim.simulator_node", "sim"), ("asv_mpc_controller.controller_node", "ctrl"))
+    if args.composed:
+        modules = (("asv_bringup.worker_process", "worker"),)
     for ns in namespaces:
-        for module, name in (
-            ("asv_sim.simulator_node", "sim"),
-            ("asv_mpc_controller.controller_node", "ctrl"),
-        ):
+        for module, name in modules:
             argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(config)]
             if ns != "/":
                 argv += ["-r", f"__ns:={ns}"]

@@ -28,7 +28,7 @@ EXECUTABLES = {
     "asv_learner": ["learner_node"],
     "asv_recording": ["recorder_node"],
     "asv_live": ["foxglove_bridge"],
-    "asv_bringup": ["mission", "replay"],
+    "asv_bringup": ["mission", "replay", "worker"],
 }
 
 

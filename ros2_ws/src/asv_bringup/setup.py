@@ -31,6 +31,7 @@ setup(
         "console_scripts": [
             "mission = asv_bringup.mission:main",
             "replay = asv_bringup.replay:main",
+            "worker = asv_bringup.worker_process:main",
         ],
     },
 )
