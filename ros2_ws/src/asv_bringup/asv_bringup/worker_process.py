@@ -13,46 +13,14 @@ either exits 1 naming it.
 
 from __future__ import annotations
 
-import sys
-
-from asv_common import gc_freeze
-from asv_common.config_io import ConfigError
-from asv_common.executors import make_executor
-from asv_common.node_signals import sigint_stops_through_rclpy
-from asv_common.ros_env import ensure_ros_env
+from asv_common.node_signals import spin_until_shutdown
 
 
 def main(args: list[str] | None = None) -> None:
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
     from asv_mpc_controller.controller_node import MpcControllerNode
     from asv_sim.simulator_node import SimulatorNode
 
-    ensure_ros_env()
-    gc_freeze.enable_for_this_process()
-    sigint_stops_through_rclpy()
-    rclpy.init(args=args if args is not None else sys.argv)
-    nodes: list = []
-    executor = make_executor()
-    try:
-        for make in (SimulatorNode, MpcControllerNode):
-            nodes.append(make())
-            executor.add_node(nodes[-1])
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as exc:
-        raise SystemExit(f"asv_worker: invalid configuration: {exc}") from exc
-    except RuntimeError:
-        if rclpy.ok():  # a shutdown while spinning is not an error (see node_signals)
-            raise
-    finally:
-        for node in reversed(nodes):
-            node.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
+    spin_until_shutdown((SimulatorNode, MpcControllerNode), "asv_worker", args=args)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ SIGINT stops the node."""
 from __future__ import annotations
 
 import signal
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from types import FrameType
 from typing import Any
 
@@ -31,7 +31,7 @@ def sigint_stops_through_rclpy() -> None:
 
 
 def spin_until_shutdown(
-    make_node: Callable[[], Any],
+    make_node: Callable[[], Any] | Sequence[Callable[[], Any]],
     name: str,
     *,
     args: list[str] | None = None,
@@ -42,23 +42,27 @@ def spin_until_shutdown(
     """A spinning node's ``main``: SIGINT/SIGTERM stop it through rclpy (exit 0), an invalid
     configuration (ConfigError) or one of ``fatal`` exits 1 with ``<name>: <reason>`` on
     stderr and no traceback; ``stopped_line(node)`` is logged at the end (not through the
-    node's logger: its /rosout publisher dies with the context). ``executor_kind``: "single"
-    for a node that needs what the events executor lacks (guard conditions); by default the
-    one ``asv_common.executors`` chooses."""
+    node's logger: its /rosout publisher dies with the context). ``make_node`` may be several
+    factories: their nodes share the process, its context and executor (composed, e.g. a
+    worker's simulator and controller), created in order and destroyed in reverse.
+    ``executor_kind``: "single" for a node that needs what the events executor lacks (guard
+    conditions); by default the one ``asv_common.executors`` chooses."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
     from asv_common.config_io import ConfigError
 
+    factories = [make_node] if callable(make_node) else list(make_node)
     ensure_ros_env()
     gc_freeze.enable_for_this_process()  # the node freezes its objects after configure
     sigint_stops_through_rclpy()  # before init: rclpy's handler chains to it
     rclpy.init(args=args)
-    node = None
+    nodes: list[Any] = []
     executor = make_executor(kind=executor_kind)  # spun in a loop: the events one's spin() hangs
     try:
-        node = make_node()
-        executor.add_node(node)
+        for factory in factories:
+            nodes.append(factory())
+            executor.add_node(nodes[-1])
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -73,7 +77,7 @@ def spin_until_shutdown(
         if rclpy.ok():
             raise
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             if stopped_line is not None:
                 rclpy.logging.get_logger(f"{node.get_name()}.exit").info(stopped_line(node))
             node.destroy_node()
