@@ -119,6 +119,29 @@ def orthogonal_directions(count: int, dim: int, rng: np.random.Generator) -> Flo
     return np.sqrt(dim) * np.array(rows)
 
 
+def antithetic_pair(
+    theta: FloatArray, offset_z: FloatArray, seed: int, tag: str, coordinates: ThetaCoordinates
+) -> list[EpisodeSpec]:
+    """theta + offset and theta - offset (normalised units, kept in the box) on one seed."""
+    return [
+        EpisodeSpec(tuple(coordinates.moved(theta, sign * offset_z)), seed, tag=f"{tag} {mark}")
+        for sign, mark in ((1.0, "+"), (-1.0, "-"))
+    ]
+
+
+def pair_differences(
+    outcomes: Sequence[EpisodeOutcome], coordinates: ThetaCoordinates
+) -> list[tuple[float, FloatArray]]:
+    """Per antithetic pair (outcomes in order +, -, +, -, ...): J+ - J- and the actual
+    distance between its two thetas in normalised units (the box may have clipped a side)."""
+    out = []
+    for p in range(len(outcomes) // 2):
+        plus, minus = outcomes[2 * p], outcomes[2 * p + 1]
+        dz = coordinates.distance(plus.spec.theta, minus.spec.theta)
+        out.append((plus.cost - minus.cost, dz))
+    return out
+
+
 @dataclass(frozen=True)
 class ParameterSpaceEstimator:
     """Antithetic, orthogonal parameter perturbations on shared seeds (module docstring)."""
@@ -152,9 +175,8 @@ class ParameterSpaceEstimator:
         specs = []
         for p, delta in enumerate(deltas):
             seed = episode_seed(base_seed, update_index, p)
-            for sign, mark in ((1.0, "+"), (-1.0, "-")):
-                t = coordinates.moved(theta, sign * self.sigma * delta)
-                specs.append(EpisodeSpec(tuple(t), seed, tag=f"u{update_index} pair {p} {mark}"))
+            tag = f"u{update_index} pair {p}"
+            specs += antithetic_pair(theta, self.sigma * delta, seed, tag, coordinates)
         return specs
 
     def estimate(
@@ -168,15 +190,12 @@ class ParameterSpaceEstimator:
         if len(outcomes) != 2 * self.pairs or len(specs) != len(outcomes):
             raise ValueError(f"expected {2 * self.pairs} outcomes, got {len(outcomes)}")
         contributions = []
-        for p in range(self.pairs):
-            plus, minus = outcomes[2 * p], outcomes[2 * p + 1]
-            # the actual offset between the two sides (the box may have clipped one)
-            dz = coordinates.distance(plus.spec.theta, minus.spec.theta)
+        for difference, dz in pair_differences(outcomes, coordinates):
             span = float(dz @ dz)
             if span == 0.0:
                 continue
             # (J+ - J-) projected on the pair's own direction: (J+ - J-) dz / ||dz||^2 * n / P
-            contributions.append((plus.cost - minus.cost) * dz / span * theta.size)
+            contributions.append(difference * dz / span * theta.size)
         if not contributions:
             raise ValueError("every perturbation pair collapsed onto theta's bounds")
         c = np.array(contributions)
@@ -256,11 +275,8 @@ class FiniteDifferenceEstimator:
             seed = episode_seed(base_seed, update_index, p)
             offset = np.zeros(theta.size)
             offset[entry] = self.step
-            for sign, mark in ((1.0, "+"), (-1.0, "-")):
-                t = coordinates.moved(theta, sign * offset)
-                specs.append(
-                    EpisodeSpec(tuple(t), seed, tag=f"u{update_index} entry {entry} {mark}")
-                )
+            tag = f"u{update_index} entry {entry}"
+            specs += antithetic_pair(theta, offset, seed, tag, coordinates)
         return specs
 
     def estimate(
@@ -275,15 +291,12 @@ class FiniteDifferenceEstimator:
         if len(outcomes) % 2 or len(specs) != len(outcomes) or not outcomes:
             raise ValueError(f"expected pairs of outcomes, got {len(outcomes)}")
         slopes: list[list[float]] = [[] for _ in self.allocation]
-        for p in range(len(outcomes) // 2):
-            plus, minus = outcomes[2 * p], outcomes[2 * p + 1]
-            # the actual distance (the box may have clipped a side: one-sided then)
-            dz = coordinates.distance(plus.spec.theta, minus.spec.theta)
-            moved = np.flatnonzero(dz)
+        for p, (difference, dz) in enumerate(pair_differences(outcomes, coordinates)):
+            moved = np.flatnonzero(dz)  # a side clipped by the box: one-sided then
             if moved.size > 1:
                 raise ValueError(f"pair {p} differs in {moved.size} entries, not in one")
             if moved.size == 1:
-                slopes[moved[0]].append((plus.cost - minus.cost) / dz[moved[0]])
+                slopes[moved[0]].append(difference / dz[moved[0]])
         if any(not s for s in slopes):
             raise ValueError("an entry's every pair collapsed onto theta's bounds")
         gradient = np.array([np.mean(s) for s in slopes])
