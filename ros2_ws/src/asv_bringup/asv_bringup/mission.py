@@ -51,6 +51,7 @@ from typing import Any
 
 from asv_bringup.managed import BringUp, BringUpFailure
 from asv_bringup.presets import (
+    COMPOSED_WORKER,
     MANAGED_NODES,
     MISSION_NODE,
     NODE_BY_ROLE,
@@ -136,6 +137,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="the live view: also serve the run's topics to Foxglove over a WebSocket "
         "(ws://127.0.0.1:8765; another port: --set asv_foxglove_bridge.port=N)",
     )
+    parser.add_argument(
+        "--compose-workers",
+        action="store_true",
+        help="each worker's simulator and controller in one process (~2 ms less per step)",
+    )
     parser.add_argument("--stall-timeout", type=float, help="s without progress before stopping")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -160,6 +166,8 @@ def _overrides(args: argparse.Namespace) -> list[tuple[str, str, Any]]:
         out.append((MISSION_NODE, "figures", False))
     if args.live:
         out.append((MISSION_NODE, "live", True))
+    if args.compose_workers:
+        out.append((MISSION_NODE, "compose_workers", True))
     return out
 
 
@@ -421,6 +429,7 @@ class ProcessMission:
         self.namespaces = resolved.mission.namespaces
         self.lost: dict[str, str] = {}  # worker namespace -> why
         self._worker_of: dict[str, str] = {}  # process name -> its worker's namespace
+        self._process_of: dict[str, str] = {}  # a node's process name -> its process's
         self._lost_nodes: set[str] = set()
         self.ready = False  # every node up (the learner started)
         self.live_view_lost: str | None = None  # why the bridge is gone, once it is
@@ -465,20 +474,27 @@ class ProcessMission:
         self.report_line(f"live view lost: {self.live_view_lost}; the run goes on")
         self.folder.write_status("running", nodes=self.nodes(), live_view_lost=self.live_view_lost)
 
+    def _process(self, name: str) -> str:
+        """The process a node runs in (its own, or its worker's when composed)."""
+        return self._process_of.get(name, name)
+
     def _whole(self, namespace: str) -> bool:
         return all(
-            self.group.children[worker_process_name(spec, namespace)].returncode is None
+            self.group.children[self._process(worker_process_name(spec, namespace))].returncode
+            is None
             for spec in WORKER_NODES
         )
 
     def _lose_worker(self, namespace: str, child: Any) -> None:
         reason = f"{child.name} (pid {child.pid}) died: {child.describe_exit()}"
         self.lost[namespace] = reason
+        stopped = {child.name}
         for spec in WORKER_NODES:  # the rest of the worker is of no use: stopped by PID
             name = worker_process_name(spec, namespace)
-            self._lost_nodes.add(name)
-            if name != child.name:
-                self.group.stop(name)
+            self._lost_nodes.update((name, self._process(name)))
+            if self._process(name) not in stopped:
+                self.group.stop(self._process(name))
+                stopped.add(self._process(name))
         self.report_line(f"worker {namespace} lost: {reason}; the others go on")
         self.folder.write_status(
             "running",
@@ -495,6 +511,17 @@ class ProcessMission:
             for spec, ns in start_order(mission)
             if spec.role != "learner"  # once the others are up
         ]
+        if mission.compose_workers:  # one process per worker, at its first node's place
+            composed = []
+            for spec, name, ns in starts:
+                if not spec.per_worker:
+                    composed.append((spec, name, ns))
+                    continue
+                process = worker_process_name(COMPOSED_WORKER, ns)
+                self._process_of[name] = process
+                if spec is WORKER_NODES[0]:
+                    composed.append((COMPOSED_WORKER, process, ns))
+            starts = composed
         for spec, name, ns in starts:
             child = self.group.start(name, spec.command(python, config, ns))
             if spec.per_worker:
@@ -506,9 +533,11 @@ class ProcessMission:
         self.bring_up = BringUp(
             supervisor.monitor,
             targets,
-            lambda target, transition: self._failure_reason(targets[target], transition),
+            lambda target, transition: self._failure_reason(
+                self._process(targets[target]), transition
+            ),
             report_line,
-            lambda target: self._log_tail(targets[target]),
+            lambda target: self._log_tail(self._process(targets[target])),
         )
 
         def wait_ready() -> Outcome | None:

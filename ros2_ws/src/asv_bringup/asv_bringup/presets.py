@@ -127,6 +127,17 @@ NODES: tuple[NodeSpec, ...] = (
     ),
     NodeSpec("learner", "asv_learner", "asv_learner", "learner_node", "asv_learner.learner_node"),
 )
+#: A worker's simulator and controller in one process (``MissionConfig.compose_workers``):
+#: the same two nodes, composed on one context and executor (``asv_bringup.worker_process``).
+COMPOSED_WORKER = NodeSpec(
+    "worker",
+    "asv_worker",
+    "asv_bringup",
+    "worker",
+    "asv_bringup.worker_process",
+    per_worker=True,
+    managed=True,
+)
 NODE_BY_ROLE = {n.role: n for n in NODES}
 WORKER_NODES = tuple(n for n in NODES if n.per_worker)
 MANAGED_NODES = tuple(n for n in NODES if n.managed)
@@ -162,6 +173,10 @@ class MissionConfig:
     stop_timeout: float = 5.0  # s to wait after each of SIGINT, SIGTERM, SIGKILL
     figures: bool = True  # write the PNG figures after the run
     live: bool = False  # the live view: also start the Foxglove bridge (asv_foxglove_bridge)
+    # each worker's simulator and controller in one process (asv_bringup.worker_process): the
+    # state and the command stay in the process, ~2 ms less per step (docs/scaling.md); a
+    # node that dies then takes its partner with it, and CPU and logs are per worker
+    compose_workers: bool = False
 
     def __post_init__(self) -> None:
         require(bool(self.preset.strip()), "preset", "must not be empty")
@@ -570,6 +585,7 @@ def given_values(
 
 
 __all__ = [
+    "COMPOSED_WORKER",
     "WORKER_NODES",
     "MANAGED_NODES",
     "AUTOSTART_PARAMETER",

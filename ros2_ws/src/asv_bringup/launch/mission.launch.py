@@ -100,6 +100,11 @@ def _nodes(context: Any) -> list[Any]:
         runs_dir=conf.get("runs_dir") or "runs",
         overrides=overrides,
     )
+    if resolved.mission.compose_workers:  # the Node action's name would rename both nodes
+        raise RuntimeError(
+            "asv_mission.compose_workers: the launch file starts each node as its own process; "
+            "compose the workers with ./asv mission --compose-workers"
+        )
     params = [str(folder.config)]
     namespaces = resolved.mission.namespaces
     print(f"[mission.launch.py] run folder {folder.path}, workers {list(namespaces)}")

@@ -503,3 +503,40 @@ def test_mission__processes__a_worker_killed_mid_run__the_run_completes_and_name
     assert summary["totals"]["J_consistent"], summary["updates"]
     text = log.read_text()
     assert "worker /worker_1 lost" in text and "run completed" in text
+
+
+@pytest.mark.slow
+def test_mission__compose_workers__one_process_per_worker__a_killed_worker_is_named(
+    ros, ros_domain_id, tmp_path, cleanup_pids
+):
+    """``--compose-workers``: each worker's simulator and controller in one process
+    (asv_bringup.worker_process); the managed bring-up reaches both nodes in it, and a worker
+    process killed mid-run is lost as a whole while the run completes on the other."""
+    config = tiny_config(tmp_path, step_cap=60, workers=2, stop_timeout=2.0)
+    doc = yaml.safe_load(config.read_text())
+    doc["asv_learner"]["ros__parameters"]["worker_stall_timeout"] = 3.0
+    config.write_text(yaml.safe_dump(doc))
+    process, log, folder = _run_until_first_states(
+        ros, ros_domain_id, tmp_path, cleanup_pids, "--compose-workers",
+        config=config, topic="/worker_1/vessel_state", nodes=4,
+    )  # fmt: skip
+    pids = node_pids(folder)
+    assert sorted(pids) == [
+        "asv_learner",
+        "asv_recorder",
+        "worker_0/asv_worker",
+        "worker_1/asv_worker",
+    ]
+    os.kill(pids["worker_1/asv_worker"], signal.SIGKILL)
+    assert process.wait(timeout=240) == 0, log.read_text()
+    assert not [p for p in node_pids(folder).values() if alive(p)]
+    status = folder.read_status()
+    assert status["status"] == "completed", status
+    (lost,) = status["workers_lost"]
+    assert lost["worker"] == "/worker_1" and "SIGKILL" in lost["reason"]
+    assert "SIGKILL" in status["nodes"]["worker_1/asv_worker"]["exit"]
+    summary = json.loads(folder.summary.read_text())
+    assert summary["totals"]["J_consistent"], summary["updates"]
+    text = log.read_text()
+    assert "configured /worker_0/asv_simulator, /worker_0/asv_mpc_controller" in text, text
+    assert "worker /worker_1 lost" in text and "run completed" in text
