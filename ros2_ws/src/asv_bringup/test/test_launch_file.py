@@ -15,9 +15,10 @@ import types
 from pathlib import Path
 
 import pytest
+import yaml
 from lifecycle_msgs.msg import Transition
 
-from asv_bringup.presets import NODES, read_params_file
+from asv_bringup.presets import COMPOSED_WORKER, NODES, read_params_file
 
 DEFAULT_NODES = [n for n in NODES if n.switch is None]  # the live view's bridge only with live
 
@@ -168,6 +169,19 @@ def test_launch_file__the_runners_nodes_packages_and_executables(stub_launch, tm
     assert started == [(n.package, n.executable, n.name) for n in DEFAULT_NODES]
     for spec in NODES:  # the console script launch starts runs the module the runner runs
         assert console_scripts(spec.package)[spec.executable] == spec.module
+
+
+def test_launch_file__compose_workers__refused_and_the_worker_script_is_the_runners(
+    stub_launch, tmp_path
+):
+    config = tmp_path / "composed.yaml"
+    config.write_text(
+        yaml.safe_dump({"asv_mission": {"ros__parameters": {"compose_workers": True}}})
+    )
+    with pytest.raises(RuntimeError, match="compose_workers: the launch file starts each node"):
+        launch_with(stub_launch, tmp_path / "runs", "2", config=str(config))
+    script = console_scripts(COMPOSED_WORKER.package)[COMPOSED_WORKER.executable]
+    assert script == COMPOSED_WORKER.module
 
 
 def test_launch_file__w_workers_in_their_namespaces_with_the_runners_config(stub_launch, tmp_path):
