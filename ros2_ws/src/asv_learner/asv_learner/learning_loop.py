@@ -414,8 +414,7 @@ class EpisodeRecord:
 
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
-        out["slots_excluded"] = dict(self.slots_excluded)
-        out["theta_versions"] = list(self.theta_versions)
+        out["theta_versions"] = list(self.theta_versions)  # JSON: a list
         return out
 
 

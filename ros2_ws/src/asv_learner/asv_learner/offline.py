@@ -196,9 +196,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         config = load_node_config(args.config)
-        coordinates = DEFAULT_COORDINATES
-        if args.vessel is not None:
-            coordinates = coordinates_for_vessel(load_vessel(args.vessel))
+        coordinates = coordinates_for_vessel(load_vessel(args.vessel))  # None: the shipped one
         outcome = offline_update(
             args.files,
             config,

@@ -30,7 +30,7 @@ from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
-from asv_common import names
+from asv_common.names import THETA_SCALE_PARAMETER
 from asv_common.qos import reliable_qos
 from asv_common.workers import ROOT, join_name
 from asv_learner.dispatch import WorkerLost
@@ -177,13 +177,13 @@ class WorkerClient:
 
     # --- the controller's parameters ------------------------------------------------------
     def read_theta(self) -> np.ndarray:
-        parts_names = list(THETA.slices())
+        names = list(THETA.slices())
         res = self.call(
-            self._get_params, GetParameters.Request(names=parts_names), "get_parameters (theta)"
+            self._get_params, GetParameters.Request(names=names), "get_parameters (theta)"
         )
-        if len(res.values) != len(parts_names):
+        if len(res.values) != len(names):
             raise LearnerError(
-                f"controller {self.controller} returned {len(res.values)} of {len(parts_names)} "
+                f"controller {self.controller} returned {len(res.values)} of {len(names)} "
                 "theta parts"
             )
         parts = [np.asarray(parameter_value_to_python(v), dtype=float) for v in res.values]
@@ -193,13 +193,13 @@ class WorkerClient:
         """The controller's ``theta_scale`` (its vessel's normalised coordinates of theta)."""
         res = self.call(
             self._get_params,
-            GetParameters.Request(names=[names.THETA_SCALE_PARAMETER]),
-            f"get_parameters ({names.THETA_SCALE_PARAMETER})",
+            GetParameters.Request(names=[THETA_SCALE_PARAMETER]),
+            f"get_parameters ({THETA_SCALE_PARAMETER})",
         )
         value = parameter_value_to_python(res.values[0]) if len(res.values) == 1 else None
         if value is None or len(value) != THETA.size:
             raise LearnerError(
-                f"controller {self.controller} has no {names.THETA_SCALE_PARAMETER} parameter "
+                f"controller {self.controller} has no {THETA_SCALE_PARAMETER} parameter "
                 f"of {THETA.size} values (got {value!r}): is it this project's controller, and "
                 "did its vessel_file load?"
             )
@@ -216,7 +216,7 @@ class WorkerClient:
             raise WorkerLost(str(exc)) from None
         if not np.array_equal(held, expected):
             raise WorkerLost(
-                f"controller {self.controller}'s {names.THETA_SCALE_PARAMETER} {held.tolist()} "
+                f"controller {self.controller}'s {THETA_SCALE_PARAMETER} {held.tolist()} "
                 f"is not the run's {np.asarray(expected).tolist()} (another vessel)"
             )
         self._theta_scale_checked = True

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -147,26 +147,17 @@ class ThetaCoordinates:
         """(theta_a - theta_b) / scale: a difference of thetas in normalised units."""
         return (np.asarray(theta_a, dtype=float) - np.asarray(theta_b, dtype=float)) / self.scale
 
-    def to_dict(self) -> dict[str, list[float]]:
-        return {"scale": self.scale.tolist(), "origin": self.origin.tolist()}
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> ThetaCoordinates:
-        return cls(scale=np.asarray(data["scale"]), origin=np.asarray(data["origin"]))
-
 
 DEFAULT_COORDINATES = ThetaCoordinates()
 
 
-def coordinates_for_vessel(
-    vessel: VesselConfig, origin: np.ndarray | None = None
-) -> ThetaCoordinates:
+def coordinates_for_vessel(vessel: VesselConfig) -> ThetaCoordinates:
     """theta's normalised coordinates for ``vessel`` (its largest f_max and lever arm), about
-    ``origin`` (default theta_0)."""
+    theta_0."""
     scale = theta_scale(
         max(t.f_max for t in vessel.thrusters), max(abs(t.lx) for t in vessel.thrusters)
     )
-    return ThetaCoordinates(scale, THETA_0.copy() if origin is None else origin)
+    return ThetaCoordinates(scale)
 
 
 def theta_0_for_length_scale(length_scale: float) -> np.ndarray:

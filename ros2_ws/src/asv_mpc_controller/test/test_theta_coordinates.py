@@ -60,7 +60,7 @@ def test_coordinates__round_trip_step_in_the_box_and_bad_values_refused():
     far = c.moved(THETA_0, np.full(THETA.size, 1e9))
     np.testing.assert_array_equal(far, THETA_UPPER)
     np.testing.assert_array_equal(c.moved(THETA_0, np.full(THETA.size, -1e9)), THETA_LOWER)
-    assert ThetaCoordinates.from_dict(c.to_dict()) == c and c != DEFAULT_COORDINATES
+    assert ThetaCoordinates(c.scale.copy()) == c and c != DEFAULT_COORDINATES
     with pytest.raises(ValueError, match="scale must be > 0"):
         ThetaCoordinates(np.zeros(THETA.size))
     with pytest.raises(ValueError, match="scale must be 14 finite"):
