@@ -829,6 +829,14 @@ def run(args: argparse.Namespace) -> int:
             f"mission: report interrupted; rebuild it: python -m asv_bringup.report {folder.path}"
         )
         return EXIT_CODES["interrupted"]
+    except Exception as exc:  # the run's outcome stands; the report is rebuilt apart
+        print(
+            f"mission: the report failed: {type(exc).__name__}: {exc}; rebuild it: "
+            f"python -m asv_bringup.report {folder.path}",
+            file=sys.stderr,
+        )
+        _print(f"run {outcome.status}: {outcome.reason}")
+        return EXIT_CODES[outcome.status]
     folder.write_status(
         outcome.status,
         consistent=summary.consistent,

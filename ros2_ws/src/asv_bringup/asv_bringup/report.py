@@ -3,8 +3,9 @@
     python -m asv_bringup.report RUN_DIR [--no-figures]
 
 Exit status: 0 the folder is consistent; 1 it has problems (a damaged or unreadable episode,
-recorded J differing from the learner's, ...: listed, summary.json still written); 2 it is no
-run folder (nothing is written).
+recorded J differing from the learner's, the simulator's scenario or vessel file that cannot
+be loaded -- a failed bring-up's reason --, ...: listed, summary.json still written); 2 it is
+no run folder (nothing is written).
 
 Sources (see ``asv_bringup.run_folder``): the episode MCAPs (read with
 ``bag_reader.read_episode``), the LearningUpdate messages in ``learning.mcap`` (the learning
@@ -120,7 +121,14 @@ def build_report(run_dir: str | Path) -> Report:
     problems: list[str] = []
     episodes = []
     unreadable = []
-    for path in folder.episode_files():
+    episode_files = folder.episode_files()
+    if not inputs.loaded:  # nothing to measure the episodes against: counted, not read
+        problems.append(str(inputs.problem))
+        if episode_files:
+            problems.append(
+                f"{len(episode_files)} episode file(s) not measured: no scenario and vessel"
+            )
+    for path in episode_files if inputs.loaded else []:
         name = str(path.relative_to(folder.episodes))
         try:
             episodes.append(read_episode_file(path, folder.episodes))
@@ -161,7 +169,7 @@ def build_report(run_dir: str | Path) -> Report:
         recording=_recording_summary(recording),
         files={
             **{name: (folder.path / name).is_file() for name in FOLDER_FILES},
-            "episode_files": len(episodes) + len(unreadable),
+            "episode_files": len(episode_files),
             "episode_files_damaged": sorted(
                 {e.file for e in episodes if not e.complete} | set(unreadable)
             ),
@@ -219,12 +227,12 @@ def _config_summary(inputs: RunInputs) -> dict[str, Any]:
         "final_evaluation",
         "seed",
     )
-    cfg = inputs.scenario.config
+    cfg = inputs.scenario.config if inputs.loaded else None
     return {
         **{k: learner.get(k) for k in keys},
-        "scenario": cfg.name,
-        "step_cap": cfg.step_cap,
-        "vessel": inputs.vessel.name,
+        "scenario": cfg.name if cfg is not None else None,
+        "step_cap": cfg.step_cap if cfg is not None else None,
+        "vessel": inputs.vessel.name if inputs.loaded else None,
         "scenario_file": inputs.params.get("asv_simulator", {}).get("scenario_file"),
     }
 
@@ -327,7 +335,7 @@ def write_report(run_dir: str | Path, *, figures: bool = True) -> RunSummary:
     """Build and write ``summary.json`` (and the figures); returns the summary."""
     folder = RunFolder(Path(run_dir).resolve())
     report = build_report(folder.path)
-    if figures:
+    if figures and report.inputs.loaded:  # the map needs the scenario
         try:
             paths = write_figures(report, folder.figures)
             report.summary.figures = [str(p.relative_to(folder.path)) for p in paths]

@@ -29,18 +29,30 @@ STATE, COMMAND, SENSITIVITY, UPDATE = (
 @dataclass(frozen=True)
 class RunInputs:
     params: dict[str, dict[str, Any]]
-    scenario: Any  # asv_sim.scenario.Scenario
-    vessel: Any  # asv_sim.vessel.VesselConfig
+    scenario: Any  # asv_sim.scenario.Scenario; None when the run's files cannot be loaded
+    vessel: Any  # asv_sim.vessel.VesselConfig; None likewise
+    problem: str | None = None  # why they cannot be loaded (e.g. a malformed vessel file)
+
+    @property
+    def loaded(self) -> bool:
+        return self.problem is None
 
 
 def load_inputs(folder: RunFolder) -> RunInputs:
+    """The run's parameters and the simulator's scenario and vessel. A malformed scenario or
+    vessel file (the reason a bring-up stopped, say) is no exception here: ``problem`` names
+    it and the report says so instead of measuring the episodes against it."""
+    from asv_common.config_io import ConfigError
     from asv_sim.scenario import Scenario, load_scenario_config
     from asv_sim.vessel import load_vessel
 
     params = read_params_file(folder.config) if folder.config.exists() else {}
     sim = params.get("asv_simulator", {})
-    vessel = load_vessel(sim.get("vessel_file") or None)
-    scenario = Scenario(load_scenario_config(sim.get("scenario_file") or None), vessel.radius)
+    try:
+        vessel = load_vessel(sim.get("vessel_file") or None)
+        scenario = Scenario(load_scenario_config(sim.get("scenario_file") or None), vessel.radius)
+    except ConfigError as exc:
+        return RunInputs(params, None, None, f"the simulator's inputs cannot be loaded: {exc}")
     return RunInputs(params, scenario, vessel)
 
 

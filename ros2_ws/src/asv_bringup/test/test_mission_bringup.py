@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import time
 from pathlib import Path
 from typing import Any
 
+import pytest
 import yaml
 
 from asv_bringup import mission
@@ -203,3 +205,99 @@ def test_mission__processes__configure_failure_stops_the_run_with_the_reason(ros
     assert "simulator ready" not in (folder.logs / "asv_simulator.log").read_text()
     controller_log = (folder.logs / "asv_mpc_controller.log").read_text()
     assert f"configure failed: {status['reason'].split(': ', 2)[2]}" in controller_log
+
+
+# --- a malformed simulator input: the run fails, the report says why (issue 26, item 1) -------
+#: what the simulator loads, made malformed: the vessel without three required fields (the
+#: message names them) and a scenario that is no valid YAML (given to both nodes)
+MISSING_VESSEL_FIELDS = ("name", "radius", "thrusters")
+
+
+def bad_simulator_input(folder: Path, which: str) -> tuple[Path, list[str], str]:
+    """A tiny run whose simulator (``which`` = "vessel") or simulator and controller
+    (``which`` = "scenario", as ``--scenario`` gives it) get a malformed file; the runner's
+    extra arguments and the text the failure's reason must hold."""
+    config, _ = bad_vessel_config(folder)  # the tiny run; its controller's file replaced below
+    doc = yaml.safe_load(config.read_text())
+    del doc["asv_mpc_controller"]["ros__parameters"]["vessel_file"]
+    config.write_text(yaml.safe_dump(doc))
+    if which == "vessel":
+        vessel = yaml.safe_load((PACKAGE_DIR / "config" / "vessel_default.yaml").read_text())
+        for key in MISSING_VESSEL_FIELDS:
+            del vessel[key]
+        bad = folder / "sim_vessel.yaml"
+        bad.write_text(yaml.safe_dump(vessel))
+        extra = ["--set", f"asv_simulator.vessel_file={bad}"]
+        return config, extra, f"missing required field(s) {list(MISSING_VESSEL_FIELDS)}"
+    bad = folder / "bad_scenario.yaml"
+    bad.write_text("step_cap: [12\n")  # an unclosed list
+    return config, ["--scenario", str(bad)], "bad_scenario.yaml: not valid YAML"
+
+
+def check_bring_up_failed(folder: RunFolder, node_names: tuple[str, ...], expected: str) -> str:
+    status = folder.read_status()
+    assert status["status"] == "failed", status
+    reason = status["reason"]
+    assert reason.startswith(
+        tuple(f"bring-up stopped: /{n} failed to configure: " for n in node_names)
+    ), reason
+    assert expected in reason, reason
+    summary = json.loads(folder.summary.read_text())
+    assert summary["run"]["status"] == "failed"
+    assert any("inputs cannot be loaded" in p for p in summary["problems"]), summary["problems"]
+    return reason
+
+
+@pytest.mark.parametrize("which", ["vessel", "scenario"])
+def test_mission__in_process__malformed_simulator_input__run_failed_line_no_traceback(
+    which, tmp_path, capsys
+):
+    config, extra, expected = bad_simulator_input(tmp_path, which)
+    runs = tmp_path / "runs"
+    started = time.monotonic()
+    code = mission.main(
+        ["--config", str(config), "--runs-dir", str(runs), "--in-process", "--no-figures", *extra]
+    )
+    took = time.monotonic() - started
+    out = capsys.readouterr()
+    assert code == 1, out.out + out.err
+    nodes = ("asv_simulator",) if which == "vessel" else ("asv_simulator", "asv_mpc_controller")
+    reason = check_bring_up_failed(only_run(runs), nodes, expected)
+    assert f"run failed: {reason}" in out.out
+    assert "Traceback" not in out.out + out.err
+    assert took < 60.0, took
+
+
+def test_mission__processes__malformed_simulator_vessel__run_failed_line_and_report_exit_1(
+    ros_process, tmp_path
+):
+    config, extra, expected = bad_simulator_input(tmp_path, "vessel")
+    runs = tmp_path / "runs"
+    out_path, err_path = tmp_path / "runner.out", tmp_path / "runner.err"
+    with out_path.open("w") as out, err_path.open("w") as err:
+        process = ros_process(
+            "-m", "asv_bringup.mission", "--config", str(config), "--runs-dir", str(runs),
+            "--no-figures", "--no-progress", *extra, stdout=out, stderr=err,
+        )  # fmt: skip
+        try:
+            code = process.wait(timeout=120)
+        finally:
+            if process.poll() is None:
+                process.send_signal(signal.SIGKILL)
+    stdout, stderr = out_path.read_text(), err_path.read_text()
+    assert code == 1, stdout + stderr
+    folder = only_run(runs)
+    reason = check_bring_up_failed(folder, ("asv_simulator",), expected)
+    assert f"run failed: {reason}" in stdout
+    # the node's own log tail may hold its traceback; none comes from the runner or its report
+    assert re.search(r'File ".*asv_bringup', stderr) is None, stderr
+    # the report of that folder: exit 1 (the folder has problems), the reason, no traceback
+    report = ros_process(
+        "-m", "asv_bringup.report", str(folder.path), "--no-figures",
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    rep_out, rep_err = report.communicate(timeout=60)
+    assert report.returncode == 1, rep_out + rep_err
+    assert f"run failed: {reason}" in rep_out
+    assert f"problem: the simulator's inputs cannot be loaded: {folder.inputs}" in rep_out
+    assert "Traceback" not in rep_out + rep_err and "1 problem in" in rep_err

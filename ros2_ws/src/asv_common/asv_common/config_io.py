@@ -95,6 +95,15 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise ConfigError(f"{where or cls.__name__}: unknown field(s) {unknown}")
+    missing = [
+        name
+        for name, f in fields.items()
+        if name not in data
+        and f.default is dataclasses.MISSING
+        and f.default_factory is dataclasses.MISSING
+    ]
+    if missing:  # named here: the constructor's TypeError counts positional arguments
+        raise ConfigError(f"{where or cls.__name__}: missing required field(s) {missing}")
     kwargs = {}
     for name, value in data.items():
         kwargs[name] = _convert(value, hints[name], f"{where}.{name}" if where else name)
