@@ -62,6 +62,7 @@ MODULE_KEYS = {
     "builtin_interfaces": "builtin_interfaces",
     "visualization_msgs": "visualization_msgs",
     "diagnostic_msgs": "diagnostic_msgs",
+    "tf2_msgs": "tf2_msgs",
     "lifecycle_msgs": "lifecycle_msgs",
     "ament_index_python": "ament_index_python",
     "launch": "launch",

@@ -23,6 +23,8 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <test_depend>diagnostic_msgs</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -27,7 +27,12 @@ from numpy.typing import ArrayLike, NDArray
 FloatArray = NDArray[np.float64]
 
 WORLD_FRAME = "map"  # ENU (REP 103), fixed at the scenario's origin
+ODOM_FRAME = "odom"  # REP 105's odometry frame: the simulator's state is exact, map -> odom = 1
 BODY_FRAME = "base_link"  # FLU, the vessel's body
+NED_FRAME = "ned"  # the marine world frame of the custom messages (VesselState): map's NED twin
+# (x, y, z, w) of map -> ned: the half turn about (1, 1, 0)/sqrt(2) that takes ENU's axes to
+# NED's (x_ned = y_enu, y_ned = x_enu, z_ned = -z_enu); the same origin
+ENU_TO_NED_QUATERNION = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
 
 
 def wrap_angle(angle: float) -> float:
@@ -91,6 +96,9 @@ def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
 
 __all__ = [
     "BODY_FRAME",
+    "ENU_TO_NED_QUATERNION",
+    "NED_FRAME",
+    "ODOM_FRAME",
     "WORLD_FRAME",
     "body_to_world_enu",
     "frd_to_flu_twist",

@@ -34,11 +34,16 @@ THRUSTER_MARKERS = "thruster_markers"  # simulator: thrusters and their applied 
 MPC_HORIZON = "mpc_horizon"  # controller: the predicted positions of the last solve
 MPC_MARKERS = "mpc_markers"  # controller, latched: the tightened obstacle circles of theta_g
 DIAGNOSTICS = "/diagnostics"  # every node; absolute, as diagnostic aggregators expect
+# simulator (issue 26): the REP 105 tree map -> odom -> base_link (+ map -> ned), relative like
+# the others (a worker's own tree: /worker_3/tf; the single stack's is /tf, /tf_static)
+TF = "tf"  # odom -> base_link of every state
+TF_STATIC = "tf_static"  # latched: map -> odom (identity), map -> ned
 
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 PATH_TYPE = "nav_msgs/msg/Path"
 MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
 DIAGNOSTIC_ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+TF_MESSAGE_TYPE = "tf2_msgs/msg/TFMessage"
 
 # topic -> type of every standard topic a worker's nodes publish (recorder, bridge, docs)
 STANDARD_TOPICS = {
@@ -49,9 +54,11 @@ STANDARD_TOPICS = {
     THRUSTER_MARKERS: MARKER_ARRAY_TYPE,
     MPC_HORIZON: PATH_TYPE,
     MPC_MARKERS: MARKER_ARRAY_TYPE,
+    TF: TF_MESSAGE_TYPE,
+    TF_STATIC: TF_MESSAGE_TYPE,
 }
 # the latched ones (transient local): a late subscriber gets the last message
-LATCHED_STANDARD_TOPICS = (REFERENCE_PATH, SCENARIO_MARKERS, MPC_MARKERS)
+LATCHED_STANDARD_TOPICS = (REFERENCE_PATH, SCENARIO_MARKERS, MPC_MARKERS, TF_STATIC)
 
 __all__ = [
     "DIAGNOSTICS",
@@ -67,6 +74,9 @@ __all__ = [
     "SCENARIO_MARKERS",
     "STANDARD_TOPICS",
     "THRUSTER_MARKERS",
+    "TF",
+    "TF_MESSAGE_TYPE",
+    "TF_STATIC",
     "TRAVELLED_PATH",
     "LEARNER_STATUS",
     "LEARNING_UPDATE",

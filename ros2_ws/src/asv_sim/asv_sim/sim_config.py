@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from asv_common import names
+from asv_common import frames, names
 from asv_common.config_io import load_yaml, require
 from asv_common.config_io import parameter_meta as _meta
 
@@ -58,15 +58,26 @@ class SimulatorConfig:
         default="", metadata=_meta("scenario YAML; empty = shipped default scenario")
     )
     publish_clock: bool = field(
-        default=True, metadata=_meta("lockstep: publish the simulated time on /clock")
+        default=True,
+        metadata=_meta("lockstep: publish the simulated time on clock_topic (rosgraph_msgs/Clock)"),
     )
-    frame_id: str = field(default="ned", metadata=_meta("header frame_id of the state"))
+    frame_id: str = field(
+        default=frames.NED_FRAME,
+        metadata=_meta("header frame_id of the state (ned: map's NED twin on tf_static)"),
+    )
     state_topic: str = field(default=names.VESSEL_STATE, metadata=_meta("VesselState topic"))
     command_topic: str = field(
         default=names.THRUSTER_COMMAND, metadata=_meta("ThrusterCommand topic")
     )
     reset_service: str = field(default=names.RESET_EPISODE, metadata=_meta("ResetEpisode service"))
-    clock_topic: str = field(default="/clock", metadata=_meta("Clock topic (lockstep)"))
+    clock_topic: str = field(
+        default="clock",
+        metadata=_meta(
+            "Clock topic (lockstep); relative: /clock in the root namespace (W = 1), each "
+            "worker's own /worker_i/clock with W > 1 (a node of the worker with use_sim_time "
+            "remaps /clock:=/worker_i/clock)"
+        ),
+    )
     resend_period: float = field(
         default=2.0,
         metadata=_meta(
@@ -82,6 +93,13 @@ class SimulatorConfig:
         metadata=_meta(
             "publish the standard mirrors (odom, travelled_path, reference_path, "
             "scenario_markers, thruster_markers; REP 103 frames map / base_link)"
+        ),
+    )
+    publish_tf: bool = field(
+        default=True,
+        metadata=_meta(
+            "with standard_topics: publish the TF tree on tf (odom -> base_link, every state) "
+            "and tf_static (map -> odom, map -> ned); relative names like the others"
         ),
     )
     view_every: int = field(

@@ -1,9 +1,10 @@
-"""Simulator node (docs/simulator.md): wiring of ``Simulator`` to topics, a service and /clock.
+"""Simulator node (docs/simulator.md): wiring of ``Simulator`` to topics, a service and a clock.
 
 lockstep: steps exactly once when the command for the current (episode, step) arrives. A
 command for another episode, a stale or future step, or with NaN/inf is rejected: counted,
 logged, not applied, and nothing is published (the controller may resend for the same step;
-the state never sees NaN). Simulated time is monotonic across episodes and goes on /clock.
+the state never sees NaN). Simulated time is monotonic across episodes and goes on ``clock``
+(relative: ``/clock`` in the root namespace, ``/worker_i/clock`` in a worker's).
 The state waiting for its command is current (``asv_common.delivery``): it is published again,
 unchanged, to a subscription matched after it was published (a controller whose subscription
 this process matched late would otherwise never get the episode's first state) and after
@@ -115,6 +116,7 @@ class SimulatorNode(ManagedNode):
                 self.sim.vessel,
                 cfg.travelled_path_every,
                 1 if cfg.mode == "realtime" else cfg.view_every,
+                tf=cfg.publish_tf,
             )
         self.get_logger().info(f"configured: scenario {scenario.name!r}, dt {self.sim.dt:g} s")
 

@@ -5,7 +5,9 @@
   an episode's first and last state (the node passes 1 in realtime mode: every state);
 - ``travelled_path`` (nav_msgs/Path) of the episode so far, every ``travelled_path_every``
   steps and with the episode's last state;
-- ``reference_path`` and ``scenario_markers``, latched, once at start.
+- ``reference_path`` and ``scenario_markers``, latched, once at start;
+- with ``tf``: ``tf`` (odom -> base_link) with every state and ``tf_static`` (map -> odom,
+  map -> ned), latched, once at start (``asv_sim.transforms``).
 
 QoS: reliable, keep-last 10 (a viewer that lags loses old poses; the lockstep loop never
 waits for it: these publishers are not the stack's control path). Diagnostics:
@@ -20,16 +22,18 @@ from typing import Any
 import numpy as np
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from asv_common import names
 from asv_common import standard_msgs as sm
 from asv_common.qos import reliable_qos
-from asv_sim import scene_msgs
+from asv_sim import scene_msgs, transforms
 from asv_sim.scenario import Scenario
 from asv_sim.vessel import VesselConfig
 
 DEPTH = 10
+TF_DEPTH = 100  # what tf2_ros's broadcaster offers on /tf
 
 
 class SimulatorStandardTopics:
@@ -42,6 +46,7 @@ class SimulatorStandardTopics:
         vessel: VesselConfig,
         travelled_path_every: int,
         view_every: int = 1,
+        tf: bool = True,
     ) -> None:
         self._vessel = vessel
         self._every = travelled_path_every
@@ -55,6 +60,12 @@ class SimulatorStandardTopics:
         stamp = node.get_clock().now().to_msg()
         reference.publish(scene_msgs.reference_path(scenario, stamp))
         markers.publish(scene_msgs.scenario_markers(scenario, stamp))
+        self._tf: Any = None
+        if tf:
+            self._tf = node.create_publisher(TFMessage, names.TF, reliable_qos(TF_DEPTH))
+            static = node.create_publisher(TFMessage, names.TF_STATIC, latched)
+            static.publish(transforms.static_transforms(stamp))
+            self._tf_msg = transforms.body_transform([0.0, 0.0, 0.0], stamp)
         self._path: Path | None = None
         self._episode: int | None = None
         # the per-step messages, built once and updated in place (publish copies them out)
@@ -65,6 +76,9 @@ class SimulatorStandardTopics:
     def on_state(self, msg: Any) -> None:
         """A new VesselState (not a repeat) was published."""
         stamp = msg.header.stamp
+        if self._tf is not None:
+            transforms.set_body_transform(self._tf_msg, msg.eta, stamp)
+            self._tf.publish(self._tf_msg)
         if self._path is None or msg.episode != self._episode or msg.step == 0:
             self._path, self._episode = sm.path([], stamp), msg.episode
         self._path.poses.append(sm.pose_stamped(np.asarray(msg.eta), stamp))

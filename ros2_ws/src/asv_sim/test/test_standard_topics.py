@@ -13,6 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
 
 from asv_common import frames, names
@@ -20,7 +21,7 @@ from asv_common import standard_msgs as sm
 from asv_common.lifecycle import LifecycleClient
 from asv_common.qos import reliable_qos
 from asv_msgs.msg import ThrusterCommand, VesselState
-from asv_sim import scene_msgs
+from asv_sim import scene_msgs, transforms
 from asv_sim.scenario import Scenario
 from asv_sim.simulator_node import SimulatorNode
 from asv_sim.standard_topics import simulator_diagnostic
@@ -98,6 +99,44 @@ def test_thruster_markers__a_forward_push_at_heading_north_points_north(vessel):
     assert (tail.x, tail.y) == pytest.approx((t.ly, t.lx))  # FRD (lx, ly) at heading north
 
 
+def _rotate(q, v: np.ndarray) -> np.ndarray:
+    """v rotated by the unit quaternion q (x, y, z, w)."""
+    x, y, z, w = q.x, q.y, q.z, q.w
+    u = np.array([x, y, z])
+    return 2.0 * u.dot(v) * u + (w * w - u.dot(u)) * v + 2.0 * w * np.cross(u, v)
+
+
+def test_static_transforms__map_odom_identity__ned_point_lands_at_its_enu_position():
+    odom, ned = transforms.static_transforms(STAMP).transforms
+    assert (odom.header.frame_id, odom.child_frame_id) == ("map", "odom")
+    r = odom.transform.rotation
+    assert (r.x, r.y, r.z, r.w) == (0.0, 0.0, 0.0, 1.0)
+    assert (ned.header.frame_id, ned.child_frame_id) == ("map", "ned")
+    q = ned.transform.rotation
+    assert math.isclose(q.x**2 + q.y**2 + q.z**2 + q.w**2, 1.0)
+    # a point 3 m north, 5 m east, 2 m down (NED) is 5 m east, 3 m north, 2 m below in map
+    np.testing.assert_allclose(_rotate(q, np.array([3.0, 5.0, 2.0])), [5.0, 3.0, -2.0])
+    # the heading psi (from north, clockwise) is the yaw pi/2 - psi of map
+    psi = 0.4
+    forward = _rotate(q, np.array([math.cos(psi), math.sin(psi), 0.0]))
+    assert math.atan2(forward[1], forward[0]) == pytest.approx(math.pi / 2 - psi)
+
+
+def test_body_transform__the_enu_pose_of_eta_updated_in_place():
+    msg = transforms.body_transform([0.0, 0.0, 0.0], STAMP)
+    for eta in ([10.0, -4.0, 0.0], [-2.5, 7.0, math.pi / 2], [1.0, 2.0, -2.0]):
+        transforms.set_body_transform(msg, eta, Time(sec=7))
+        (t,) = msg.transforms
+        assert t.header.stamp == Time(sec=7)
+        x, y, yaw = frames.ned_to_enu_pose(eta)
+        assert (t.transform.translation.x, t.transform.translation.y) == (x, y)
+        q = t.transform.rotation
+        assert abs(frames.wrap_angle(2.0 * math.atan2(q.z, q.w) - yaw)) < 1e-12
+        # base_link's x axis (forward) points along the heading in map
+        forward = _rotate(q, np.array([1.0, 0.0, 0.0]))
+        assert forward[:2] == pytest.approx([math.sin(eta[2]), math.cos(eta[2])])
+
+
 def test_simulator_diagnostic__levels():
     args = ("sim", "", "lockstep", 2, 40, False)
     ok = simulator_diagnostic(*args, False, {"steps": 40}, {"steps": 10})
@@ -119,11 +158,16 @@ class Viewer(Node):
         self.got: dict[str, list] = {t: [] for t in (*names.STANDARD_TOPICS, "diag", "state")}
         self.cmd = self.create_publisher(ThrusterCommand, names.THRUSTER_COMMAND, reliable_qos(100))
         self.create_subscription(VesselState, names.VESSEL_STATE, self._on_state, reliable_qos(100))
-        types = {"nav_msgs/msg/Odometry": Odometry, "nav_msgs/msg/Path": Path}
+        types = {
+            names.ODOMETRY_TYPE: Odometry,
+            names.PATH_TYPE: Path,
+            names.MARKER_ARRAY_TYPE: MarkerArray,
+            names.TF_MESSAGE_TYPE: TFMessage,
+        }
         for topic, type_name in names.STANDARD_TOPICS.items():
             latched = topic in names.LATCHED_STANDARD_TOPICS
             self.create_subscription(
-                types.get(type_name, MarkerArray),
+                types[type_name],
                 topic,
                 lambda m, t=topic: self._keep(t, m),
                 reliable_qos(1 if latched else 100, latched=latched),
@@ -202,6 +246,23 @@ def test_node__standard_topics_mirror_the_vessel_states(ros_context, spin, wait_
     assert [(p.pose.position.y, p.pose.position.x) for p in last.poses] == [
         tuple(s.eta[:2]) for s in states
     ]
+    # /tf: odom -> base_link with every state, at the odometry's pose; /tf_static: the tree
+    assert wait_until(lambda: len(viewer.got[names.TF]) == 26, timeout=5.0)
+    for odom, tf in zip(viewer.got[names.ODOMETRY], viewer.got[names.TF], strict=True):
+        (t,) = tf.transforms
+        assert (t.header.frame_id, t.child_frame_id) == (frames.ODOM_FRAME, frames.BODY_FRAME)
+        assert t.header.stamp == odom.header.stamp
+        assert (t.transform.translation.x, t.transform.translation.y) == (
+            odom.pose.pose.position.x,
+            odom.pose.pose.position.y,
+        )
+        assert t.transform.rotation == odom.pose.pose.orientation
+    (static,) = viewer.got[names.TF_STATIC]
+    assert [(t.header.frame_id, t.child_frame_id) for t in static.transforms] == [
+        ("map", "odom"),
+        ("map", "ned"),
+    ]
+    assert states[0].header.frame_id == "ned"  # VesselState's frame is in the tree
     thr = viewer.got[names.THRUSTER_MARKERS][-1].markers
     assert [m.ns for m in thr] == ["hull", "r0"] + [
         f"thruster/{t.name}" for t in sim.sim.vessel.thrusters
