@@ -10,7 +10,12 @@ One update at theta (1-based index u):
    vessel's scale) is evaluated without exploration on the fixed
    evaluation seeds; it is taken only if every one of those episodes docks, never comes
    within r_n + r0 of an obstacle and never leaves S while docking. Otherwise the step is
-   halved (``backtracks`` times) and then rejected (theta kept); the record says which;
+   halved (``backtracks`` times) and then rejected (theta kept); the record says which.
+   With ``ExperimentConfig.refuse_worse`` a safe candidate is also refused (and the step
+   halved) when its evaluation J rises by more than the evaluation's own noise: on the
+   evaluation seeds, the paired differences d_s = J_candidate(s) - J_current(s) (the same
+   seeds: the seed-to-seed spread of J cancels) have a mean above ``worse_z`` times their
+   standard error SD(d) / sqrt(n). Each update counts its refusals (unsafe and worse);
 4. the accepted candidate's evaluation is the learning curve's point for update u (the same
    seeds for every update, disjoint from the training seeds, so J there is comparable across
    updates and never the noisy batch J of perturbed or exploring episodes).
@@ -157,6 +162,10 @@ class ExperimentConfig:
     base_seed: int = 0
     evaluation_episodes: int = 4  # 0: no evaluation (no learning curve, no safety check)
     safety_check: bool = True
+    # also refuse a safe candidate whose evaluation J rises by more than worse_z standard
+    # errors of the paired differences (see the module docstring); off: the earlier filter
+    refuse_worse: bool = False
+    worse_z: float = 1.0
     step: StepRule = StepRule()
     # theta's normalised coordinates (per vessel: theta_a is a force); the learner node takes
     # the controller's theta_scale
@@ -167,6 +176,10 @@ class ExperimentConfig:
             raise ValueError("evaluation_episodes: must be >= 0")
         if self.safety_check and self.evaluation_episodes == 0:
             raise ValueError("safety_check: needs evaluation_episodes >= 1")
+        if self.refuse_worse and not self.safety_check:
+            raise ValueError("refuse_worse: needs safety_check (it is part of the safe step)")
+        if not (self.worse_z >= 0.0 and np.isfinite(self.worse_z)):
+            raise ValueError("worse_z: must be a finite number >= 0")
 
 
 @dataclass
@@ -186,6 +199,13 @@ class UpdateRecord:
     evaluation: Evaluation | None  # of theta_after
     estimator_details: dict[str, Any]
     coordinates: ThetaCoordinates = DEFAULT_COORDINATES  # the z of gradient_z and the step
+    refused_unsafe: int = 0  # candidates of this update refused by the safety evaluation
+    refused_worse: int = 0  # safe candidates refused for a rise of J above the noise
+
+    @property
+    def refusals(self) -> int:
+        """Candidates this update refused (each refusal halves the step or rejects it)."""
+        return self.refused_unsafe + self.refused_worse
 
     @property
     def accepted(self) -> bool:
@@ -207,9 +227,55 @@ class UpdateRecord:
             "trust_region_active": self.trust_region_active,
             "accepted": self.accepted,
             "safety": self.safety,
+            "refusals": self.refusals,
+            "refused_unsafe": self.refused_unsafe,
+            "refused_worse": self.refused_worse,
             "evaluation": None if self.evaluation is None else self.evaluation.to_dict(),
             "estimator_details": self.estimator_details,
         }
+
+
+@dataclass(frozen=True)
+class PairedChange:
+    """J of a candidate against the current theta on the same seeds: the paired differences
+    d_s = J_candidate(s) - J_current(s), their mean and standard error SD(d) / sqrt(n)."""
+
+    mean: float
+    standard_error: float  # 0 for a single seed (no spread to measure)
+    n: int
+
+    def worse(self, z: float) -> bool:
+        """Whether J rose by more than z standard errors (any rise if the SE is 0)."""
+        return self.mean > z * self.standard_error
+
+    def text(self, z: float) -> str:
+        return (
+            f"J rose by {self.mean:.2f} (paired, n = {self.n}) > {z:g} SE {self.standard_error:.2f}"
+        )
+
+
+def paired_change(candidate: Evaluation, current: Evaluation) -> PairedChange:
+    """The candidate's J change against ``current`` seed by seed (the same seeds in order)."""
+    a = [o.spec.seed for o in candidate.outcomes]
+    b = [o.spec.seed for o in current.outcomes]
+    if a != b:
+        raise ValueError(f"paired_change: the evaluations ran other seeds ({a} against {b})")
+    d = np.asarray(candidate.costs, dtype=float) - np.asarray(current.costs, dtype=float)
+    se = float(np.std(d, ddof=1) / np.sqrt(d.size)) if d.size > 1 else 0.0
+    return PairedChange(float(np.mean(d)), se, int(d.size))
+
+
+@dataclass(frozen=True, eq=False)
+class SafeStep:
+    """What :func:`safe_step` decided: theta after the step, the share of the step taken (0:
+    rejected), the verdict, the taken theta's evaluation (None if rejected) and the refusals."""
+
+    theta: FloatArray
+    scale: float
+    verdict: str
+    evaluation: Evaluation | None
+    refused_unsafe: int = 0
+    refused_worse: int = 0
 
 
 def safe_step(
@@ -220,21 +286,36 @@ def safe_step(
     backtracks: int,
     tag: str,
     coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
-) -> tuple[FloatArray, float, str, Evaluation | None]:
-    """theta after the largest safe fraction of the step (1, 1/2, ... 1/2^backtracks), that
-    fraction (0: none was safe) and the safety verdict, with the taken theta's evaluation
-    (None if rejected)."""
+    *,
+    current: Evaluation | None = None,
+    worse_z: float | None = None,
+) -> SafeStep:
+    """theta after the largest acceptable fraction of the step (1, 1/2, ... 1/2^backtracks):
+    safe, and with ``worse_z`` given also not worse than ``current`` (the current theta's
+    evaluation on the same seeds) by more than ``worse_z`` paired standard errors."""
+    if worse_z is not None and current is None:
+        raise ValueError("safe_step: worse_z needs the current theta's evaluation")
     reasons = []
+    unsafe = worse = 0
     scale = 1.0
     for _ in range(backtracks + 1):
         candidate = coordinates.moved(theta, scale * dz)
         ev = evaluate(runner, candidate, seeds, f"{tag} candidate x{scale:g}")
-        if ev.safe:
+        if not ev.safe:
+            unsafe += 1
+            reasons.append(f"x{scale:g}: {ev.violations()}")
+        elif (
+            worse_z is not None
+            and current is not None
+            and (change := paired_change(ev, current)).worse(worse_z)
+        ):
+            worse += 1
+            reasons.append(f"x{scale:g}: {change.text(worse_z)}")
+        else:
             verdict = "passed" if not reasons else "shortened: " + " | ".join(reasons)
-            return candidate, scale, verdict, ev
-        reasons.append(f"x{scale:g}: {ev.violations()}")
+            return SafeStep(candidate, scale, verdict, ev, unsafe, worse)
         scale /= 2
-    return theta.copy(), 0.0, "rejected: " + " | ".join(reasons), None
+    return SafeStep(theta.copy(), 0.0, "rejected: " + " | ".join(reasons), None, unsafe, worse)
 
 
 def run_update(
@@ -245,7 +326,10 @@ def run_update(
     config: ExperimentConfig,
     eval_seeds: Sequence[int],
     previous_gradient: FloatArray | None = None,
+    current: Evaluation | None = None,
 ) -> UpdateRecord:
+    """One update (see the module docstring); ``current``: theta's own evaluation on
+    ``eval_seeds`` (what ``refuse_worse`` compares with; evaluated here when None)."""
     theta = validate_theta(theta)
     coordinates = config.coordinates
     specs = estimator.plan(theta, update_index, config.base_seed, coordinates)
@@ -256,12 +340,30 @@ def run_update(
         g = config.step.momentum * previous_gradient + (1 - config.step.momentum) * g
     dz, clipped = config.step.step(g)
     tag = f"u{update_index}"
+    refused_unsafe = refused_worse = 0
     if config.safety_check:
         if not eval_seeds:
             raise ValueError("the safety check needs evaluation seeds")
-        after, scale, verdict, ev = safe_step(
-            runner, theta, dz, eval_seeds, config.step.backtracks, tag, coordinates
+        if config.refuse_worse and current is None:
+            current = evaluate(runner, theta, eval_seeds, f"{tag} current evaluation")
+        decided = safe_step(
+            runner,
+            theta,
+            dz,
+            eval_seeds,
+            config.step.backtracks,
+            tag,
+            coordinates,
+            current=current if config.refuse_worse else None,
+            worse_z=config.worse_z if config.refuse_worse else None,
         )
+        after, scale, verdict, ev = (
+            decided.theta,
+            decided.scale,
+            decided.verdict,
+            decided.evaluation,
+        )
+        refused_unsafe, refused_worse = decided.refused_unsafe, decided.refused_worse
     else:
         after, scale, verdict = coordinates.moved(theta, dz), 1.0, "off"
         ev = evaluate(runner, after, eval_seeds, f"{tag} evaluation") if eval_seeds else None
@@ -281,6 +383,8 @@ def run_update(
         evaluation=ev,
         estimator_details=est.details,
         coordinates=coordinates,
+        refused_unsafe=refused_unsafe,
+        refused_worse=refused_worse,
     )
 
 
@@ -293,6 +397,11 @@ class ExperimentResult:
     @property
     def theta(self) -> FloatArray:
         return self.updates[-1].theta_after if self.updates else self.theta_0
+
+    @property
+    def refusals(self) -> int:
+        """Candidates refused over the run (unsafe or, with ``refuse_worse``, worse)."""
+        return sum(u.refusals for u in self.updates)
 
     def curve(self) -> list[float]:
         """Evaluation J of theta after each update (update 0 = theta_0; NaN: not evaluated)."""
@@ -310,6 +419,8 @@ class ExperimentResult:
                 None if self.initial_evaluation is None else self.initial_evaluation.to_dict()
             ),
             "curve": self.curve(),
+            "refusals": self.refusals,
+            "refusals_per_update": [u.refusals for u in self.updates],
             "updates": [u.to_dict() for u in self.updates],
         }
 
@@ -347,13 +458,16 @@ def run_experiment(
             on_initial(initial)
     result = ExperimentResult(theta, initial, [])
     previous = previous_gradient
+    current = initial  # theta's evaluation on the evaluation seeds (refuse_worse's reference)
     for u in range(first_update, config.updates + 1):
         if on_begin is not None:
             on_begin(u, "collecting")
-        rec = run_update(runner, estimator, theta, u, config, seeds, previous)
+        rec = run_update(runner, estimator, theta, u, config, seeds, previous, current)
         result.updates.append(rec)
         previous = rec.gradient_z
         theta = rec.theta_after
+        if rec.accepted:
+            current = rec.evaluation
         if on_update is not None:
             on_update(rec)
     return result

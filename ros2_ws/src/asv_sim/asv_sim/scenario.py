@@ -18,6 +18,7 @@ from asv_sim.dynamics import wrap_angle
 PACKAGE_DIR = Path(__file__).resolve().parent
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
+START_POSE_STREAM = 3  # SeedSequence([seed, stream]) of the start pose's draw (see disturbance)
 
 
 @dataclass(frozen=True)
@@ -54,14 +55,41 @@ class StageCostConfig:
 
 @dataclass(frozen=True)
 class DisturbanceConfig:
-    """tau_a ~ N(bias, variance I) per step (paper: variance 1e-3, no bias)."""
+    """tau_a per step (asv_sim.disturbance): N(bias, variance I) (paper: variance 1e-3, no
+    bias), plus the sea state's current and Gauss-Markov force (off by default)."""
 
     variance: float = 1e-3
     bias: Vec3 = (0.0, 0.0, 0.0)  # constant generalised force in the body frame (N, N, Nm)
     bias_frame: Literal["body", "ned"] = "body"  # "ned": a current-like force fixed in NED (x, y)
+    # a force fixed in NED (N), direction drawn per episode seed uniformly in
+    # current_direction +- current_sector (rad, NED: 0 north, pi/2 east); 0: no current
+    current_force: float = 0.0
+    current_direction: float = 0.0
+    current_sector: float = 0.0
+    # first-order Gauss-Markov force per NED axis x, y and yaw moment: stationary std (N, N,
+    # Nm; 0: off) and correlation time tau (s)
+    gauss_markov_std: Vec3 = (0.0, 0.0, 0.0)
+    gauss_markov_time: float = 30.0
 
     def __post_init__(self) -> None:
         require(self.variance >= 0.0, "disturbance.variance", "must be >= 0")
+        require(self.current_force >= 0.0, "disturbance.current_force", "must be >= 0 N")
+        require(
+            0.0 <= self.current_sector <= math.pi,
+            "disturbance.current_sector",
+            "must be in [0, pi] rad (half-width)",
+        )
+        require(
+            all(math.isfinite(v) for v in (self.current_force, self.current_direction)),
+            "disturbance.current_direction",
+            "must be finite",
+        )
+        require(
+            all(s >= 0.0 for s in self.gauss_markov_std),
+            "disturbance.gauss_markov_std",
+            "must be >= 0",
+        )
+        require(self.gauss_markov_time > 0.0, "disturbance.gauss_markov_time", "must be > 0 s")
 
 
 @dataclass(frozen=True)
@@ -69,6 +97,9 @@ class ScenarioConfig:
     name: str = "default"
     dt: float = 0.5
     start_pose: Vec3 = (0.0, 0.0, math.pi / 4)
+    # per episode seed the start pose is drawn uniformly in start_pose +- start_pose_spread
+    # (m, m, rad; 0: the fixed start A, the paper's)
+    start_pose_spread: Vec3 = (0.0, 0.0, 0.0)
     start_velocity: Vec3 = (0.4, 0.0, 0.0)
     dock_pose: Vec3 = (21.3, 23.3, 8.4)  # heading 8.4 rad == 2.1168 rad (wrapped in all errors)
     # Cubic Bezier: P0, P1 given; P2 = B - path_lead * (cos psi_d, sin psi_d); P3 = B
@@ -101,6 +132,7 @@ class ScenarioConfig:
 
     def __post_init__(self) -> None:
         require(self.dt > 0.0, "dt", "must be > 0")
+        require(all(v >= 0.0 for v in self.start_pose_spread), "start_pose_spread", "must be >= 0")
         require(self.reference_speed >= 0.0, "reference_speed", "must be >= 0")
         require(self.projection_window > 0.0, "projection_window", "must be > 0")
         require(len(self.safe_region_a) == len(self.safe_region_b), "safe_region_b", "one per row")
@@ -176,6 +208,16 @@ class Scenario:
         self.obstacle_radii = np.array([o.radius for o in config.obstacles])
         self.safe_region_a = np.array(config.safe_region_a, dtype=float).reshape(-1, 2)
         self.safe_region_b = np.array(config.safe_region_b, dtype=float)
+
+    def start_pose_for_seed(self, seed: int) -> np.ndarray:
+        """Start pose A of an episode: ``start_pose`` plus a uniform draw in
+        +- ``start_pose_spread`` from the seed's own stream (exactly A when the spread is 0)."""
+        start = np.array(self.config.start_pose, dtype=float)
+        spread = np.array(self.config.start_pose_spread, dtype=float)
+        if not np.any(spread > 0.0):
+            return start
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), START_POSE_STREAM]))
+        return start + rng.uniform(-1.0, 1.0, 3) * spread
 
     # --- geometry -------------------------------------------------------------------------
     def pose_error(self, eta: np.ndarray) -> np.ndarray:

@@ -127,7 +127,7 @@ class Simulator:
         self.scenario = Scenario(scenario_config, vessel.radius)
         self.dt = scenario_config.dt
         self.cost = StageCost(vessel, self.scenario)
-        self.disturbance = Disturbance(scenario_config.disturbance, self.config.seed)
+        self.disturbance = Disturbance(scenario_config.disturbance, self.config.seed, self.dt)
         self._dynamics = discrete_dynamics(vessel, self.dt, self.config.substeps)
         f_sym = ca.SX.sym("f", vessel.n_thrusters)
         a_sym = ca.SX.sym("alpha", vessel.n_thrusters)
@@ -160,16 +160,19 @@ class Simulator:
         return self._alpha
 
     def reset(self, seed: int | None = None, eta0: Any = None, nu0: Any = None) -> SimState:
-        """Start the next episode from (eta0, nu0) (default: scenario start A)."""
+        """Start the next episode from (eta0, nu0) (default: the scenario's start A, drawn per
+        seed within ``start_pose_spread`` where the scenario has one). The episode seed sets
+        the disturbance (white noise, current direction, Gauss-Markov force) and the start."""
         cfg = self.scenario.config
-        eta = np.asarray(cfg.start_pose if eta0 is None else eta0, dtype=float).reshape(-1)
+        given_eta = None if eta0 is None else np.asarray(eta0, dtype=float).reshape(-1)
         nu = np.asarray(cfg.start_velocity if nu0 is None else nu0, dtype=float).reshape(-1)
-        if eta.shape != (3,) or nu.shape != (3,):
+        if (given_eta is not None and given_eta.shape != (3,)) or nu.shape != (3,):
             raise ValueError("eta0 and nu0 need 3 elements each")
-        if not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
+        if not ((given_eta is None or np.all(np.isfinite(given_eta))) and np.all(np.isfinite(nu))):
             raise ValueError("eta0 and nu0 must be finite")
         self.episode += 1
         self.seed = derive_seed(self.config.seed, self.episode) if seed is None else int(seed)
+        eta = self.scenario.start_pose_for_seed(self.seed) if given_eta is None else given_eta
         self.disturbance.reset(self.seed)
         s = np.concatenate([eta, nu])
         s[2] = wrap_angle(s[2])
