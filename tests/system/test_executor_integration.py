@@ -24,7 +24,11 @@ def test_multithreaded_executor__learner_driven_episodes__recorded_mcap_matches_
     files = [Parameter("scenario_file", value=make_scenario(step_cap=CAP))]
     run_dir = tmp_path / "run"
     sim = SimulatorNode(context=ros_context, parameter_overrides=files)  # default settings
-    ctrl = MpcControllerNode(context=ros_context, parameter_overrides=files)
+    # its /diagnostics every 0.2 s: some fall inside the short episodes (recorded there too)
+    ctrl = MpcControllerNode(
+        context=ros_context,
+        parameter_overrides=[*files, Parameter("diagnostics_period", value=0.2)],
+    )
     recorder = RecorderNode(
         context=ros_context,
         parameter_overrides=[
@@ -96,7 +100,33 @@ def test_multithreaded_executor__learner_driven_episodes__recorded_mcap_matches_
         "learning.mcap",
         "recording.json",
     ]
-    assert summary["closed"] and summary["learning"]["counts"] == {"/learning_update": 1}
+    assert summary["closed"] and summary["learning"]["counts"]["/learning_update"] == 1
+    # the run's health history (as ros2 bag record -a keeps it): every node's /diagnostics in
+    # learning.mcap and, while an episode ran, in its file; the TF tree in every episode file
+    assert summary["learning"]["counts"]["/diagnostics"] >= 1
+    health = read_bag(run_dir / "learning.mcap")["/diagnostics"]
+    names_seen = {s.name for m in health for s in m.status}
+    assert {"/asv_simulator: simulator", "/asv_mpc_controller: mpc"} <= names_seen, names_seen
+    in_episodes = 0
+    for ep in episodes:
+        bag = read_bag(run_dir / f"episode_{ep:04d}.mcap")
+        in_episodes += len(bag.get("/diagnostics", []))
+        (tree,) = bag["/tf_static"]
+        assert {(t.header.frame_id, t.child_frame_id) for t in tree.transforms} == {
+            ("map", "odom"),
+            ("map", "ned"),
+        }
+        body = [m.transforms[0] for m in bag["/tf"]]
+        assert {(t.header.frame_id, t.child_frame_id) for t in body} == {("odom", "base_link")}
+        # one per state, by arrival (a boundary message may sit in the neighbouring file)
+        assert CAP - 1 <= len(body) <= CAP + 3, len(body)
+        odom = {(o.header.stamp.sec, o.header.stamp.nanosec): o for o in bag["/odom"]}
+        for t in body:  # where both are in the file: the same pose
+            o = odom.get((t.header.stamp.sec, t.header.stamp.nanosec))
+            if o is not None:
+                assert t.transform.translation.x == o.pose.pose.position.x
+                assert t.transform.translation.y == o.pose.pose.position.y
+    assert in_episodes >= 1
     # the standard topics are in every episode file (docs/standard-topics.md): the latched
     # scene at each file's start, odometry and plans of (nearly) every step; rosbags decodes
     # them (recorded_as_probed compared their counts with view_counts)

@@ -130,9 +130,9 @@ def check_complete_folder(folder: RunFolder, episodes: int, updates: int) -> dic
         assert entry["truncated"] and not entry["success"]
         assert entry["J"] == pytest.approx(sum(m.stage_cost for m in states), rel=1e-12)
         assert entry["state_steps"] == {"missing": 0, "duplicated": 0}
-    totals["/learning_update"] = rosbags_counts(folder.episodes / "learning.mcap")[
-        "/learning_update"
-    ]
+    # learning.mcap: the updates and every node's /diagnostics (the run's health history)
+    totals.update(rosbags_counts(folder.episodes / "learning.mcap"))
+    assert totals.get("/diagnostics", 0) >= 1
     assert summary["totals"]["messages"] == totals
     assert totals["/learning_update"] == updates
     for u in summary["updates"]:

@@ -23,6 +23,7 @@ from rclpy.serialization import deserialize_message
 
 from asv_common.qos import reliable_qos
 from asv_common.repeats import RepeatFilter
+from asv_live.bridge_config import DEFAULT_TOPICS, DEFAULT_WORKER_TOPICS
 from asv_live.bridge_node import FoxgloveBridgeNode
 from asv_live.live_server import LiveServer
 from asv_msgs.msg import ThrusterCommand, VesselState
@@ -30,6 +31,7 @@ from asv_msgs.srv import ResetEpisode
 from asv_recording.msg_definitions import full_definition
 
 STEP_CAP = 25
+TOPIC_COUNT = len(DEFAULT_TOPICS) + len(DEFAULT_WORKER_TOPICS)  # the single stack's
 CRUISE_F, CRUISE_A = [0.0, 50.0, 50.0], [math.pi / 2, 0.0, 0.0]
 
 
@@ -183,7 +185,8 @@ def test_bridge_process__start_line_stop_on_sigterm_port_in_use(ros_process):
     lines = read_lines(bridge)
     up = wait_line(
         lines,
-        r"\[asv_foxglove_bridge\]: bridge up on ws://127\.0\.0\.1:(\d+), 13 topics of workers "
+        r"\[asv_foxglove_bridge\]: bridge up on ws://127\.0\.0\.1:(\d+), "
+        f"{TOPIC_COUNT} topics of workers "
         r"\['/'\]",
         timeout=60.0,
     )
@@ -204,7 +207,9 @@ def test_bridge_process__start_line_stop_on_sigterm_port_in_use(ros_process):
     assert taken.returncode == 1, out
     assert f"cannot serve ws://127.0.0.1:{port}: " in out and "in use" in out
     bridge.send_signal(signal.SIGTERM)
-    wait_line(lines, r"bridge stopped: forwarded 0 messages on 0 of 13 topics", timeout=30.0)
+    wait_line(
+        lines, rf"bridge stopped: forwarded 0 messages on 0 of {TOPIC_COUNT} topics", timeout=30.0
+    )
     assert bridge.wait(timeout=30.0) == 0
     free = LiveServer("127.0.0.1", port)  # the port is free again
     assert free.port == port

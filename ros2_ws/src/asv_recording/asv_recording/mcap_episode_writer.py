@@ -30,6 +30,11 @@ neighbouring file; the episode topics are the record, these are for viewing), an
 message of each latched view topic again at the start of every new file of its worker, so
 each file shows the scene on its own. Their counts are ``view_counts`` beside ``counts``.
 
+Shared topics (``/diagnostics``: every node's health, no episode, no worker) go into
+``learning.mcap`` and into every open episode file of every worker (``record_shared``), as a
+``ros2 bag record -a`` of the run would hold them beside its other topics; counted in an
+episode's ``view_counts``, not in its ``counts`` (the record).
+
 Workers: an episode is named by (worker, episode id), the worker being the namespace of the
 simulator + controller pair whose topics carried it (``/`` for the single stack of a W = 1
 run). The root worker's files are ``episode_NNNN.mcap`` in the run folder and its keys in
@@ -233,11 +238,13 @@ class EpisodeRecorder:
         definitions: Callable[[str], str] = full_definition,
         same_message: Callable[[str, bytes, bytes], bool] | None = None,
         start_topics: Collection[str] = (),
+        shared_topics: Mapping[str, str] | None = None,
     ) -> None:
         """``same_message(topic, a, b)``: whether two serialized messages of ``topic`` carry
         the same content (default: the same bytes; the node compares them deserialized, since
         padding bytes of the wire format need not be equal). ``start_topics``: the topics whose
-        step-0 message is an episode's start (the states)."""
+        step-0 message is an episode's start (the states). ``shared_topics`` (recorded name ->
+        type): see ``record_shared``."""
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.worker_topics: dict[str, dict[str, str]] = {}  # worker -> its episode topics
@@ -249,6 +256,7 @@ class EpisodeRecorder:
         if episode_topics:
             self.add_worker(ROOT, episode_topics, start_topics)
         self.other_topics = dict(other_topics or {})
+        self.shared_topics = dict(shared_topics or {})
         self.chunk_size, self.compression = chunk_size, compression
         self.grace_period, self.flush_period = grace_period, flush_period
         self.other_file = other_file
@@ -314,6 +322,26 @@ class EpisodeRecorder:
         try:
             ep.writer.register(topic, self.view_topics[worker][topic])
             ep.writer.write(topic, data, log_time_ns, publish_time_ns)
+        except (OSError, ValueError, LookupError) as exc:
+            self.errors[f"{topic}: {type(exc).__name__}: {exc}"] += 1
+            return "error"
+        return "written"
+
+    def record_shared(
+        self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None
+    ) -> str:
+        """Write a message of a shared topic (no episode, no worker: ``/diagnostics``) into
+        the learning file and every open episode file: "written" or "error"."""
+        self.received[topic] += 1
+        try:
+            type_name = self.shared_topics[topic]
+            other = self._other_writer()
+            other.register(topic, type_name)
+            other.write(topic, data, log_time_ns, publish_time_ns)
+            for ep in self.files:
+                if not ep.writer.closed:
+                    ep.writer.register(topic, type_name)
+                    ep.writer.write(topic, data, log_time_ns, publish_time_ns)
         except (OSError, ValueError, LookupError) as exc:
             self.errors[f"{topic}: {type(exc).__name__}: {exc}"] += 1
             return "error"
@@ -431,7 +459,7 @@ class EpisodeRecorder:
             key=key,
             worker=worker,
             file=str(path.relative_to(self.run_dir)),
-            view=frozenset(view),
+            view=frozenset(view) | frozenset(self.shared_topics),
         )
         self.episodes[(worker, episode)] = ep
         self.files.append(ep)
@@ -485,6 +513,11 @@ class EpisodeRecorder:
             for ep in self.files:
                 if not ep.writer.closed:
                     self._flush(ep)
+            if self.other is not None and not self.other.closed:
+                try:
+                    self.other.flush()
+                except OSError as exc:
+                    self.errors[f"{self.other.path.name}: flush: {exc}"] += 1
         closed = []
         for ep in self.files:
             if ep.writer.closed or ep.ended_at is None:
@@ -541,6 +574,7 @@ class EpisodeRecorder:
             "run_dir": str(self.run_dir),
             "topics": {**self.episode_topics, **self.other_topics},
             "view_topics": {t: n for v in self.view_topics.values() for t, n in v.items()},
+            "shared_topics": dict(self.shared_topics),
             "episodes": {ep.key: ep.summary() for ep in self.files},
             "learning": None
             if self.other is None

@@ -63,6 +63,22 @@ class RecorderConfig:
         default=tuple(names.STANDARD_TOPICS.values()),
         metadata=_meta("message type (pkg/msg/Type) of each view topic"),
     )
+    record_shared_topics: bool = field(
+        default=True,
+        metadata=_meta("record shared_topics (false: none; an empty list cannot say it)"),
+    )
+    shared_topics: tuple[str, ...] = field(
+        default=(names.DIAGNOSTICS,),
+        metadata=_meta(
+            "topics of the whole graph without episodes (e.g. the absolute /diagnostics of "
+            "every node) written into learning_file and into every open episode file, so "
+            "each file carries the run's health history as ros2 bag record -a would"
+        ),
+    )
+    shared_types: tuple[str, ...] = field(
+        default=(names.DIAGNOSTIC_ARRAY_TYPE,),
+        metadata=_meta("message type (pkg/msg/Type) of each shared topic"),
+    )
     chunk_size: int = field(
         default=128 * 1024,
         metadata=_meta(
@@ -145,6 +161,22 @@ class RecorderConfig:
                 split_type(name)
             except MessageDefinitionError as exc:
                 require(False, "view_types", str(exc))
+        require(
+            len(self.shared_types) == len(self.shared_topics),
+            "shared_types",
+            f"needs one type per shared topic ({len(self.shared_topics)}), "
+            f"got {len(self.shared_types)}",
+        )
+        require(
+            all(t.strip() for t in self.shared_topics), "shared_topics", "names must not be empty"
+        )
+        overlap = set(self.shared_topics) & (set(self.topics) | set(self.view_topics))
+        require(not overlap, "shared_topics", f"must not be in topics or view_topics: {overlap}")
+        for name in self.shared_types:
+            try:
+                split_type(name)
+            except MessageDefinitionError as exc:
+                require(False, "shared_types", str(exc))
         require(1024 <= self.chunk_size <= 64 * 1024 * 1024, "chunk_size", "must be 1 KiB-64 MiB")
         require(0.0 <= self.grace_period <= 3600.0, "grace_period", "must be in [0, 3600] s")
         require(0.0 <= self.flush_period <= 3600.0, "flush_period", "must be in [0, 3600] s")
@@ -168,6 +200,13 @@ class RecorderConfig:
         if not self.record_view_topics:
             return {}
         return dict(zip(self.view_topics, self.view_types, strict=True))
+
+    @property
+    def shared_topic_types(self) -> dict[str, str]:
+        """The shared topics recorded (none if ``record_shared_topics`` is false)."""
+        if not self.record_shared_topics:
+            return {}
+        return dict(zip(self.shared_topics, self.shared_types, strict=True))
 
 
 __all__ = ["DEFAULT_TOPICS", "DEFAULT_TYPES", "RecorderConfig"]

@@ -1,12 +1,14 @@
 """Recorder node: raw (wire-format CDR) subscriptions feeding an ``EpisodeRecorder``.
 
 Topics whose type has a ``uint32 episode`` field go to ``episode_NNNN.mcap`` of their
-episode; the others (LearningUpdate) to ``learning.mcap``. The episode id (and step) is read
-straight from the CDR bytes when the type starts with ``Header header, uint32 episode,
-uint32 step``; types with a ``done`` field (VesselState) are deserialized to read it. An
-episode's file closes ``grace_period`` s after the episode ended (its ``done`` state, or a
-later episode's first message) and its last message; messages arriving later are counted
-as late and written apart, to ``late_episode_NNNN.mcap`` beside it (nothing is dropped).
+episode; the others (LearningUpdate) to ``learning.mcap``; the shared ones (``/diagnostics``)
+to ``learning.mcap`` and every open episode file; a worker's standard topics (``view_topics``:
+odometry, paths, markers, ``tf``, ``tf_static``) to its current episode file. The episode
+id (and step) is read straight from the CDR bytes when the type starts with ``Header header,
+uint32 episode, uint32 step``; types with a ``done`` field (VesselState) are deserialized to
+read it. An episode's file closes ``grace_period`` s after the episode ended (its ``done``
+state, or a later episode's first message) and its last message; messages arriving later are
+counted as late and written apart, to ``late_episode_NNNN.mcap`` beside it (nothing is dropped).
 An exact repeat of a topic's last message (the stack resends what a subscriber may have
 missed) is counted, not written twice; a restarted simulator's episode
 with an id recorded before gets a file of its own (``asv_recording.mcap_episode_writer``).
@@ -70,6 +72,7 @@ class _Stream:
     worker: str | None
     starts_episodes: bool
     view: bool = False  # a standard topic written into the worker's current episode file
+    shared: bool = False  # a topic of the whole graph (/diagnostics): learning + episode files
 
 
 SIGNAL_REPEAT_WINDOW = 1.0  # s: a second SIGINT/SIGTERM later than this forces the exit
@@ -127,7 +130,7 @@ class RecorderNode(Node):
         self._qos = reliable_qos(cfg.qos_depth)
         self._episode_types: dict[str, str] = {}  # configured topic -> type, per worker
         other_topics: dict[str, str] = {}
-        for type_name in cfg.view_topic_types.values():
+        for type_name in (*cfg.view_topic_types.values(), *cfg.shared_topic_types.values()):
             import_type(type_name)
             full_definition(type_name)
         for topic, type_name in cfg.topic_types.items():
@@ -149,7 +152,12 @@ class RecorderNode(Node):
             flush_period=cfg.flush_period,
             other_file=cfg.learning_file,
             same_message=self._same_message,
+            shared_topics={
+                self.resolve_topic_name(t): n for t, n in cfg.shared_topic_types.items()
+            },
         )
+        for topic, type_name in cfg.shared_topic_types.items():
+            self._add_stream(topic, type_name, None, shared=True)
         base = self.get_namespace()
         self.workers: list[str] = []
         for ns in cfg.workers:
@@ -160,7 +168,12 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording {sorted(self._streams)} to {self.run_dir}")
 
     def _add_stream(
-        self, topic: str, type_name: str, worker: str | None, view: bool = False
+        self,
+        topic: str,
+        type_name: str,
+        worker: str | None,
+        view: bool = False,
+        shared: bool = False,
     ) -> str:
         msg_type = import_type(type_name)
         name = self.resolve_topic_name(topic)  # the callbacks know the recorded name
@@ -168,7 +181,12 @@ class RecorderNode(Node):
         self._subscribe(msg_type, name, reliable_qos(1, latched=True) if latched else self._qos)
         fields = msg_type.get_fields_and_field_types()
         self._streams[name] = _Stream(
-            msg_type, make_extractor(msg_type), worker, fields.get("done") == "boolean", view
+            msg_type,
+            make_extractor(msg_type),
+            worker,
+            fields.get("done") == "boolean",
+            view,
+            shared,
         )
         return name
 
@@ -263,6 +281,12 @@ class RecorderNode(Node):
         log_ns = publish_ns = time.time_ns()  # when the recorder took it
         name = topic
         stream = self._streams[topic]
+        if stream.shared:
+            with self._lock:
+                outcome = self.recorder.record_shared(name, data, log_ns, publish_ns)
+            if outcome == "error":
+                self._warn("error", f"{name}: write failed: {self.summary()}")
+            return
         if stream.view:
             with self._lock:
                 outcome = self.recorder.record_view(

@@ -267,3 +267,92 @@ def test_recorder__same_message__compares_content_not_padding(ros_context, tmp_p
         assert not recorder._same_message("/thruster_command", data, serialize_message(other))
     finally:
         recorder.destroy_node()
+
+
+def test_recorder__tf_tf_static_and_diagnostics__in_the_episode_and_learning_files(
+    ros_context, spin, wait_until, tmp_path
+):
+    """What a worker's simulator publishes for the ROS tools (its ``tf`` every state, the
+    latched ``tf_static``) goes into that worker's episode file, every node's ``/diagnostics``
+    into every open episode file and ``learning.mcap``: rosbags decodes all of them."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    run_dir = tmp_path / "run"
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("run_dir", value=str(run_dir)),
+            Parameter("grace_period", value=0.2),
+            Parameter("workers", value=["/worker_0"]),
+            Parameter("discover_workers", value=False),
+        ],
+    )
+    peer = Node("peer", context=ros_context, namespace="/worker_0")
+    state = peer.create_publisher(VesselState, names.VESSEL_STATE, reliable_qos(1000))
+    tf = peer.create_publisher(TFMessage, names.TF, reliable_qos(100))
+    static = peer.create_publisher(TFMessage, names.TF_STATIC, reliable_qos(1, latched=True))
+    diagnostics = peer.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
+
+    def transform(parent: str, child: str, x: float) -> TransformStamped:
+        t = TransformStamped()
+        t.header.frame_id, t.child_frame_id = parent, child
+        t.transform.translation.x, t.transform.rotation.w = x, 1.0
+        return t
+
+    static.publish(TFMessage(transforms=[transform("map", "odom", 0.0)]))
+    spin(recorder, peer)
+    assert wait_until(
+        lambda: all(p.get_subscription_count() == 1 for p in (state, tf, diagnostics, static))
+    )
+    health = DiagnosticArray(status=[DiagnosticStatus(name="sim", message="running")])
+    diagnostics.publish(health)  # before any episode: learning.mcap only
+    assert wait_until(lambda: recorder.stats["received"].get("/diagnostics") == 1)
+    steps = 4
+    for k in range(steps + 1):
+        state.publish(VesselState(episode=1, step=k, done=k == steps))
+        if k == 0:  # the file is open before the first tf (the topics are not ordered)
+            assert wait_until(lambda: recorder.stats["episodes"])
+        tf.publish(TFMessage(transforms=[transform("odom", "base_link", float(k))]))
+        if k == 2:
+            diagnostics.publish(health)
+    assert wait_until(lambda: recorder.stats["received"].get("/worker_0/vessel_state") == 5)
+    assert wait_until(lambda: recorder.stats["received"].get("/worker_0/tf") == 5)
+    assert wait_until(lambda: recorder.stats["received"].get("/diagnostics") == 2)
+
+    def closed() -> bool:
+        eps = recorder.stats["episodes"]
+        return len(eps) == 1 and all(e["closed"] for e in eps.values())
+
+    assert wait_until(closed, timeout=10.0)
+    recorder.close()
+    got = rosbags_messages(run_dir / "worker_0" / "episode_0001.mcap")
+    body = [m.transforms[0] for m in got["/worker_0/tf"]]
+    # by arrival: the topics are not ordered among each other, every tf message is in it
+    assert sorted(t.transform.translation.x for t in body) == [float(k) for k in range(steps + 1)]
+    assert {(t.header.frame_id, t.child_frame_id) for t in body} == {("odom", "base_link")}
+    (tree,) = got["/worker_0/tf_static"]  # the latched tree at the file's start
+    assert [(t.header.frame_id, t.child_frame_id) for t in tree.transforms] == [("map", "odom")]
+    assert [s.status[0].name for s in got["/diagnostics"]] == ["sim"]  # the one of its episode
+    summary = json.loads((run_dir / "recording.json").read_text())
+    view = summary["episodes"]["worker_0/1"]["view_counts"]
+    assert view["/diagnostics"] == 1 and view["/worker_0/tf"] == 5
+    assert "/diagnostics" not in summary["episodes"]["worker_0/1"]["counts"]  # not the record
+    learning = rosbags_messages(run_dir / "learning.mcap")
+    assert [s.status[0].message for s in learning["/diagnostics"]] == ["running", "running"]
+    assert summary["learning"]["counts"] == {"/learning_update": 0, "/diagnostics": 2}
+
+
+def test_recorder__record_shared_topics_false__no_diagnostics_subscription(ros_context, tmp_path):
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("run_dir", value=str(tmp_path)),
+            Parameter("record_shared_topics", value=False),
+        ],
+    )
+    try:
+        assert names.DIAGNOSTICS not in {s.topic_name for s in recorder.subscriptions}
+    finally:
+        recorder.destroy_node()
