@@ -72,6 +72,7 @@ MODULE_KEYS = {
     "scipy": "python3-scipy",
     "matplotlib": "python3-matplotlib",
     "tqdm": "python3-tqdm",
+    "cma": "cma",
     "pytest": "python3-pytest",
     "casadi": "casadi",
     "qdldl": "qdldl",

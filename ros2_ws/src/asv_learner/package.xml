@@ -17,10 +17,13 @@
   <exec_depend>asv_recording</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- the study (asv_learner.study, baselines): installed with pip at requirements.txt's
+       version (docker/Dockerfile skips the keys) -->
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>cma</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <!-- installed with pip at requirements.txt's version (docker/Dockerfile skips the key) -->
-  <test_depend>python3-scipy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

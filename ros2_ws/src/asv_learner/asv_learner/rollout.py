@@ -72,6 +72,7 @@ class EpisodeOutcome:
     wall_time: float
     episode: Episode | None = field(default=None, repr=False)
     compute_time: float = 0.0  # s the policy spent solving + sensitivities (ROS-free runs)
+    cpu_time: float = 0.0  # CPU s of the process that ran the episode (ROS-free runs)
 
     @property
     def collided(self) -> bool:
@@ -211,6 +212,7 @@ class ClosedLoopRunner:
         policy.sensitivity = self._sensitivity if spec.transitions else None
         recorder = _Recorder()
         started = time.perf_counter()
+        cpu_started = time.process_time()
         report = run_episode(
             policy, sim, spec.seed, exploration_seed=spec.exploration_seed, observer=recorder
         )
@@ -230,6 +232,7 @@ class ClosedLoopRunner:
             wall_time=time.perf_counter() - started,
             episode=recorder.episode() if spec.transitions else None,
             compute_time=recorder.compute_time,
+            cpu_time=time.process_time() - cpu_started,
         )
 
     def run_many(self, specs: Sequence[EpisodeSpec]) -> list[EpisodeOutcome]:
