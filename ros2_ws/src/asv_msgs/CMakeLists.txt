@@ -11,6 +11,7 @@ set(asv_msgs_interfaces
   "msg/ThrusterCommand.msg"
   "msg/PolicySensitivity.msg"
   "msg/LearningUpdate.msg"
+  "msg/LearnerStatus.msg"
   "srv/ResetEpisode.srv"
 )
 

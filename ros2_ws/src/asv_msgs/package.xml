@@ -4,7 +4,7 @@
   <name>asv_msgs</name>
   <version>0.1.0</version>
   <description>Messages and services of the ASV freight-mission stack (vessel state, thruster
-    command, MPC policy sensitivity, learning update, episode reset).</description>
+    command, MPC policy sensitivity, learning update, learner status, episode reset).</description>
   <maintainer email="asv-maintainers@example.com">ASV maintainers</maintainer>
   <license>Apache-2.0</license>
 

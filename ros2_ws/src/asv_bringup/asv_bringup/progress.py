@@ -1,21 +1,21 @@
 """Watching a running mission: a monitor node and the progress display fed from it.
 
-``MissionMonitor`` subscribes to ``learner_status`` (std_msgs/String, JSON: phase, update,
-episode, of, J), every worker's ``vessel_state`` (``<ns>/vessel_state``; with
-``discover_workers`` also those of workers that join: ``asv_common.workers``) and
-``learning_update``; episodes are counted by (worker, episode); callbacks only update a snapshot
-under a lock, and the runner's main thread reads it (``snapshot()``) for the display and the
-stall check. An exact repeat of the last state (``asv_common.repeats``: the simulator resends a
-state without a command) is no progress: it neither adds its cost again nor counts as
-activity, so a stalled controller is still a stall. ``ProgressDisplay`` is a tqdm bar over
-the episodes of the run on a terminal at least ``MIN_BAR_COLUMNS`` wide, and one plain line
-per finished episode / update otherwise (logs, CI, a terminal that reports no width: 0
-columns would show an empty bar and nothing else).
+``MissionMonitor`` subscribes to ``learner_status`` (asv_msgs/LearnerStatus: phase, update,
+episode, episodes_of, episode_costs, ...; kept as a dict of its fields,
+``asv_learner.learner_status.status_fields``), every worker's ``vessel_state``
+(``<ns>/vessel_state``; with ``discover_workers`` also those of workers that join:
+``asv_common.workers``) and ``learning_update``; episodes are counted by (worker, episode);
+callbacks only update a snapshot under a lock, and the runner's main thread reads it
+(``snapshot()``) for the display and the stall check. An exact repeat of the last state
+(``asv_common.repeats``: the simulator resends a state without a command) is no progress: it
+neither adds its cost again nor counts as activity, so a stalled controller is still a stall.
+``ProgressDisplay`` is a tqdm bar over the episodes of the run on a terminal at least
+``MIN_BAR_COLUMNS`` wide, and one plain line per finished episode / update otherwise (logs, CI,
+a terminal that reports no width: 0 columns would show an empty bar and nothing else).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
@@ -26,13 +26,13 @@ from dataclasses import dataclass, field, replace
 from typing import Any, TextIO
 
 from rclpy.node import Node
-from std_msgs.msg import String
 
 from asv_common import names
 from asv_common.qos import reliable_qos
 from asv_common.repeats import RepeatFilter
 from asv_common.workers import ROOT, find_workers, join_name, normalize_namespace
-from asv_msgs.msg import LearningUpdate, VesselState
+from asv_learner.learner_status import status_fields
+from asv_msgs.msg import LearnerStatus, LearningUpdate, VesselState
 
 MIN_BAR_COLUMNS = 40  # narrower: plain lines instead of the bar
 
@@ -73,7 +73,7 @@ class Snapshot:
     last_episode_cost: float | None = None
     last_episode_steps: int | None = None
     last_episode_docked: bool | None = None
-    status: dict[str, Any] = field(default_factory=dict)
+    status: dict[str, Any] = field(default_factory=dict)  # the last LearnerStatus, as fields
     updates: tuple[UpdateSummary, ...] = ()
 
     def idle(self, now: float) -> float:
@@ -108,7 +108,7 @@ class MissionMonitor(Node):
             self.create_timer(0.5, self._discover)
         # latched like the learner's publishers: a late match still delivers the last status
         latched = reliable_qos(100, latched=True)
-        self.create_subscription(String, status_topic, self._on_status, latched)
+        self.create_subscription(LearnerStatus, status_topic, self._on_status, latched)
         self.create_subscription(LearningUpdate, update_topic, self._on_update, latched)
 
     def snapshot(self) -> Snapshot:
@@ -155,13 +155,8 @@ class MissionMonitor(Node):
                 )
             self._snap = replace(s, **changes)
 
-    def _on_status(self, msg: String) -> None:
-        try:
-            status = json.loads(msg.data)
-        except ValueError:
-            status = {"phase": msg.data}
-        if not isinstance(status, dict):
-            status = {"phase": str(status)}
+    def _on_status(self, msg: LearnerStatus) -> None:
+        status = status_fields(msg)
         with self._lock:
             self._snap = replace(self._snap, status=status, last_activity=time.monotonic())
 
@@ -221,15 +216,15 @@ class ProgressDisplay:
         status = snap.status
         phase = status.get("phase")
         update = status.get("update", len(snap.updates) + 1)
+        of = status.get("episodes_of") or None  # 0: not known
         if phase == "collecting":
-            of = status.get("of")
             text = f"update {update}/{self.updates} episode {status.get('episode', '?')}"
             text += f"/{of}" if of is not None else ""
         elif phase == "updating":
             text = f"update {update}/{self.updates}: computing"
         elif phase == "evaluating":
             text = f"update {update}/{self.updates} evaluation episode {status.get('episode', '?')}"
-            text += f"/{status['of']}" if status.get("of") is not None else ""
+            text += f"/{of}" if of is not None else ""
         else:
             text = f"[{phase or 'starting'}]"
         text += f" step {snap.step} J {_fmt(snap.episode_cost, '.1f')}"

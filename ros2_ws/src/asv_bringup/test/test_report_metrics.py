@@ -5,7 +5,6 @@ from __future__ import annotations
 import copy
 import fcntl
 import io
-import json
 import os
 import pty
 import select
@@ -26,6 +25,7 @@ from asv_bringup.progress import (
 )
 from asv_bringup.report_episodes import Episode, RunInputs, episode_metrics
 from asv_bringup.report_learning import accepted_evaluation_ids, final_episode, update_entry
+from asv_learner.learner_status import status_fields, status_message
 from asv_msgs.msg import VesselState
 from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.vessel import load_vessel
@@ -249,9 +249,15 @@ def test_progress_display__plain_lines_without_a_terminal():
         "mission: update 1: J = 11 on the evaluation seeds (batch 12.5), |dtheta| = 0.1, "
         "safety passed",
     ]
-    text = display.describe(Snapshot(0.0, 0.0, step=7, episode_cost=1.25, status=json.loads(
-        '{"phase": "collecting", "update": 1, "episode": 2, "of": 2}')))  # fmt: skip
+    # the status as the monitor keeps it: the fields of the learner's typed message
+    status = status_fields(
+        status_message({"phase": "collecting", "update": 1, "episode": 2, "of": 2})
+    )
+    text = display.describe(Snapshot(0.0, 0.0, step=7, episode_cost=1.25, status=status))
     assert text == "update 1/1 episode 2/2 step 7 J 1.2"
+    status["episodes_of"] = 0  # not known: no "/of"
+    text = display.describe(Snapshot(0.0, 0.0, step=7, episode_cost=1.25, status=status))
+    assert text == "update 1/1 episode 2 step 7 J 1.2"
 
 
 def _pty(columns: int):

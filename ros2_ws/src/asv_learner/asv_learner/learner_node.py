@@ -25,14 +25,14 @@ elsewhere, so service futures complete) drives the run:
    is used again;
 4. optionally one evaluation episode without exploration; a final status; exit 0.
 
-Progress goes to ``learner_status`` (std_msgs/String, JSON). SIGINT/SIGTERM stop the worker
-between two steps of this sequence; the checkpoint is only ever replaced atomically.
+Progress goes to ``learner_status`` (asv_msgs/LearnerStatus, built by
+``asv_learner.learner_status``). SIGINT/SIGTERM stop the worker between two steps of this
+sequence; the checkpoint is only ever replaced atomically.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import sys
 import threading
@@ -48,7 +48,6 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from std_msgs.msg import String
 
 from asv_common import names
 from asv_common.config_io import ConfigError, to_mapping
@@ -76,6 +75,7 @@ from asv_learner.experiment import (
 )
 from asv_learner.learner_diagnostics import learner_diagnostic
 from asv_learner.learner_node_config import NODE_NAME, LearnerNodeConfig, check_renamed
+from asv_learner.learner_status import status_message
 from asv_learner.learning_loop import (
     EpisodeCollector,
     EpisodeRecord,
@@ -86,20 +86,9 @@ from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_learner.worker_client import LearnerError, WorkerClient, episode_key
 from asv_learner.worker_client import Stopped as _Stopped
 from asv_mpc_controller.theta import THETA, ThetaCoordinates
-from asv_msgs.msg import LearningUpdate
+from asv_msgs.msg import LearnerStatus, LearningUpdate
 
 DISCOVERY_PERIOD = 0.5  # s between two looks at the graph for workers that joined
-
-
-def _json_safe(value: Any) -> Any:
-    """JSON value with non-finite floats as null (strict JSON for any reader)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 class LearnerNode(Node):
@@ -138,7 +127,7 @@ class LearnerNode(Node):
             LearningUpdate, cfg.update_topic, reliable_qos(100, latched=True)
         )
         self._status_pub = self.create_publisher(
-            String, cfg.status_topic, reliable_qos(10, latched=True)
+            LearnerStatus, cfg.status_topic, reliable_qos(10, latched=True)
         )
         self.theta: np.ndarray | None = None
         self.update_index = 0
@@ -464,6 +453,7 @@ class LearnerNode(Node):
             messages={k: counts[k] for k in ("gaps", "duplicates", "out_of_order", "late")},
             workers=self.usable_workers(),
             lost_workers=sorted(self.lost_workers),
+            lost=list(self.lost_workers.values()),
         )
 
     def _episode_finished(
@@ -660,8 +650,8 @@ class LearnerNode(Node):
         try:
             with self._lock:
                 self._status = {**self._status, **fields}
-                text = json.dumps(_json_safe(self._status), allow_nan=False)
-                self._status_pub.publish(String(data=text))
+                stamp = self.get_clock().now().to_msg()
+                self._status_pub.publish(status_message(self._status, stamp))
         except Exception:  # the context may be shutting down: status is best effort
             if not self._stop.is_set() and self.context.ok():
                 raise

@@ -191,7 +191,7 @@ class LearnerNodeConfig:
         default=names.LEARNING_UPDATE, metadata=_meta("LearningUpdate output")
     )
     status_topic: str = field(
-        default=names.LEARNER_STATUS, metadata=_meta("std_msgs/String JSON progress output")
+        default=names.LEARNER_STATUS, metadata=_meta("asv_msgs/LearnerStatus progress output")
     )
     qos_depth: int = field(
         default=1000, metadata=_meta("reliable keep-last depth of the inputs", range=(1000, 10**6))

@@ -4,7 +4,7 @@ a short run completes and changes theta through the parameter service; checkpoin
 from __future__ import annotations
 
 import dataclasses
-import json
+import math
 import threading
 import time
 
@@ -14,16 +14,16 @@ import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import String
 
 from asv_common import names
 from asv_learner.checkpoint import load_checkpoint, save_checkpoint
 from asv_learner.experiment import run_experiment
 from asv_learner.learner_node import LearnerNode
+from asv_learner.learner_status import PHASES, status_fields
 from asv_learner.rollout import ClosedLoopRunner, RolloutSetup
 from asv_mpc_controller.controller_node import MpcControllerNode
 from asv_mpc_controller.theta import THETA, THETA_0
-from asv_msgs.msg import LearningUpdate, PolicySensitivity
+from asv_msgs.msg import LearnerStatus, LearningUpdate, PolicySensitivity
 from asv_sim.simulator_node import SimulatorNode
 
 STEP_CAP = 12
@@ -52,7 +52,7 @@ class Listener(Node):
         self.create_subscription(
             PolicySensitivity, "policy_sensitivity", self._keep("policies"), reliable
         )
-        self.create_subscription(String, "learner_status", self._on_status, latched)
+        self.create_subscription(LearnerStatus, "learner_status", self._on_status, latched)
 
     def _keep(self, name: str):
         def callback(msg) -> None:
@@ -61,9 +61,9 @@ class Listener(Node):
 
         return callback
 
-    def _on_status(self, msg: String) -> None:
+    def _on_status(self, msg: LearnerStatus) -> None:  # typed: a String would not match
         with self.lock:
-            self.status.append(json.loads(msg.data))
+            self.status.append(status_fields(msg))
 
 
 @pytest.fixture
@@ -170,6 +170,19 @@ def test_learner__two_updates_change_theta_through_the_parameter_service(
     with listener.lock:
         phases = [s["phase"] for s in listener.status]
     assert {"waiting", "collecting", "updating", "evaluating", "done"} <= set(phases)
+    assert set(phases) <= set(PHASES)
+    with listener.lock:
+        collecting = [s for s in listener.status if s["phase"] == "collecting"]
+        done = listener.status[-1]
+    # an update's batch: episodes counted up to its planned size, their costs as they finish
+    assert all(1 <= s["episode"] <= s["episodes_of"] for s in collecting), collecting
+    assert all(len(s["episode_costs"]) <= s["episode"] for s in collecting), collecting
+    assert all(s["workers"] == ["/"] and s["worker"] == "/" for s in collecting), collecting
+    assert done["update"] == done["updates"] == 2
+    assert done["update_j"] == pytest.approx([m.j_estimate for m in ups])
+    assert done["evaluation_j"] == pytest.approx(node.learning_curve())
+    assert math.isfinite(done["final_j"]) and done["error"] == "" and done["stamp_ns"] > 0
+    assert done["gaps"] == done["duplicates"] == done["late"] == 0
     # the same experiment ROS-free (the learner's own driver on the simulator core and the
     # MPC policy): the same episodes, hence the same theta after every update
     cfg = node.config
