@@ -60,6 +60,24 @@ FloatArray = NDArray[np.float64]
 METHODS = ("learner", "theta_g_line", "random_search", "cma_es")
 SCHEMA = "asv_learner.study/1"
 HELDOUT_TAG = "held-out"
+#: the LearnerNodeConfig fields a ROS-free run reads (make_estimator, experiment_config)
+LEARNING_FIELDS = (
+    "estimator",
+    "perturbation_pairs",
+    "perturbation_sigma",
+    "difference_pairs",
+    "difference_step",
+    "episodes_per_update",
+    "updates",
+    "learning_rate",
+    "trust_region",
+    "momentum",
+    "safe_updates",
+    "backtracks",
+    "evaluation_episodes",
+    "learning",
+    "seed",
+)
 
 
 @dataclass(frozen=True)
@@ -136,8 +154,11 @@ class StudyConfig:
 
     def definition(self, setup: RolloutSetup | None) -> dict[str, Any]:
         """The study's identity in its files (a resumed study must match it)."""
+        config = to_mapping(self)
+        # the learner node's ROS plumbing (workers, topics, timeouts) decides nothing here
+        config["learner"] = {k: v for k, v in config["learner"].items() if k in LEARNING_FIELDS}
         return {
-            "config": to_mapping(self),
+            "config": config,
             "setup": None if setup is None else to_mapping(setup),
         }
 
@@ -542,9 +563,11 @@ def main(
     learner: LearnerNodeConfig | None = None,
     setup: RolloutSetup | None = None,
     theta_0: Sequence[float] | None = None,
+    command: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """The command line; ``learner``/``setup``/``theta_0`` are what a preset resolved to
-    (benchmarks/study.py), the command line's files win over them."""
+    (benchmarks/study.py), the command line's files win over them; ``command``: the command
+    line recorded in the JSON (default: this process's)."""
     args = build_parser().parse_args(argv)
     cfg = learner if learner is not None else load_node_config(args.learner_config)
     if args.updates is not None:
@@ -581,7 +604,7 @@ def main(
             setup.coordinates(),
             setup=setup,
             progress=not args.no_progress,
-            argv=sys.argv if argv is None else ["asv_learner.study", *argv],
+            argv=command if command is not None else sys.argv,
         )
 
 

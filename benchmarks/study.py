@@ -1,0 +1,56 @@
+"""The learning study (asv_learner.study) with a mission preset: R replicates ROS-free.
+
+A preset (``asv_bringup/config/presets/<name>.yaml``, what ``./asv mission --preset`` runs) is
+resolved by the mission's own resolver (``asv_bringup.presets.resolve``): the learner's
+settings (estimator, updates, step rule, evaluation seeds, base seed), the simulator's and
+controller's files and the controller's theta_0 become the study's. asv_learner may not import
+asv_bringup, hence this thin command here; every other option is asv_learner.study's.
+
+    .venv/bin/python benchmarks/study.py --preset paper --replicates 5 --out runs/study/paper
+    .venv/bin/python benchmarks/study.py --preset paper --replicates 5 \
+        --scenario ros2_ws/src/asv_sim/asv_sim/config/scenario_sea_state.yaml --out DIR
+    .venv/bin/python benchmarks/study.py --preset paper --method cma_es --replicates 3 --out DIR
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from asv_bringup.presets import preset_path, read_params_file, resolve
+from asv_learner.rollout import RolloutSetup
+from asv_learner.study import main as study_main
+from asv_mpc_controller.theta import THETA
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], add_help=False)
+    ap.add_argument("--preset", required=True, help="mission preset name (e.g. paper)")
+    args, rest = ap.parse_known_args(argv)
+    path = preset_path(args.preset)
+    res = resolve(read_params_file(path), base=path.parent, run_specific={}, inputs_dir=None)
+    sim, ctl = res.simulator, res.controller
+    for name in ("scenario_file", "vessel_file"):
+        if getattr(sim, name) != getattr(ctl, name):
+            raise SystemExit(
+                f"preset {args.preset}: simulator and controller {name} differ "
+                f"({getattr(sim, name)} against {getattr(ctl, name)}): the ROS-free study runs "
+                "one model for both"
+            )
+    setup = RolloutSetup(
+        vessel_file=sim.vessel_file, scenario_file=sim.scenario_file, mpc_file=ctl.mpc_file
+    )
+    controller = res.params["asv_mpc_controller"]
+    theta_0 = [float(v) for name in THETA.names for v in controller[name]]
+    print(f"preset {args.preset} ({path}): {res.learner}", flush=True)
+    study_main(
+        rest,
+        learner=res.learner,
+        setup=setup,
+        theta_0=theta_0,
+        command=[sys.argv[0], "--preset", args.preset, *rest],
+    )
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
