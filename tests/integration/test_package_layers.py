@@ -75,6 +75,7 @@ MODULE_KEYS = {
     "cma": "cma",
     "pytest": "python3-pytest",
     "casadi": "casadi",
+    "gymnasium": "gymnasium",
     "qdldl": "qdldl",
     "mcap": "mcap",
     "rosbags": "rosbags",

@@ -22,6 +22,9 @@
 
   <test_depend>builtin_interfaces</test_depend>
   <test_depend>visualization_msgs</test_depend>
+  <test_depend>diagnostic_msgs</test_depend>
+  <test_depend>geometry_msgs</test_depend>
+  <test_depend>tf2_msgs</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

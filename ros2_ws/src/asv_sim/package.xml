@@ -14,6 +14,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <!-- pip only (requirements.txt; docker/Dockerfile pip-installs it and skips the key) -->
   <exec_depend>casadi</exec_depend>
+  <exec_depend>gymnasium</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-yaml</test_depend>
