@@ -17,6 +17,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <!-- pip only (requirements.txt; docker/Dockerfile pip-installs it and skips the key) -->
   <exec_depend>casadi</exec_depend>
+  <exec_depend>gymnasium</exec_depend>
   <!-- pip only (requirements.txt; docker/Dockerfile pip-installs it and skips the key) -->
   <exec_depend>qdldl</exec_depend>
 
