@@ -25,10 +25,10 @@ EXECUTABLES = {
     "asv_common": [],  # a library: no console scripts, but indexed and installed
     "asv_sim": ["simulator_node"],
     "asv_mpc_controller": ["mpc_controller_node", "check_sensitivity"],
-    "asv_learner": ["learner_node"],
+    "asv_learner": ["learner_node", "evaluate", "gradient_truth", "offline"],
     "asv_recording": ["recorder_node"],
     "asv_live": ["foxglove_bridge"],
-    "asv_bringup": ["mission", "replay", "worker"],
+    "asv_bringup": ["mission", "replay", "report", "scene_figure", "worker"],
 }
 
 

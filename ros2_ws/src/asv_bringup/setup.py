@@ -31,6 +31,8 @@ setup(
         "console_scripts": [
             "mission = asv_bringup.mission:main",
             "replay = asv_bringup.replay:main",
+            "report = asv_bringup.report:main",
+            "scene_figure = asv_bringup.scene_figure:main",
             "worker = asv_bringup.worker_process:main",
         ],
     },

@@ -25,6 +25,9 @@ setup(
     entry_points={
         "console_scripts": [
             "learner_node = asv_learner.learner_node:main",
+            "evaluate = asv_learner.evaluate:main",
+            "gradient_truth = asv_learner.gradient_truth:main",
+            "offline = asv_learner.offline:main",
         ],
     },
 )

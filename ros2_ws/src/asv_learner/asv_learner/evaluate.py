@@ -3,6 +3,9 @@ exploration off, the same closed loop the nodes run), with the safety figures.
 
     ./asv run asv_learner.evaluate runs/<run>            # the run's checkpoint and config
     ./asv run asv_learner.evaluate --theta V x14 --seeds 8
+    ros2 run asv_learner evaluate runs/<run>                 # with a ROS 2 install (colcon)
+
+Progress: a bar over the 2 x seeds episodes on stderr (``--no-progress``: none).
 
 The held-out seeds are a stream of the run's base seed (``asv_learner.seed``) that neither its
 training batches nor its per-update evaluation draw from; the scenario is the run's own copy.
@@ -22,6 +25,7 @@ import numpy as np
 from asv_common.config_io import params_file_section
 from asv_learner.checkpoint import load_checkpoint
 from asv_learner.experiment import heldout_comparison
+from asv_learner.progress_bar import NO_PROGRESS_HELP, episode_progress
 from asv_learner.rollout import ParallelRunner, RolloutSetup
 from asv_mpc_controller.theta import THETA, THETA_0
 
@@ -49,6 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default=None, help="scenario file (default: the run's)")
     ap.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--no-progress", action="store_true", help=NO_PROGRESS_HELP)
     args = ap.parse_args(argv)
     if (args.run is None) == (args.theta is None):
         ap.error("give a run folder or --theta")
@@ -62,7 +67,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     seed = seed if args.seed is None else args.seed
     setup = RolloutSetup(scenario_file=args.scenario or scenario)
-    with ParallelRunner(setup, args.workers) as runner:
+    with (
+        ParallelRunner(setup, args.workers) as runner,
+        episode_progress(
+            runner, 2 * args.seeds, "held-out theta_0 and learned", enabled=not args.no_progress
+        ),
+    ):
         cmp = heldout_comparison(runner, THETA_0, theta, seed, args.seeds)
     print(cmp.text())
     if args.json is not None:

@@ -13,6 +13,9 @@ large (default 0.2, i.e. 20 % of each entry's scale) and S >= 8: small steps mea
 the entries whose difference is significant (|g| > 2 SE).
 
     ./asv run asv_learner.gradient_truth --seeds 0 1 2 3 4 5 6 7 --json fd.json
+    ros2 run asv_learner gradient_truth --seeds 0 1 2 3     # with a ROS 2 install (colcon)
+
+Progress: a bar over the S x (1 + 2 n) episodes on stderr (``--no-progress``: none).
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asv_learner.progress_bar import NO_PROGRESS_HELP, episode_progress
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec, ParallelRunner, RolloutSetup
 from asv_mpc_controller.theta import (
     DEFAULT_COORDINATES,
@@ -262,6 +266,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--merge", nargs="+", default=None, metavar="JSON", help="merge earlier results, run none"
     )
+    ap.add_argument("--no-progress", action="store_true", help=NO_PROGRESS_HELP)
     args = ap.parse_args(argv)
     if args.merge:
         fd = merge([FiniteDifferenceGradient.load(path) for path in args.merge])
@@ -273,10 +278,13 @@ def main(argv: list[str] | None = None) -> int:
     theta = THETA_0 if args.theta is None else np.asarray(args.theta, dtype=float)
     setup = RolloutSetup(vessel_file=args.vessel, scenario_file=args.scenario)
     started = time.perf_counter()
-    with ParallelRunner(setup, args.workers) as runner:
+    n_ep = len(args.seeds) * (1 + 2 * THETA.size)
+    with (
+        ParallelRunner(setup, args.workers) as runner,
+        episode_progress(runner, n_ep, "finite differences", enabled=not args.no_progress),
+    ):
         fd = finite_difference_gradient(runner, theta, args.seeds, args.step, setup.coordinates())
     print(format_table(fd))
-    n_ep = len(args.seeds) * (1 + 2 * THETA.size)
     print(f"{n_ep} episodes in {time.perf_counter() - started:.0f} s")
     if args.json:
         with open(args.json, "w") as fh:

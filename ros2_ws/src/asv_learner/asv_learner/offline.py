@@ -12,6 +12,9 @@ record's ``safety``.)
 
     python -m asv_learner.offline [--config PARAMS.yaml] --theta-from-first-message FILES...
     python -m asv_learner.offline --theta 0.55 0.55 3 ... FILES...
+    ros2 run asv_learner offline --theta-from-first-message FILES...   # a ROS 2 install
+
+Progress: a bar over the files read on stderr (``--no-progress``: none).
 
 ``--config``: the learner's parameters (a flat YAML mapping of LearnerNodeConfig fields, or
 the ROS params file of ``asv_learner``); default: the node's defaults. The episodes are taken
@@ -27,7 +30,7 @@ import argparse
 import json
 import sys
 from collections import Counter
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,6 +45,7 @@ from asv_learner.learning_loop import (
     outcome_from_episode,
     screen_episode,
 )
+from asv_learner.progress_bar import NO_PROGRESS_HELP, counting_bar
 from asv_learner.rollout import EpisodeSpec
 from asv_learner.transitions import Episode
 from asv_mpc_controller.theta import (
@@ -64,10 +68,15 @@ class RecordedEpisode:
     collector: EpisodeCollector
 
 
-def read_episodes(paths: Iterable[str | Path], config: LearnerNodeConfig) -> list[RecordedEpisode]:
+def read_episodes(
+    paths: Iterable[str | Path],
+    config: LearnerNodeConfig,
+    on_file: Callable[[Path], None] | None = None,
+) -> list[RecordedEpisode]:
     """The episodes of the files, in the order of the files (within a file by episode id),
     joined from their VesselState and PolicySensitivity messages with the online learner's
-    collector: one collector per file and worker, so ids of different workers never mix."""
+    collector: one collector per file and worker, so ids of different workers never mix.
+    ``on_file(path)`` after each file (a progress bar)."""
     from asv_recording.bag_reader import episode_worker, messages_of, read_episode
 
     out: list[RecordedEpisode] = []
@@ -82,6 +91,8 @@ def read_episodes(paths: Iterable[str | Path], config: LearnerNodeConfig) -> lis
             collector.on_sensitivity(msg)
         worker = episode_worker(topics, config.state_topic)
         out += [RecordedEpisode(worker, e, collector) for e in collector.finalize_all()]
+        if on_file is not None:
+            on_file(Path(path))
     return out
 
 
@@ -101,11 +112,13 @@ def offline_update(
     theta: Sequence[float] | None = None,
     update_index: int = 1,
     coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
+    on_file: Callable[[Path], None] | None = None,
 ) -> OfflineUpdate:
     """The update the recorded episodes give; ``theta`` None: taken from the messages;
-    ``coordinates``: the run's vessel's (the controller's ``theta_scale``)."""
+    ``coordinates``: the run's vessel's (the controller's ``theta_scale``); ``on_file``: see
+    ``read_episodes``."""
     cfg = config if config is not None else LearnerNodeConfig()
-    recorded = read_episodes(paths, cfg)
+    recorded = read_episodes(paths, cfg, on_file)
     if not recorded:
         raise LearningError(f"no {cfg.state_topic} messages in {[str(p) for p in paths]}")
     outcomes, excluded = [], []
@@ -189,6 +202,7 @@ def _parser() -> argparse.ArgumentParser:
         "shipped default vessel)",
     )
     p.add_argument("--json", type=Path, help="also write the full update record to this file")
+    p.add_argument("--no-progress", action="store_true", help=NO_PROGRESS_HELP)
     return p
 
 
@@ -197,13 +211,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         config = load_node_config(args.config)
         coordinates = coordinates_for_vessel(load_vessel(args.vessel))  # None: the shipped one
-        outcome = offline_update(
-            args.files,
-            config,
-            theta=args.theta,
-            update_index=args.update_index,
-            coordinates=coordinates,
-        )
+        with counting_bar(
+            len(args.files), "reading episodes", "file", enabled=not args.no_progress
+        ) as bar:
+            outcome = offline_update(
+                args.files,
+                config,
+                theta=args.theta,
+                update_index=args.update_index,
+                coordinates=coordinates,
+                on_file=lambda _: bar.update(1),
+            )
     except Exception as exc:  # a CLI: one readable line, non-zero exit
         print(f"asv_learner.offline: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1

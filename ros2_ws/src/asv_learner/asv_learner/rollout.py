@@ -16,8 +16,8 @@ import dataclasses
 import os
 import signal
 import time
-from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from typing import Any
@@ -187,6 +187,8 @@ class ClosedLoopRunner:
 
     def __init__(self, setup: RolloutSetup | None = None) -> None:
         self.setup = setup or RolloutSetup()
+        #: called with each finished episode's outcome (a progress bar: asv_learner.progress)
+        self.on_episode: Callable[[EpisodeOutcome], None] | None = None
         self._policy: MpcPolicy | None = None
         self._sim: Simulator | None = None
         self._sensitivity: Any = None
@@ -236,7 +238,12 @@ class ClosedLoopRunner:
         )
 
     def run_many(self, specs: Sequence[EpisodeSpec]) -> list[EpisodeOutcome]:
-        return [self.run(s) for s in specs]
+        out = []
+        for spec in specs:
+            out.append(self.run(spec))
+            if self.on_episode is not None:
+                self.on_episode(out[-1])
+        return out
 
     def close(self) -> None:
         pass
@@ -274,9 +281,12 @@ class ParallelRunner:
         self.workers = max(1, int(workers or os.cpu_count() or 1))
         self._local = ClosedLoopRunner(self.setup) if self.workers == 1 else None
         self._pool: ProcessPoolExecutor | None = None
+        #: called with each finished episode's outcome, in the order they finish
+        self.on_episode: Callable[[EpisodeOutcome], None] | None = None
 
     def run_many(self, specs: Sequence[EpisodeSpec]) -> list[EpisodeOutcome]:
         if self._local is not None:
+            self._local.on_episode = self.on_episode
             return self._local.run_many(specs)
         if self._pool is None:
             self._pool = ProcessPoolExecutor(
@@ -285,7 +295,11 @@ class ParallelRunner:
                 initializer=_init_worker,
                 initargs=(self.setup,),
             )
-        return list(self._pool.map(_run_in_worker, specs))
+        futures = [self._pool.submit(_run_in_worker, spec) for spec in specs]
+        if self.on_episode is not None:
+            for done in as_completed(futures):
+                self.on_episode(done.result())
+        return [f.result() for f in futures]  # in the order of the specs
 
     def run(self, spec: EpisodeSpec) -> EpisodeOutcome:
         return self.run_many([spec])[0]
