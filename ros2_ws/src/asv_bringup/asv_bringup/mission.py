@@ -61,6 +61,7 @@ from asv_bringup.presets import (
     ResolvedConfig,
     given_values,
     parse_override,
+    preset_names,
     preset_path,
     resolve,
     start_order,
@@ -94,7 +95,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     source = parser.add_mutually_exclusive_group()
     source.add_argument(
-        "--preset", help="preset name: quick (default), paper (13 updates) or paper_lstd"
+        "--preset",
+        choices=preset_names(),
+        help="preset name: quick (default), paper (13 updates) or paper_lstd",
     )
     source.add_argument(
         "--config", type=Path, help="a params file to run: a preset or a run's config.yaml"
@@ -353,14 +356,17 @@ def _spin_in_thread(executor: Any) -> tuple[threading.Thread, list[BaseException
     return thread, errors
 
 
-def _graph_ready(
+def graph_missing(
     monitor: Any,
     resolved: ResolvedConfig,
     namespaces: tuple[str, ...],
     live: bool = False,
 ) -> list[str]:
-    """What is still missing before the learner may start (empty: ready); with ``live``, the
-    bridge forwarding every worker's state too (it subscribes once the state is published)."""
+    """What is still missing before the learner may start (empty: ready), read from the ROS
+    graph as ``monitor`` (any node) sees it: the recorder subscribed to every topic it records,
+    each controller to its state, each simulator's reset service offered; with ``live``, the
+    bridge forwarding every worker's state too (it subscribes once the state is published).
+    The runner and the launch file wait on it."""
     missing = []
     state_topic = resolved.simulator.state_topic.lstrip("/")
     # (a bridge told not to forward the state is up once started)
@@ -553,7 +559,7 @@ class ProcessMission:
             namespaces = tuple(ns for ns in self.namespaces if ns not in self.lost)
             missing = self.bring_up.waiting_for()
             if self.bring_up.done:
-                missing = _graph_ready(
+                missing = graph_missing(
                     supervisor.monitor, self.resolved, namespaces, live=mission.live
                 )
                 if not missing:
@@ -859,6 +865,7 @@ def main(argv: list[str] | None = None) -> int:
 
 __all__ = [
     "execute",
+    "graph_missing",
     "live_url",
     "main",
     "parse_args",

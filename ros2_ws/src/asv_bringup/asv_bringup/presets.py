@@ -386,11 +386,16 @@ _ParamsDumper.add_representer(
 )
 
 
+def preset_names() -> list[str]:
+    """The shipped presets (``config/presets/<name>.yaml``), sorted: the runner's ``--preset``
+    and the launch file's ``preset`` argument take one of them."""
+    return sorted(p.stem for p in PRESETS_DIR.glob("*.yaml"))
+
+
 def preset_path(name: str) -> Path:
     path = PRESETS_DIR / f"{name}.yaml"
     if not path.is_file():
-        known = sorted(p.stem for p in PRESETS_DIR.glob("*.yaml"))
-        raise ConfigError(f"unknown preset {name!r} (known: {', '.join(known)})")
+        raise ConfigError(f"unknown preset {name!r} (known: {', '.join(preset_names())})")
     return path
 
 
@@ -594,6 +599,7 @@ __all__ = [
     "NODE_BY_ROLE",
     "NODE_PARAMETERS",
     "PRESETS_DIR",
+    "preset_names",
     "MissionConfig",
     "NodeSpec",
     "ResolvedConfig",

@@ -1,6 +1,6 @@
 """The mission with a full ROS 2 install (launch is not available from the PyPI wheels):
 
-    ros2 launch asv_bringup mission.launch.py [preset:=quick|paper] [config:=FILE]
+    ros2 launch asv_bringup mission.launch.py [preset:=quick|paper|paper_lstd] [config:=FILE]
         [runs_dir:=runs] [workers:=W] [live:=true]
 
 Starts the executables ``./asv mission`` starts, with the same parameter file: the run
@@ -16,17 +16,28 @@ order are the runner's own list, ``asv_bringup.presets.NODES`` (``start_order``)
 Managed bring-up, on events only (no timer), in the runner's order (``asv_bringup.managed``):
 the simulators and controllers are ``LifecycleNode`` actions started with
 ``autostart: false``; each is asked to configure when its process has started; once every one
-reached ``inactive`` every one is asked to activate; once every one is ``active`` and the
-recorder has said it records, the learner starts. A node whose configure (or activate)
-fails shuts the launch down with its name and the reason it logged (``configure failed:
-...``). When the learner exits, the launch shuts down. There is no progress bar, stall watch
+reached ``inactive`` every one is asked to activate; once every one is ``active``, the ROS
+graph is watched (``asv_bringup.mission.graph_missing``, the runner's own condition, through
+launch_ros's node: the recorder subscribed to every topic it records, each controller to its
+state, each simulator's reset service offered) and the learner starts once nothing is
+missing -- no log line is waited for, so any ``RCUTILS_CONSOLE_OUTPUT_FORMAT`` works. Still
+missing after ``asv_mission.startup_timeout`` s: the launch shuts down naming what. A node
+whose configure (or activate) fails shuts the launch down with its name and reason (the
+``configure failed: <reason>`` its output holds, whatever the format around it; without one,
+"the reason is in its log above"). A node that exits before the learner started shuts the
+launch down with its name and exit code (the runner's "a node died"); later, the recorder or
+a node of the single stack (W = 1) shuts it down too, a worker's node with W > 1 only loses
+that worker (the learner runs its episodes elsewhere), the bridge only the live view. When
+the learner exits, the launch shuts down. There is no progress bar, stall watch
 or report here: afterwards, ``python -m asv_bringup.report <run>`` writes summary.json and the
 figures.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import asyncio
+import time
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from launch import LaunchDescription
@@ -34,20 +45,25 @@ from launch.actions import (
     DeclareLaunchArgument,
     EmitEvent,
     LogInfo,
+    OpaqueCoroutine,
     OpaqueFunction,
     RegisterEventHandler,
     SetEnvironmentVariable,
     Shutdown,
 )
-from launch.event_handlers import OnProcessIO, OnProcessStart
+from launch.event_handlers import OnExecutionComplete, OnProcessExit, OnProcessIO, OnProcessStart
 from launch.events import matches_action
 from launch_ros.actions import LifecycleNode, Node
 from launch_ros.event_handlers import OnStateTransition
 from launch_ros.events.lifecycle import ChangeState
+from launch_ros.ros_adapters import get_ros_node
 from lifecycle_msgs.msg import Transition
 
-#: what the recorder logs once it subscribed to every topic it records
-RECORDER_READY = "]: recording "
+from asv_bringup.mission import DEFAULT_PRESET, graph_missing
+from asv_bringup.presets import preset_names
+
+#: s between two looks at the ROS graph while waiting for the nodes' endpoints
+GRAPH_POLL = 0.2
 
 
 class Barrier:
@@ -129,7 +145,8 @@ def _nodes(context: Any) -> list[Any]:
     # by the bring-up below)
     started: list[Any] = []
     managed: dict[str, Any] = {}  # fully qualified name -> LifecycleNode action
-    learner = recorder = None
+    unmanaged: dict[str, tuple[str, Any]] = {}  # name -> (role, Node action): recorder, bridge
+    learner = None
     for spec, namespace in start_order(resolved.mission):
         if spec.role == "learner":
             learner = node(spec, on_exit=Shutdown(reason="the learner finished"))
@@ -138,25 +155,77 @@ def _nodes(context: Any) -> list[Any]:
         started.append(action)
         if spec.managed:
             managed[join_name(namespace, spec.name)] = action
-        elif spec.role == "recorder":
-            recorder = action
+        else:
+            unmanaged[join_name(namespace, spec.name)] = (spec.role, action)
     if resolved.mission.live:
         layout = write_live_layout(folder, resolved)
         print(
             f"[mission.launch.py] live view: open {live_url(resolved)} in Foxglove, layout {layout}"
         )
+
+    def missing(node: Any) -> list[str]:
+        return graph_missing(node, resolved, namespaces, live=resolved.mission.live)
+
     # the handlers first: registered before any process can start or print
-    return _bring_up(managed, recorder, learner) + started
+    run = Run()
+    handlers = _bring_up(managed, learner, missing, resolved.mission.startup_timeout, run)
+    handlers += _on_exits(managed, unmanaged, len(namespaces), run)
+    return handlers + started
 
 
-def _bring_up(managed: dict[str, Any], recorder: Any, learner: Any) -> list[Any]:
+class Run:
+    """What one launch's handlers share: whether the learner was started."""
+
+    def __init__(self) -> None:
+        self.learner_started = False
+
+
+def _wait_for_graph(
+    missing: Callable[[Any], list[str]], timeout: float, outcome: dict[str, list[str]]
+) -> Any:
+    """A coroutine action: poll the ROS graph (launch_ros's node) until nothing is missing or
+    ``timeout`` s passed; ``outcome["missing"]`` is then what still was (empty: ready)."""
+
+    async def wait(context: Any) -> None:
+        node = get_ros_node(context)
+        deadline = time.monotonic() + timeout
+        while True:
+            now_missing = missing(node)
+            if not now_missing or time.monotonic() > deadline:
+                outcome["missing"] = now_missing
+                return
+            await asyncio.sleep(GRAPH_POLL)
+
+    return OpaqueCoroutine(coroutine=wait)
+
+
+def _bring_up(
+    managed: dict[str, Any],
+    learner: Any,
+    missing: Callable[[Any], list[str]],
+    timeout: float,
+    run: Run,
+) -> list[Any]:
     """The event handlers of the managed bring-up (module docstring)."""
     activate = [_change_state(n, Transition.TRANSITION_ACTIVATE) for n in managed.values()]
     configured = Barrier(
         managed, [LogInfo(msg="[mission.launch.py] every managed node configured"), *activate]
     )
-    start_learner = [LogInfo(msg="[mission.launch.py] every node up: the learner starts"), learner]
-    up = Barrier([*managed, "recorder"], start_learner)
+    outcome: dict[str, list[str]] = {}
+    graph = _wait_for_graph(missing, timeout, outcome)
+    up = Barrier(
+        managed, [LogInfo(msg="[mission.launch.py] every managed node active: the graph"), graph]
+    )
+
+    def graph_checked(event: Any, context: Any) -> list[Any] | None:
+        if "missing" not in outcome:  # cancelled (the launch is shutting down)
+            return None
+        if outcome["missing"]:
+            waiting = ", ".join(outcome["missing"])
+            return [Shutdown(reason=f"startup: still waiting for {waiting}")]
+        run.learner_started = True
+        return [LogInfo(msg="[mission.launch.py] every node up: the learner starts"), learner]
+
     reasons: dict[str, str] = {}
 
     def keep_reason(name: str) -> Any:
@@ -208,12 +277,42 @@ def _bring_up(managed: dict[str, Any], recorder: Any, learner: Any) -> list[Any]
             ),
         ]
 
-    def recorder_output(event: Any) -> list[Any] | None:
-        text = event.text.decode(errors="replace") if isinstance(event.text, bytes) else event.text
-        return up.arrive("recorder") if RECORDER_READY in text else None
-
-    handlers.append(OnProcessIO(target_action=recorder, on_stderr=recorder_output))
+    handlers.append(OnExecutionComplete(target_action=graph, on_completion=graph_checked))
     return [RegisterEventHandler(h) for h in handlers]
+
+
+def _on_exits(
+    managed: dict[str, Any], others: dict[str, tuple[str, Any]], workers: int, run: Run
+) -> list[Any]:
+    """A node's process that exits: before the learner started, the launch shuts down with
+    its name and exit code; later, see the module docstring."""
+
+    def exited(name: str, role: str) -> Callable[[Any, Any], list[Any] | None]:
+        def on_exit(event: Any, context: Any) -> list[Any] | None:
+            if getattr(context, "is_shutdown", False):  # stopped by the shutdown itself
+                return None
+            how = f"exited with code {getattr(event, 'returncode', None)}"
+            if not run.learner_started:
+                return [Shutdown(reason=f"bring-up stopped: {name} {how}")]
+            if role == "bridge":
+                return [LogInfo(msg=f"[mission.launch.py] {name} {how}: live view lost")]
+            if role == "worker" and workers > 1:
+                return [
+                    LogInfo(
+                        msg=f"[mission.launch.py] {name} {how}: its worker is lost, the learner "
+                        "runs its episodes on the others"
+                    )
+                ]
+            return [Shutdown(reason=f"{name} {how}")]
+
+        return on_exit
+
+    roles = {**{n: "worker" for n in managed}, **{n: r for n, (r, _) in others.items()}}
+    actions = {**managed, **{n: a for n, (_, a) in others.items()}}
+    return [
+        RegisterEventHandler(OnProcessExit(target_action=action, on_exit=exited(name, roles[name])))
+        for name, action in actions.items()
+    ]
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -221,7 +320,12 @@ def generate_launch_description() -> LaunchDescription:
         [
             # default DDS discovery multicasts off the machine; keep it on this host
             SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
-            DeclareLaunchArgument("preset", default_value="quick", description="quick or paper"),
+            DeclareLaunchArgument(
+                "preset",
+                default_value=DEFAULT_PRESET,
+                choices=preset_names(),
+                description="a shipped preset (asv_bringup/config/presets)",
+            ),
             DeclareLaunchArgument(
                 "config", default_value="", description="params file (a run's config.yaml)"
             ),

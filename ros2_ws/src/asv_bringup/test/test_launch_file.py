@@ -3,10 +3,12 @@ and brings the managed ones up on events in the runner's order.
 
 launch / launch_ros are not installable here: the file is run against stand-in ``launch``
 modules that record what it asks for; the bring-up is played through by calling its event
-handlers as launch would, with the events a real run emits."""
+handlers as launch would, with the events a real run emits, and its wait for the ROS graph
+is run (its coroutine) against a stand-in graph."""
 
 from __future__ import annotations
 
+import asyncio
 import importlib.util
 import json
 import re
@@ -18,7 +20,9 @@ import pytest
 import yaml
 from lifecycle_msgs.msg import Transition
 
-from asv_bringup.presets import COMPOSED_WORKER, NODES, read_params_file
+from asv_bringup import mission
+from asv_bringup.presets import COMPOSED_WORKER, NODES, preset_names, read_params_file
+from asv_common.workers import join_name
 
 DEFAULT_NODES = [n for n in NODES if n.switch is None]  # the live view's bridge only with live
 
@@ -43,16 +47,19 @@ class Recorder:
 STUBS = {  # module -> the names the launch file may import from it (no TimerAction)
     "launch": ["LaunchDescription"],
     "launch.actions": [
-        "DeclareLaunchArgument", "EmitEvent", "LogInfo", "OpaqueFunction",
+        "DeclareLaunchArgument", "EmitEvent", "LogInfo", "OpaqueCoroutine", "OpaqueFunction",
         "RegisterEventHandler", "SetEnvironmentVariable", "Shutdown",
     ],
-    "launch.event_handlers": ["OnProcessIO", "OnProcessStart"],
+    "launch.event_handlers": [
+        "OnExecutionComplete", "OnProcessExit", "OnProcessIO", "OnProcessStart",
+    ],
     "launch.events": ["matches_action"],
     "launch_ros": [],
     "launch_ros.actions": ["LifecycleNode", "Node"],
     "launch_ros.event_handlers": ["OnStateTransition"],
     "launch_ros.events": [],
     "launch_ros.events.lifecycle": ["ChangeState"],
+    "launch_ros.ros_adapters": [],  # get_ros_node: the test context's graph (below)
 }  # fmt: skip
 NODE_ACTIONS = ("Node", "LifecycleNode")
 
@@ -64,16 +71,51 @@ def stub_launch(monkeypatch):
         for member in members:
             setattr(module, member, type(member, (Recorder,), {}))
         monkeypatch.setitem(sys.modules, name, module)
+    sys.modules["launch_ros.ros_adapters"].get_ros_node = lambda context: context.graph
     spec = importlib.util.spec_from_file_location("mission_launch", LAUNCH_FILE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
+class Graph:
+    """The ROS graph as launch_ros's node sees it (what ``mission.graph_missing`` asks):
+    empty until ``ready_after`` looks, then every endpoint of the bring-up there."""
+
+    def __init__(self, namespaces: list[str], ready_after: int = 0) -> None:
+        self.namespaces, self.looks, self.ready_after = namespaces, 0, ready_after
+
+    @property
+    def ready(self) -> bool:
+        return self.looks > self.ready_after
+
+    def get_service_names_and_types(self) -> list:
+        self.looks += 1  # graph_missing asks for the services once per look
+        if not self.ready:
+            return []
+        return [
+            (join_name(ns, "reset_episode"), ["asv_msgs/srv/ResetEpisode"])
+            for ns in self.namespaces
+        ]
+
+    def get_subscriptions_info_by_topic(self, topic: str) -> list:
+        if not self.ready:
+            return []
+        namespace = topic.rsplit("/", 1)[0] or "/"  # the controller's: <ns>/vessel_state
+        return [
+            types.SimpleNamespace(node_name=name, node_namespace=ns)
+            for name, ns in (
+                ("asv_recorder", "/"),
+                ("asv_mpc_controller", namespace),
+                ("asv_foxglove_bridge", "/"),
+            )
+        ]
+
+
 class Launch:
     """What the OpaqueFunction asks for, and the bring-up played through its handlers."""
 
-    CONTEXT = types.SimpleNamespace(launch_configurations={})
+    CONTEXT = types.SimpleNamespace(launch_configurations={}, is_shutdown=False)
 
     def __init__(self, actions: list) -> None:
         self.actions = actions
@@ -85,6 +127,8 @@ class Launch:
             if type(n).__name__ == "LifecycleNode"
         }
         self.recorder = next(n for n in self.nodes if n.kwargs["name"] == "asv_recorder")
+        namespaces = sorted({n.kwargs["namespace"] for n in self.managed.values()})
+        self.graph = Graph(namespaces)
 
     def of(self, kind: str, target) -> list:
         key = "target_lifecycle_node" if kind == "OnStateTransition" else "target_action"
@@ -100,6 +144,22 @@ class Launch:
         for handler in self.of("OnProcessIO", node):
             out += handler.kwargs["on_stderr"](types.SimpleNamespace(text=text)) or []
         return out
+
+    def exited(self, node, returncode: int = 1, shutting_down: bool = False) -> list:
+        """The node's process exited: what its handlers ask for."""
+        (handler,) = self.of("OnProcessExit", node)
+        context = types.SimpleNamespace(is_shutdown=shutting_down)
+        event = types.SimpleNamespace(returncode=returncode)
+        return handler.kwargs["on_exit"](event, context) or []
+
+    def graph_wait(self, actions: list) -> list:
+        """Run the graph wait among ``actions`` (its coroutine, then its completion handler)
+        on ``self.graph``: what it asks for."""
+        (wait,) = [a for a in actions if type(a).__name__ == "OpaqueCoroutine"]
+        context = types.SimpleNamespace(graph=self.graph, is_shutdown=False)
+        asyncio.run(wait.kwargs["coroutine"](context))
+        (handler,) = self.of("OnExecutionComplete", wait)
+        return handler.kwargs["on_completion"](types.SimpleNamespace(action=wait), context) or []
 
     def transition(self, node, start: str, goal: str) -> list:
         """The node published a transition event (start -> goal): what its handlers ask for."""
@@ -119,9 +179,9 @@ class Launch:
         started = []
         for node in self.managed.values():
             started += self.transition(node, "configuring", "inactive")
-        started += self.output(self.recorder, b"[INFO] [1] [asv_recorder]: recording [...]\n")
         for node in self.managed.values():
             started += self.transition(node, "activating", "active")
+        started += self.graph_wait(started)
         return [a for a in started if type(a).__name__ in NODE_ACTIONS]
 
 
@@ -278,10 +338,13 @@ def test_launch_file__managed_bring_up__on_events_in_the_runners_order(stub_laun
     assert {t for t, _ in requests} == {Transition.TRANSITION_ACTIVATE}
     # a repeated event changes nothing (each node counts once)
     assert launch.transition(launch.managed[names[-1]], "configuring", "inactive") == []
-    for name in names:
+    for name in names[:-1]:
         assert launch.transition(launch.managed[name], "activating", "active") == []
-    assert launch.output(launch.recorder, b"[INFO] [1] [asv_recorder]: matched x\n") == []
-    started = launch.output(launch.recorder, b"[INFO] [1] [asv_recorder]: recording [...] to x\n")
+    up = launch.transition(launch.managed[names[-1]], "activating", "active")
+    assert [a for a in up if type(a).__name__ in NODE_ACTIONS] == []  # the graph first
+    launch.graph.ready_after = 3  # the recorder subscribes a little later
+    started = launch.graph_wait(up)
+    assert launch.graph.looks == 4  # waited for it, looking at the graph
     (learner,) = [a for a in started if type(a).__name__ in NODE_ACTIONS]
     assert learner.kwargs["name"] == "asv_learner" and type(learner).__name__ == "Node"
 
@@ -300,3 +363,89 @@ def test_launch_file__a_configure_failure_shuts_down_with_the_nodes_reason(stub_
     )
     # nothing was activated, and nothing will be: the controller never reaches inactive
     assert launch.transition(simulator, "activating", "active") == []
+
+
+# --- issue 26, item 6: the graph, not a log line; a node that exits ends it; every preset ---
+def test_launch_file__preset_argument__choices_from_the_presets_module(stub_launch):
+    actions = stub_launch.generate_launch_description().args[0]
+    (preset,) = [
+        a for a in actions if type(a).__name__ == "DeclareLaunchArgument" and a.args[0] == "preset"
+    ]
+    assert preset.kwargs["choices"] == preset_names()
+    assert {"quick", "paper", "paper_lstd"} <= set(preset.kwargs["choices"])
+    assert preset.kwargs["default_value"] == mission.DEFAULT_PRESET
+    # the runner's --preset takes the same names
+    with pytest.raises(SystemExit):
+        mission.parse_args(["--preset", "nonexistent"])
+    assert mission.parse_args(["--preset", "paper_lstd"]).preset == "paper_lstd"
+
+
+def test_launch_file__no_log_line_is_waited_for__the_graph_is(stub_launch, tmp_path):
+    """The recorder's output is not read at all (any RCUTILS_CONSOLE_OUTPUT_FORMAT works);
+    the learner waits for the graph the runner waits for (``mission.graph_missing``)."""
+    text = LAUNCH_FILE.read_text()
+    assert "RECORDER_READY" not in text and "]: recording" not in text
+    assert "graph_missing" in text
+    launch = launch_of(stub_launch, tmp_path / "runs", "2")
+    assert launch.of("OnProcessIO", launch.recorder) == []
+    io_targets = {
+        id(h.kwargs["target_action"]) for h in launch.handlers if type(h).__name__ == "OnProcessIO"
+    }
+    assert io_targets == {id(n) for n in launch.managed.values()}  # only the failure reasons
+    # a failure reason is found in a line of any format around it
+    assert stub_launch._failure_line(b"1797 asv_mpc_controller E configure failed: bad.yaml\n") == (
+        "bad.yaml"
+    )
+
+
+def test_launch_file__the_graph_never_ready__shuts_down_naming_what_is_missing(
+    stub_launch, tmp_path
+):
+    config = tmp_path / "short.yaml"
+    config.write_text(
+        yaml.safe_dump({"asv_mission": {"ros__parameters": {"startup_timeout": 0.3}}})
+    )
+    launch = launch_of(stub_launch, tmp_path / "runs", "1", config=str(config))
+    up = []
+    for node in launch.managed.values():
+        up += launch.transition(node, "configuring", "inactive")
+    for node in launch.managed.values():
+        up += launch.transition(node, "activating", "active")
+    launch.graph.ready_after = 10**6  # the recorder never subscribes
+    (shutdown,) = launch.graph_wait(up)
+    assert type(shutdown).__name__ == "Shutdown"
+    reason = shutdown.kwargs["reason"]
+    assert reason.startswith("startup: still waiting for asv_recorder on /vessel_state"), reason
+    assert "/asv_simulator's /reset_episode service" in reason
+
+
+def test_launch_file__a_node_that_exits_in_bring_up_ends_the_launch(stub_launch, tmp_path):
+    launch = launch_of(stub_launch, tmp_path / "runs", "2")
+    simulator = launch.managed["/worker_1/asv_simulator"]
+    assert launch.transition(simulator, "configuring", "inactive") == []
+    (shutdown,) = launch.exited(simulator, returncode=-11)
+    assert type(shutdown).__name__ == "Shutdown"
+    assert shutdown.kwargs["reason"] == (
+        "bring-up stopped: /worker_1/asv_simulator exited with code -11"
+    )
+    (shutdown,) = launch.exited(launch.recorder, returncode=1)
+    assert shutdown.kwargs["reason"] == "bring-up stopped: /asv_recorder exited with code 1"
+    # stopped by the launch's own shutdown: nothing more asked for
+    assert launch.exited(simulator, returncode=0, shutting_down=True) == []
+    assert all(launch.of("OnProcessExit", n) for n in launch.nodes)  # every node watched
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_launch_file__a_node_that_exits_after_bring_up(stub_launch, tmp_path, workers):
+    launch = launch_of(stub_launch, tmp_path / "runs", workers)
+    (learner,) = launch.bring_up()
+    assert learner.kwargs["name"] == "asv_learner"
+    controller = launch.managed[next(n for n in launch.managed if n.endswith("asv_mpc_controller"))]
+    (action,) = launch.exited(controller, returncode=1)
+    if workers == "1":  # the single stack: the run cannot go on
+        assert type(action).__name__ == "Shutdown"
+        assert action.kwargs["reason"] == "/asv_mpc_controller exited with code 1"
+    else:  # one worker lost: the learner runs its episodes on the others
+        assert type(action).__name__ == "LogInfo" and "worker is lost" in action.kwargs["msg"]
+    (shutdown,) = launch.exited(launch.recorder, returncode=1)
+    assert shutdown.kwargs["reason"] == "/asv_recorder exited with code 1"
