@@ -1,5 +1,7 @@
-# ASV stack on a regular ROS 2 Jazzy install (Ubuntu 24.04 "noble").
-# UNVERIFIED: written without a Docker engine at hand; checked by reading only (see README).
+# ASV stack on a regular ROS 2 Jazzy install (Ubuntu 24.04 "noble"): the workspace built with
+# colcon and the MPC's C code compiled into the image (what `./asv setup` does in a venv), so
+# the first run does not spend ~45 s compiling. docker/compose.yaml runs the main job in it.
+# UNVERIFIED: written without a Docker engine at hand; checked by reading only (docs/usage.md).
 # Build from the repository root:  docker build -f docker/Dockerfile -t asv-stack .
 FROM ros:jazzy
 
@@ -9,13 +11,15 @@ ENV DEBIAN_FRONTEND=noninteractive \
     ROS_LOG_DIR=/tmp/ros_log \
     OMP_NUM_THREADS=1 \
     OPENBLAS_NUM_THREADS=1 \
-    PIP_NO_CACHE_DIR=1
+    PIP_NO_CACHE_DIR=1 \
+    ASV_MPC_CODEGEN_CACHE=/ws/.cache/mpc_codegen
 
 # Python headers for the generated interface extensions; numpy/yaml/pytest from apt (rclpy and
-# the generated interfaces are built against apt's numpy).
+# the generated interfaces are built against apt's numpy); a C compiler for the MPC's C code
+# (asv_mpc_controller.codegen: gcc, the compiler whose path is part of the cache key).
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
-      python3-dev python3-pip python3-numpy python3-yaml python3-pytest \
+      build-essential python3-dev python3-pip python3-numpy python3-yaml python3-pytest \
  && rm -rf /var/lib/apt/lists/*
 
 # What apt lacks, at requirements.txt's versions; numpy is held at apt's version so pip does not
@@ -39,6 +43,14 @@ RUN apt-get update \
 RUN source "/opt/ros/$ROS_DISTRO/setup.bash" \
  && colcon build --cmake-args -DBUILD_TESTING=OFF \
  && rm -rf build log
+
+# The MPC's C code for the shipped vessel, scenario and MPC config, compiled once here (the
+# step `./asv setup` calls setup_mpc_codegen): nodes load it from ASV_MPC_CODEGEN_CACHE at
+# once. Another vessel/scenario/MPC file compiles its own on first use, into the same cache.
+RUN source "/opt/ros/$ROS_DISTRO/setup.bash" \
+ && source /ws/install/setup.bash \
+ && python3 -m asv_mpc_controller.prebuild \
+ && ls "$ASV_MPC_CODEGEN_CACHE"/mpc_nlp_*.so
 
 COPY docker/entrypoint.sh /asv_entrypoint.sh
 RUN chmod +x /asv_entrypoint.sh
