@@ -26,19 +26,20 @@ RUN apt-get update \
 # shadow it with another one in /usr/local.
 COPY requirements.txt /tmp/requirements.txt
 RUN echo "numpy==$(python3 -c 'import numpy; print(numpy.__version__)')" > /tmp/constraints.txt \
- && grep -E '^(casadi|scipy|qdldl|mcap|rosbags|foxglove-sdk|websockets|matplotlib|tqdm)==' /tmp/requirements.txt \
+ && grep -E '^(casadi|scipy|qdldl|mcap|rosbags|foxglove-sdk|websockets|matplotlib|tqdm|gymnasium|cma)==' /tmp/requirements.txt \
       > /tmp/requirements-pip.txt \
  && pip install --break-system-packages -c /tmp/constraints.txt -r /tmp/requirements-pip.txt
 
 # rosdep skips the keys of what pip installed above (the package.xml files name them: casadi,
-# qdldl, mcap, rosbags, foxglove-sdk, websockets have no apt package; scipy, matplotlib, tqdm
-# stay at pip's versions).
+# qdldl, mcap, rosbags, foxglove-sdk, websockets, gymnasium, cma have no apt package; scipy,
+# matplotlib, tqdm stay at pip's versions). tf2_msgs is ros:jazzy's own (the vendored copy in
+# ros2_ws/vendor is for the PyPI-wheel setup only and is not copied).
 WORKDIR /ws
 COPY ros2_ws/src /ws/src
 RUN apt-get update \
  && rosdep update --rosdistro "$ROS_DISTRO" \
  && rosdep install --from-paths src --ignore-src -y --rosdistro "$ROS_DISTRO" \
-      --skip-keys "casadi qdldl mcap rosbags foxglove-sdk websockets python3-scipy python3-matplotlib python3-tqdm" \
+      --skip-keys "casadi qdldl mcap rosbags foxglove-sdk websockets gymnasium cma python3-scipy python3-matplotlib python3-tqdm" \
  && rm -rf /var/lib/apt/lists/*
 RUN source "/opt/ros/$ROS_DISTRO/setup.bash" \
  && colcon build --cmake-args -DBUILD_TESTING=OFF \
