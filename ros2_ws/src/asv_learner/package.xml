@@ -23,7 +23,9 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>cma</exec_depend>
 
+  <test_depend>builtin_interfaces</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>rosbags</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

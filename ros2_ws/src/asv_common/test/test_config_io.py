@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
-import yaml
 
 from asv_common.config_io import ConfigError, from_mapping, load_yaml
 
@@ -40,21 +39,6 @@ def test_from_mapping__missing_field_of_a_nested_entry__named_with_its_place():
     with pytest.raises(ConfigError) as exc:
         from_mapping(Outer, {"name": "a", "radius": 1.0, "inner": [{"lx": 1.0}, {}]})
     assert str(exc.value) == "inner[1]: missing required field(s) ['lx']"
-
-
-def test_load_yaml__vessel_file_missing_fields__names_the_file_and_the_fields(tmp_path: Path):
-    from asv_sim.vessel import PACKAGE_DIR, load_vessel
-
-    vessel = yaml.safe_load((PACKAGE_DIR / "config" / "vessel_default.yaml").read_text())
-    for key in ("name", "radius", "thrusters"):
-        del vessel[key]
-    path = tmp_path / "bad_vessel.yaml"
-    path.write_text(yaml.safe_dump(vessel))
-    with pytest.raises(ConfigError) as exc:
-        load_vessel(path)
-    assert str(exc.value) == (
-        f"{path}: VesselConfig: missing required field(s) ['name', 'radius', 'thrusters']"
-    )
 
 
 def test_load_yaml__missing_fields__prefixed_with_the_file(tmp_path: Path):

@@ -102,3 +102,16 @@ def test_simulator_config__defaults_and_yaml(tmp_path):
     assert SimulatorConfig().watchdog_timeout == pytest.approx(1.5 * 0.5)
     cfg = load_simulator_config(_write(tmp_path, {"mode": "realtime", "substeps": 2}))
     assert (cfg.mode, cfg.substeps, cfg.qos_depth) == ("realtime", 2, 100)
+
+
+def test_load_yaml__vessel_file_missing_fields__names_the_file_and_the_fields(tmp_path: Path):
+    vessel = _vessel_data()
+    for key in ("name", "radius", "thrusters"):
+        del vessel[key]
+    path = tmp_path / "bad_vessel.yaml"
+    path.write_text(yaml.safe_dump(vessel))
+    with pytest.raises(ConfigError) as exc:
+        load_vessel(path)
+    assert str(exc.value) == (
+        f"{path}: VesselConfig: missing required field(s) ['name', 'radius', 'thrusters']"
+    )
