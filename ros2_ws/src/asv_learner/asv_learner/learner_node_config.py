@@ -13,6 +13,7 @@ and the step rule's fields take their defaults from the core objects that read t
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -134,6 +135,17 @@ class LearnerNodeConfig:
     backtracks: int = field(
         default=StepRule.backtracks,
         metadata=_meta("halvings of an unsafe step before it is rejected", range=(0, 10)),
+    )
+    refuse_worse: bool = field(
+        default=ExperimentConfig.refuse_worse,
+        metadata=_meta(
+            "with safe_updates: also refuse (halve, then reject) a safe step whose evaluation J "
+            "rises by more than worse_z paired standard errors on the evaluation seeds"
+        ),
+    )
+    worse_z: float = field(
+        default=ExperimentConfig.worse_z,
+        metadata=_meta("refuse_worse's threshold in paired standard errors", range=(0.0, 100.0)),
     )
     evaluation_episodes: int = field(
         default=4,
@@ -269,6 +281,12 @@ class LearnerNodeConfig:
             "evaluation_episodes",
             "must be >= 1 with safe_updates (the safety check evaluates on them)",
         )
+        require(
+            self.safe_updates or not self.refuse_worse,
+            "refuse_worse",
+            "needs safe_updates (it is part of the safe step)",
+        )
+        require(math.isfinite(self.worse_z) and self.worse_z >= 0.0, "worse_z", "must be >= 0")
         require(self.learning_rate > 0.0, "learning_rate", "must be > 0")
         require(self.episodes_per_update >= 1, "episodes_per_update", "must be >= 1")
         require(self.updates >= 1, "updates", "must be >= 1")
@@ -319,6 +337,8 @@ class LearnerNodeConfig:
             evaluation_episodes=self.evaluation_episodes,
             safety_check=self.safe_updates,
             step=StepRule(self.learning_rate, self.trust_region, self.momentum, self.backtracks),
+            refuse_worse=self.refuse_worse,
+            worse_z=self.worse_z,
         )
 
     def batch_episodes(self) -> int:

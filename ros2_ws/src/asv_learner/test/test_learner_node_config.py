@@ -78,6 +78,8 @@ def test_defaults__the_core_config_is_nested_and_the_estimators_are_built() -> N
         ("estimator", "spsa"),
         ("episode_timeout", 0.0),
         ("service_retries", 0),
+        ("worse_z", -1.0),
+        ("worse_z", float("nan")),
     ],
 )
 def test_invalid_values__are_refused_naming_the_field(field: str, value) -> None:
@@ -99,6 +101,15 @@ def test_invalid_values__are_refused_naming_the_field(field: str, value) -> None
 def test_invalid_learning_values__are_refused_naming_the_nested_field(field: str, value) -> None:
     with pytest.raises(ConfigError, match=rf"^learning(: |\.){field}"):
         from_mapping(LearnerNodeConfig, {"learning": {field: value}})
+
+
+def test_refuse_worse__reaches_the_experiment_and_needs_safe_updates() -> None:
+    default = LearnerNodeConfig().experiment_config()
+    assert (default.refuse_worse, default.worse_z) == (False, 1.0)  # off, as the core's default
+    on = LearnerNodeConfig(refuse_worse=True, worse_z=2.5).experiment_config()
+    assert (on.refuse_worse, on.worse_z) == (True, 2.5)
+    with pytest.raises(ConfigError, match="refuse_worse: needs safe_updates"):
+        LearnerNodeConfig(refuse_worse=True, safe_updates=False)
 
 
 def test_learning_theta_box__is_the_controllers_not_a_node_setting() -> None:
