@@ -166,7 +166,8 @@ def plot_paths(
     ax.set_ylabel("north x (m)")
     ax.set_title("Paths of every update (colour: policy after that many updates)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+    # outside the map, right of it: with one entry per update it would cover obstacles
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=8)
     return _save(fig, path)
 
 

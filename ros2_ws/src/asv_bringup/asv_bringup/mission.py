@@ -805,6 +805,8 @@ def run(args: argparse.Namespace) -> int:
             discovery_range=args.discovery_range,
             command=[sys.executable, "-m", "asv_bringup.mission", *sys.argv[1:]],
             started_utc=utc_now(),
+            load_start=list(os.getloadavg()),  # the machine's load (asv_bringup.results)
+            cpu_count=os.cpu_count(),
             software=software_versions(),
             inputs=resolved.inputs,
         )
@@ -824,6 +826,7 @@ def run(args: argparse.Namespace) -> int:
         outcome.status,
         reason=outcome.reason,
         finished_utc=utc_now(),
+        load_end=list(os.getloadavg()),
         wall_time_s=round(wall, 3),
         nodes=nodes,
     )
