@@ -32,6 +32,7 @@ setup(
             "mission = asv_bringup.mission:main",
             "replay = asv_bringup.replay:main",
             "report = asv_bringup.report:main",
+            "results = asv_bringup.results:main",
             "scene_figure = asv_bringup.scene_figure:main",
             "worker = asv_bringup.worker_process:main",
         ],

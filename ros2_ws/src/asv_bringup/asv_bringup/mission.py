@@ -1,4 +1,4 @@
-"""The mission runner: ``./asv mission`` (README "Main job").
+"""The mission runner: ``./asv mission`` (docs/mission.md).
 
 One run = one run folder (``asv_bringup.run_folder``): the preset is resolved to every node's
 parameters and written to ``config.yaml`` (``asv_bringup.presets``); the recorder and W workers

@@ -88,7 +88,7 @@ class RunFolder:
         if not self.config.is_file():
             raise NotARunFolder(
                 f"{self.path}: not a run folder (no config.yaml; run folders are made by "
-                "./asv mission, see README 'Main job')"
+                "./asv mission, see docs/mission.md)"
             )
         try:
             read_params_file(self.config)
