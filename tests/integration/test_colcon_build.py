@@ -28,7 +28,7 @@ EXECUTABLES = {
     "asv_learner": ["learner_node", "evaluate", "gradient_truth", "offline"],
     "asv_recording": ["recorder_node"],
     "asv_live": ["foxglove_bridge"],
-    "asv_bringup": ["mission", "replay", "report", "scene_figure", "worker"],
+    "asv_bringup": ["mission", "replay", "report", "results", "scene_figure", "study", "worker"],
 }
 
 

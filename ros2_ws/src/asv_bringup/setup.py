@@ -34,6 +34,7 @@ setup(
             "report = asv_bringup.report:main",
             "results = asv_bringup.results:main",
             "scene_figure = asv_bringup.scene_figure:main",
+            "study = asv_bringup.study:main",
             "worker = asv_bringup.worker_process:main",
         ],
     },

@@ -377,7 +377,9 @@ def _study_command(argv: Sequence[str]) -> str:
     if not argv:
         raise ResultsError("study.json records no command line (run.argv)")
     first, rest = str(argv[0]), [str(a) for a in argv[1:]]
-    if first.endswith("benchmarks/study.py"):
+    if first == "asv_bringup.study":
+        return shlex.join(["./asv", "run", "asv_bringup.study", *rest])
+    if first.endswith("benchmarks/study.py"):  # where the study lived before (earlier study.json)
         return shlex.join([".venv/bin/python", "benchmarks/study.py", *rest])
     if first.endswith("asv_learner/study.py") or first == "-m":
         return shlex.join(["./asv", "run", "asv_learner.study", *rest])

@@ -26,6 +26,8 @@ TOOLS = {
     ("asv_bringup", "mission"),
     ("asv_bringup", "replay"),
     ("asv_bringup", "report"),
+    ("asv_bringup", "results"),
+    ("asv_bringup", "study"),
     ("asv_bringup", "scene_figure"),
     ("asv_bringup", "worker"),
     ("asv_learner", "learner_node"),

@@ -21,7 +21,7 @@ replicate killed mid-run has no file and runs again (bit-identically: everything
 A file of another definition is refused. ``DIR/study.json`` holds the whole study.
 
     ./asv run asv_learner.study --learner-config FILE --replicates 5 --out DIR
-    .venv/bin/python benchmarks/study.py --preset paper --replicates 5 --out DIR   # presets
+    ./asv run asv_bringup.study --preset paper --replicates 5 --out DIR   # presets
 """
 
 from __future__ import annotations
@@ -566,7 +566,7 @@ def main(
     command: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """The command line; ``learner``/``setup``/``theta_0`` are what a preset resolved to
-    (benchmarks/study.py), the command line's files win over them; ``command``: the command
+    (asv_bringup.study), the command line's files win over them; ``command``: the command
     line recorded in the JSON (default: this process's)."""
     args = build_parser().parse_args(argv)
     cfg = learner if learner is not None else load_node_config(args.learner_config)
