@@ -156,7 +156,10 @@ class StudyConfig:
         """The study's identity in its files (a resumed study must match it)."""
         config = to_mapping(self)
         # the learner node's ROS plumbing (workers, topics, timeouts) decides nothing here
-        config["learner"] = {k: v for k, v in config["learner"].items() if k in LEARNING_FIELDS}
+        learner = config["learner"]
+        config["learner"] = {k: v for k, v in learner.items() if k in LEARNING_FIELDS}
+        if learner.get("refuse_worse"):  # the node's filter, when on (off: the identity before it)
+            config["learner"].update(refuse_worse=True, worse_z=learner["worse_z"])
         return {
             "config": config,
             "setup": None if setup is None else to_mapping(setup),

@@ -5,6 +5,7 @@ baselines (asv_learner.baselines) lower a quadratic within their budget exactly.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -229,6 +230,17 @@ def test_study__another_definition_in_the_folder_is_refused(tmp_path: Path) -> N
             progress=False,
             log=lambda _: None,
         )
+
+
+def test_study_definition__the_nodes_filter_only_when_on() -> None:
+    learner = LearnerNodeConfig(updates=2)
+    off = StudyConfig(learner=learner).definition(None)["config"]["learner"]
+    assert "refuse_worse" not in off and "worse_z" not in off  # studies before it: same identity
+    on = dataclasses.replace(learner, refuse_worse=True, worse_z=2.0)
+    filtered = StudyConfig(learner=on).definition(None)["config"]["learner"]
+    assert (filtered["refuse_worse"], filtered["worse_z"]) == (True, 2.0)
+    exp = StudyConfig(learner=on).experiment_config(0, COORDS)
+    assert (exp.refuse_worse, exp.worse_z) == (True, 2.0)
 
 
 def test_study_config__validation() -> None:
