@@ -21,7 +21,9 @@ from typing import Any, Literal
 import yaml
 
 from asv_common.config_io import parameter_meta as _meta
+from asv_learner.compatible_dpg import CriticTarget, DpgForm
 from asv_learner.lstd import Averaging
+from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.theta import THETA, THETA_LOWER, THETA_UPPER
 
 INF = math.inf
@@ -78,11 +80,35 @@ class LearnerConfig:
     theta_lower: tuple[float, ...] = field(default=CONTROLLER_THETA_LOWER, metadata=_PAPER_STEP)
     theta_upper: tuple[float, ...] = field(default=CONTROLLER_THETA_UPPER, metadata=_PAPER_STEP)
     # lstd_dpg's exploration on the controller (asv_mpc_controller.exploration)
-    exploration_space: Literal["physical", "action"] = field(
+    exploration_space: Literal["physical", "action", "gaussian"] = field(
         default="physical",
         metadata=_meta(
-            "lstd_dpg: noise on thrust magnitude and azimuth angle (physical) or on every "
-            "action coordinate (action, the paper's literal a = pi + e)"
+            "lstd_dpg: noise on thrust magnitude and azimuth angle (physical), on every "
+            "action coordinate (action, the paper's literal a = pi + e), or zero-mean Gaussian "
+            "with a known per-step covariance kept inside the inputs' set (gaussian)"
+        ),
+    )
+    exploration_margin: float = field(
+        default=ExplorationConfig.margin,
+        metadata=_meta("lstd_dpg gaussian: noise std <= distance to the input set / margin"),
+    )
+    # issue 24: the compatible features and metric, the advantage target, the step direction
+    dpg_form: DpgForm = field(
+        default=DpgForm.PAPER,
+        metadata=_meta(
+            "lstd_dpg: paper (Psi = grad pi e, metric grad pi grad pi^T) or whitened "
+            "(Psi = grad pi Sigma^-1 e, metric grad pi Sigma^-1 grad pi^T; needs gaussian)"
+        ),
+    )
+    critic_target: CriticTarget = field(
+        default=CriticTarget.LSTD,
+        metadata=_meta("lstd_dpg: lstd (paper eq. lstdq_1, TD with V_v) or monte_carlo"),
+    )
+    dpg_step: Literal["paper", "trust_region", "natural"] = field(
+        default="paper",
+        metadata=_meta(
+            "lstd_dpg: step along the gradient (paper: alpha, caps optional; trust_region: "
+            "the cap required) or along w (natural)"
         ),
     )
     exploration_std_fraction: float = field(
@@ -125,11 +151,17 @@ class LearnerConfig:
             value = getattr(self, f.name)
             if isinstance(f.default, tuple) and isinstance(value, list):
                 object.__setattr__(self, f.name, tuple(value))
-        if isinstance(self.averaging, str) and not isinstance(self.averaging, Averaging):
-            try:
-                object.__setattr__(self, "averaging", Averaging(self.averaging))
-            except ValueError:
-                pass  # reported by _validate with the field name
+        for name, kind in (
+            ("averaging", Averaging),
+            ("dpg_form", DpgForm),
+            ("critic_target", CriticTarget),
+        ):
+            value = getattr(self, name)
+            if isinstance(value, str) and not isinstance(value, kind):
+                try:
+                    object.__setattr__(self, name, kind(value))
+                except ValueError:
+                    pass  # reported by _validate with the field name
         _validate(self)
 
     # -- construction ------------------------------------------------------------------------
@@ -175,7 +207,7 @@ class LearnerConfig:
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, Averaging):
+            if isinstance(value, Averaging | DpgForm | CriticTarget):
                 value = value.value
             elif isinstance(value, tuple):
                 value = list(value)
@@ -194,12 +226,18 @@ class LearnerConfig:
 def _coerce(name: str, value: Any, f: dataclasses.Field[Any]) -> Any:
     """Convert a parsed value to the field's type; a clear error otherwise."""
     default = f.default
-    if name == "averaging":
+    enums: dict[str, type[Averaging] | type[DpgForm] | type[CriticTarget]] = {
+        "averaging": Averaging,
+        "dpg_form": DpgForm,
+        "critic_target": CriticTarget,
+    }
+    if name in enums:
+        kind = enums[name]
         try:
-            return Averaging(value)
+            return kind(value)
         except ValueError:
-            choices = ", ".join(a.value for a in Averaging)
-            raise ConfigError(f"averaging: must be one of {choices}, got {value!r}") from None
+            choices = ", ".join(a.value for a in kind)
+            raise ConfigError(f"{name}: must be one of {choices}, got {value!r}") from None
     if isinstance(default, tuple):
         if not isinstance(value, list | tuple):
             raise ConfigError(f"{name}: expected a list, got {type(value).__name__}")
@@ -272,8 +310,35 @@ def _validate(c: LearnerConfig) -> None:
         _fail("exploration_std_fraction", "must be a finite number > 0", c.exploration_std_fraction)
     if not (isinstance(c.exploration_decay, int | float) and 0.0 < c.exploration_decay <= 1.0):
         _fail("exploration_decay", "must be in (0, 1]", c.exploration_decay)
-    if c.exploration_space not in ("physical", "action"):
-        _fail("exploration_space", "must be physical or action", c.exploration_space)
+    if c.exploration_space not in ("physical", "action", "gaussian"):
+        _fail("exploration_space", "must be physical, action or gaussian", c.exploration_space)
+    if not (
+        isinstance(c.exploration_margin, int | float)
+        and math.isfinite(c.exploration_margin)
+        and c.exploration_margin > 0.0
+    ):
+        _fail("exploration_margin", "must be a finite number > 0", c.exploration_margin)
+    if not isinstance(c.dpg_form, DpgForm):
+        _fail("dpg_form", f"must be one of {[a.value for a in DpgForm]}", c.dpg_form)
+    if not isinstance(c.critic_target, CriticTarget):
+        _fail("critic_target", f"must be one of {[a.value for a in CriticTarget]}", c.critic_target)
+    if c.dpg_step not in ("paper", "trust_region", "natural"):
+        _fail("dpg_step", "must be paper, trust_region or natural", c.dpg_step)
+    if c.dpg_step == "trust_region" and c.trust_region is None:
+        _fail("trust_region", "dpg_step trust_region needs a radius", c.trust_region)
+    if c.dpg_form is DpgForm.WHITENED:
+        if c.exploration_space != "gaussian":
+            _fail(
+                "exploration_space",
+                "dpg_form whitened needs the gaussian space (a known Sigma per step)",
+                c.exploration_space,
+            )
+        if c.exploration_correlation_time != 0.0:
+            _fail(
+                "exploration_correlation_time",
+                "dpg_form whitened needs white noise (0)",
+                c.exploration_correlation_time,
+            )
     for name in ("exploration_angle_std", "exploration_correlation_time"):
         value = getattr(c, name)
         if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):

@@ -8,6 +8,12 @@
 |d_i| <= rho * max(|theta_i|, floor) (clipping each element) and an optional trust region
 ||d||_2 <= r (scaling the whole step, direction kept). The projection onto the box then only
 shortens elements, so both caps still hold for the step actually taken.
+
+``LearnerConfig.dpg_form`` / ``critic_target`` other than the paper's (paper, lstd) compute w
+and the gradient with :func:`asv_learner.compatible_dpg.compatible_dpg` (the whitened form
+needs each episode's Sigma_k); ``dpg_step``: ``paper`` steps along the gradient (the optional
+caps as configured, none by default: the paper's literal step), ``trust_region`` the same with
+the radius required, ``natural`` along w (the natural gradient).
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asv_learner.compatible_dpg import CriticTarget, DpgForm, compatible_dpg
 from asv_learner.config import LearnerConfig
 from asv_learner.features import StateFeatures, StateNormalizer
 from asv_learner.lstd import FeatureMap, LstdSolution, lstd_advantage, lstd_critic
@@ -237,6 +244,7 @@ def dpg_update(
     *,
     feature_map: FeatureMap | None = None,
     learning_rate: float | None = None,
+    covariances: Sequence[ArrayLike] | None = None,
 ) -> DpgResult:
     """One learning update from a batch of episodes: v, w, gradient and the limited, projected
     step (Algorithm 1). ``learning_rate`` overrides ``config.learning_rate`` (e.g. a schedule).
@@ -258,7 +266,26 @@ def dpg_update(
         ridge=config.ridge,
         averaging=config.averaging,
     )
-    gradient = compatible_dpg_gradient(episodes, advantage.solution)
+    if config.dpg_form is DpgForm.PAPER and config.critic_target is CriticTarget.LSTD:
+        gradient = compatible_dpg_gradient(episodes, advantage.solution)
+        natural = np.array(advantage.solution)
+    else:
+        try:
+            res = compatible_dpg(
+                episodes,
+                phi,
+                form=config.dpg_form,
+                critic_target=config.critic_target,
+                gamma=config.gamma,
+                ridge=max(config.ridge, 1e-9),
+                critic_ridge=config.ridge,
+                covariances=covariances,
+            )
+        except ValueError as exc:
+            raise DpgError(str(exc)) from None
+        gradient, natural = np.array(res.gradient), np.array(res.natural_gradient)
+    if config.dpg_step == "natural":
+        gradient = natural  # the step goes along w
     if gradient.shape != t.shape:
         raise DpgError(f"theta has {t.shape[0]} entries, the sensitivities {gradient.shape[0]}")
     alpha = config.learning_rate if learning_rate is None else learning_rate

@@ -7,7 +7,10 @@ measured in.
 
 - :class:`LstdDpgEstimator`: the paper's MPC-LSTD-based compatible DPG (Algorithm 1, eqs.
   ``lstdq_1``, ``lstdq_2``, ``new_theta``): m episodes with action exploration, LSTD critic
-  and advantage weights w, gradient E_m sum_k grad_theta pi grad_theta pi^T w.
+  and advantage weights w, gradient E_m sum_k grad_theta pi grad_theta pi^T w. Issue 24's
+  options (``LearnerConfig.dpg_form``, ``critic_target``, ``dpg_step``): the whitened form
+  with the exploration's own Sigma_k (space "gaussian"), the Monte-Carlo target, and w
+  itself (the natural gradient) as the direction (:mod:`asv_learner.compatible_dpg`).
 - :class:`FiniteDifferenceEstimator`: central differences along theta's entries with the
   pairs shared out by each entry's seed-to-seed spread (stratified, Neyman allocation).
 - :class:`ParameterSpaceEstimator`: theta perturbed per episode, no action noise.
@@ -29,13 +32,15 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from asv_learner.compatible_dpg import CriticTarget, DpgForm, compatible_dpg
 from asv_learner.config import LearnerConfig
 from asv_learner.dpg import compatible_dpg_gradient, feature_map_from_config
 from asv_learner.learning_loop import episode_seed
 from asv_learner.lstd import lstd_advantage, lstd_critic
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
-from asv_mpc_controller.exploration import ExplorationConfig
+from asv_mpc_controller.exploration import ExplorationConfig, exploration_covariance
 from asv_mpc_controller.theta import DEFAULT_COORDINATES, THETA, ThetaCoordinates
+from asv_sim.vessel import load_vessel
 
 FloatArray = NDArray[np.float64]
 
@@ -325,6 +330,10 @@ class LstdDpgEstimator:
     # > 0: w is solved in normalised coordinates (grad_z pi = scale * grad_theta pi) with a
     # ridge of relative_ridge * trace / n (the paper: 0, the absolute config.ridge in theta)
     relative_ridge: float = 0.0
+    # whitened form: the vessel and action coordinates Sigma_k is re-evaluated for (None: the
+    # shipped vessel; the MPC's default coordinates)
+    vessel_file: str | None = None
+    action_coordinates: str = "cartesian"
     name: str = "lstd_dpg"
 
     def plan(
@@ -360,10 +369,17 @@ class LstdDpgEstimator:
         outcomes: Sequence[EpisodeOutcome],
         coordinates: ThetaCoordinates = DEFAULT_COORDINATES,
     ) -> GradientEstimate:
-        episodes = [o.episode for o in outcomes if o.episode is not None and o.episode.transitions]
+        used = [o for o in outcomes if o.episode is not None and o.episode.transitions]
+        episodes = [o.episode for o in used if o.episode is not None]
         if not episodes:
             raise ValueError("no episode with transitions")
         cfg = self.config
+        if (
+            cfg.dpg_form is not DpgForm.PAPER
+            or cfg.critic_target is not CriticTarget.LSTD
+            or cfg.dpg_step == "natural"
+        ):
+            return self._estimate_compatible(used, coordinates)
         phi = feature_map_from_config(cfg)
         critic = lstd_critic(
             episodes, phi, gamma=cfg.gamma, ridge=cfg.ridge, averaging=cfg.averaging
@@ -385,6 +401,63 @@ class LstdDpgEstimator:
             details={
                 "critic_condition": critic.condition_number,
                 "advantage_condition": advantage.condition_number,
+                "xi_sum": [o.singularity_cost for o in outcomes],
+            },
+        )
+
+    def covariances(self, outcomes: Sequence[EpisodeOutcome]) -> list[FloatArray]:
+        """Sigma_k of every usable transition, re-evaluated from the recorded pi(s_k) with
+        each episode's own exploration config (space "gaussian"; the rollout starts every
+        episode at episode index 0, so no per-episode decay applies)."""
+        vessel = load_vessel(self.vessel_file)
+        out = []
+        for o in outcomes:
+            exploration = o.spec.exploration
+            if not (exploration.enabled and exploration.space == "gaussian"):
+                raise ValueError(
+                    f"{o.spec.tag}: the whitened form needs gaussian exploration, got "
+                    f"{exploration.space!r} (enabled {exploration.enabled})"
+                )
+            if exploration.correlation_time != 0.0:
+                raise ValueError(f"{o.spec.tag}: the whitened form needs white noise")
+            assert o.episode is not None
+            actions = o.episode.arrays.policy_actions
+            out.append(
+                exploration_covariance(vessel, self.action_coordinates, exploration, actions)
+            )
+        return out
+
+    def _estimate_compatible(
+        self, outcomes: Sequence[EpisodeOutcome], coordinates: ThetaCoordinates
+    ) -> GradientEstimate:
+        cfg = self.config
+        episodes = [o.episode for o in outcomes if o.episode is not None]
+        covs = self.covariances(outcomes) if cfg.dpg_form is DpgForm.WHITENED else None
+        res = compatible_dpg(
+            episodes,
+            feature_map_from_config(cfg),
+            form=cfg.dpg_form,
+            critic_target=cfg.critic_target,
+            gamma=cfg.gamma,
+            ridge=max(self.relative_ridge, 1e-9),  # relative to trace / n
+            critic_ridge=cfg.ridge,
+            covariances=covs,
+            scale=coordinates.scale,
+        )
+        direction = res.natural_gradient if cfg.dpg_step == "natural" else res.gradient
+        return GradientEstimate(
+            coordinates=coordinates,
+            gradient=np.array(direction),
+            standard_error=None,
+            batch_cost=float(np.mean([o.cost for o in outcomes])),
+            details={
+                "critic_condition": res.critic_condition,
+                "advantage_condition": res.advantage_condition,
+                "dpg_form": res.form.value,
+                "critic_target": res.critic_target.value,
+                "dpg_step": cfg.dpg_step,
+                "gradient": res.gradient.tolist(),
+                "natural_gradient": res.natural_gradient.tolist(),
                 "xi_sum": [o.singularity_cost for o in outcomes],
             },
         )

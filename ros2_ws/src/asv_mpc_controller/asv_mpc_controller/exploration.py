@@ -1,10 +1,22 @@
-"""Exploration for learning (docs/design.md §5): a = pi_theta(s) + e, projected onto the inputs."""
+"""Exploration for learning (docs/design.md §5): a = pi_theta(s) + e, projected onto the inputs.
+
+Space "gaussian" is the one whose noise the compatible DPG can account for exactly: e is
+zero-mean Gaussian with a covariance Sigma(pi) known per step (:func:`exploration_covariance`,
+which the learner re-evaluates from the recorded pi_theta(s_k)), never clipped by construction
+of Sigma -- its spread is kept ``margin`` standard deviations inside the admissible set, so a
+sample leaves it with probability <= exp(-margin^2 / 2) (3.4e-4 at 4) and only then is
+projected (counted in :attr:`Exploration.stats`). Cartesian azimuth force: a 2-D Gaussian with
+a radial std (``std_fraction`` of the thrust range) and a tangential one (``angle_std`` rad
+times the thrust), both shrunk by one factor to keep the margin to the disc and to the
+forbidden sector; tunnel and polar coordinates: one std per coordinate, shrunk to the margin to
+its box. An azimuth at (near) zero thrust is not explored (its block of Sigma is 0).
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -20,7 +32,8 @@ class ExplorationConfig:
     # angle, kept off the singular configurations; "action": Gaussian on every action coordinate
     # (the paper's literal a = pi + e; in Cartesian coordinates it randomises an azimuth's angle
     # at low thrust: measured sum of xi per episode 69-519 at 5 % against ~4 without noise)
-    space: Literal["physical", "action"] = "physical"
+    # "gaussian": zero-mean Gaussian with the known covariance of exploration_covariance
+    space: Literal["physical", "action", "gaussian"] = "physical"
     # std of the thrust noise as a fraction of each thruster's force range ("physical"), or of
     # each action coordinate's range ("action")
     std_fraction: float = 0.05
@@ -34,9 +47,19 @@ class ExplorationConfig:
     # true (reproducible across controller restarts), else ``seed`` as given (the learner sets
     # it per episode spec: the noise is then the same whichever worker runs the episode)
     derive_seed: bool = True
+    # "gaussian": the noise's std is at most (distance of pi to the admissible set's boundary)
+    # / margin, so a sample leaves the set with probability <= exp(-margin^2 / 2)
+    margin: float = 4.0
 
     def __post_init__(self) -> None:
-        require(self.space in ("physical", "action"), "exploration.space", "physical or action")
+        require(
+            self.space in ("physical", "action", "gaussian"),
+            "exploration.space",
+            "physical, action or gaussian",
+        )
+        require(
+            math.isfinite(self.margin) and self.margin > 0.0, "exploration.margin", "must be > 0"
+        )
         require(self.std_fraction >= 0.0, "exploration.std_fraction", "must be >= 0")
         require(self.angle_std >= 0.0, "exploration.angle_std", "must be >= 0")
         require(self.correlation_time >= 0.0, "exploration.correlation_time", "must be >= 0")
@@ -93,6 +116,85 @@ def project_action(vessel: VesselConfig, coordinates: str, a: np.ndarray) -> np.
     return a
 
 
+_IDLE_THRUST = 1e-6  # N: an azimuth at or below it is not explored (no direction)
+
+
+def _azimuth_margin(t: Any, fx: float, fy: float) -> float:
+    """Distance of (fx, fy) to the boundary of the azimuth's admissible set: the disc
+    |f| <= f_max minus the forbidden wedge of half-angle pi - alpha_max (0 outside the set)."""
+    mag = math.hypot(fx, fy)
+    rel = abs(math.remainder(math.atan2(fy, fx) - t.forbidden_direction, 2 * math.pi))
+    beyond = rel - (math.pi - t.alpha_max)  # angle from the wedge's edge (> 0: allowed side)
+    if beyond <= 0.0 or mag >= t.f_max:
+        return 0.0
+    to_wedge = mag * math.sin(beyond) if beyond < math.pi / 2 else mag
+    return min(t.f_max - mag, to_wedge)
+
+
+def exploration_factor(
+    vessel: VesselConfig,
+    coordinates: str,
+    config: ExplorationConfig,
+    policy_action: np.ndarray,
+    scale: float = 1.0,
+) -> np.ndarray:
+    """F with Sigma = F F^T of space "gaussian" at the policy action (module docstring);
+    ``scale`` multiplies every std (the per-episode decay)."""
+    a = np.asarray(policy_action, dtype=float)
+    n = a.size
+    out = np.zeros((n, n))
+    frac, ang, z = config.std_fraction * scale, config.angle_std * scale, config.margin
+    if coordinates == "polar":
+        lo = np.concatenate(
+            [vessel.f_min, [vessel.thrusters[i].alpha_bounds[0] for i in vessel.azimuth_indices]]
+        )
+        hi = np.concatenate(
+            [vessel.f_max, [vessel.thrusters[i].alpha_bounds[1] for i in vessel.azimuth_indices]]
+        )
+        nominal = np.concatenate(
+            [frac * (vessel.f_max - vessel.f_min), np.full(len(vessel.azimuth_indices), ang)]
+        )
+        room = np.maximum(np.minimum(a - lo, hi - a), 0.0)
+        np.fill_diagonal(out, np.minimum(nominal, room / z))
+        return out
+    k = 0
+    for t in vessel.thrusters:
+        if t.kind == "tunnel":
+            room = max(min(a[k] - t.f_min, t.f_max - a[k]), 0.0)
+            out[k, k] = min(frac * (t.f_max - t.f_min), room / z)
+            k += 1
+            continue
+        fx, fy = a[k], a[k + 1]
+        mag = math.hypot(fx, fy)
+        if mag > _IDLE_THRUST:
+            radial = np.array([fx, fy]) / mag
+            tangential = np.array([-radial[1], radial[0]])
+            s_r, s_t = frac * (t.f_max - t.f_min), ang * mag
+            largest = max(s_r, s_t)
+            if largest > 0.0:
+                shrink = min(1.0, _azimuth_margin(t, fx, fy) / (z * largest))
+                out[k : k + 2, k] = shrink * s_r * radial
+                out[k : k + 2, k + 1] = shrink * s_t * tangential
+        k += 2
+    return out
+
+
+def exploration_covariance(
+    vessel: VesselConfig,
+    coordinates: str,
+    config: ExplorationConfig,
+    policy_actions: np.ndarray,
+    scale: float = 1.0,
+) -> np.ndarray:
+    """Sigma_k of space "gaussian" for each policy action: (n_a,) -> (n_a, n_a), or a batch
+    (K, n_a) -> (K, n_a, n_a). What the learner whitens the compatible features with."""
+    acts = np.asarray(policy_actions, dtype=float)
+    batch = np.atleast_2d(acts)
+    factors = np.array([exploration_factor(vessel, coordinates, config, a, scale) for a in batch])
+    cov = np.einsum("kij,klj->kil", factors, factors)
+    return cov[0] if acts.ndim == 1 else cov
+
+
 def _singularity(vessel: VesselConfig, alpha: np.ndarray) -> float:
     """1 / det(T T^T) of the thruster directions (xi up to its constants: larger is closer to
     the singular configuration)."""
@@ -121,10 +223,14 @@ class Exploration:
         self._rng = np.random.default_rng(config.seed)
         self._episode_index = 0
         self._noise: np.ndarray | None = None  # the AR(1) state, unit variance
+        #: per-episode counts: steps explored, and those where the noise was changed after
+        #: sampling (clipped thrust, halved/dropped angle, projection onto the admissible set)
+        self.stats = dict.fromkeys(("steps", "clipped", "angle_reduced", "projected"), 0)
 
     def start_episode(self, episode_index: int, seed: int | None = None) -> None:
         self._episode_index = episode_index
         self._noise = None
+        self.stats = dict.fromkeys(self.stats, 0)
         if seed is not None:
             self._rng = np.random.default_rng(seed)
 
@@ -150,10 +256,21 @@ class Exploration:
         policy_action = np.array(policy_action, dtype=float)
         if not self.config.enabled:
             return policy_action
+        self.stats["steps"] += 1
         if self.config.space == "action":
             noisy = policy_action + self._unit_noise(policy_action.size) * self.std
-            return project_action(self.vessel, self.coordinates, noisy)
+            return self._project(noisy)
+        if self.config.space == "gaussian":
+            factor = exploration_factor(
+                self.vessel, self.coordinates, self.config, policy_action, self._scale
+            )
+            return self._project(policy_action + factor @ self._unit_noise(policy_action.size))
         return self._apply_physical(policy_action)
+
+    def _project(self, action: np.ndarray) -> np.ndarray:
+        out = project_action(self.vessel, self.coordinates, action)
+        self.stats["projected"] += int(not np.array_equal(out, action))
+        return out
 
     def _apply_physical(self, a: np.ndarray) -> np.ndarray:
         v, cfg = self.vessel, self.config
@@ -162,17 +279,22 @@ class Exploration:
         f_std = cfg.std_fraction * self._scale * self._force_ranges
         a_std = cfg.angle_std * self._scale
         force, alpha = self._polar(a)
-        force = np.clip(force + f_std * noise[: v.n_thrusters], v.f_min, v.f_max)
+        raw = force + f_std * noise[: v.n_thrusters]
+        force = np.clip(raw, v.f_min, v.f_max)
+        self.stats["clipped"] += int(not np.array_equal(force, raw))
         d_alpha = np.zeros(v.n_thrusters)
         d_alpha[list(v.azimuth_indices)] = a_std * noise[v.n_thrusters :]
         limit = 2.0 * _singularity(v, alpha)
+        reduced = False
         for _ in range(3):
             if _singularity(v, alpha + d_alpha) <= limit:
                 break
             d_alpha *= 0.5
+            reduced = True
         else:
             d_alpha[:] = 0.0
-        return project_action(v, self.coordinates, self._action(force, alpha + d_alpha))
+        self.stats["angle_reduced"] += int(reduced)
+        return self._project(self._action(force, alpha + d_alpha))
 
     def _polar(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         v = self.vessel
