@@ -73,6 +73,8 @@ class EpisodeOutcome:
     episode: Episode | None = field(default=None, repr=False)
     compute_time: float = 0.0  # s the policy spent solving + sensitivities (ROS-free runs)
     cpu_time: float = 0.0  # CPU s of the process that ran the episode (ROS-free runs)
+    # Exploration.stats of the episode: steps explored, noise clipped/angle reduced/projected
+    exploration_stats: dict[str, int] = field(default_factory=dict)
 
     @property
     def collided(self) -> bool:
@@ -235,6 +237,7 @@ class ClosedLoopRunner:
             episode=recorder.episode() if spec.transitions else None,
             compute_time=recorder.compute_time,
             cpu_time=time.process_time() - cpu_started,
+            exploration_stats=dict(policy.exploration.stats),
         )
 
     def run_many(self, specs: Sequence[EpisodeSpec]) -> list[EpisodeOutcome]:

@@ -269,7 +269,8 @@ class Exploration:
 
     def _project(self, action: np.ndarray) -> np.ndarray:
         out = project_action(self.vessel, self.coordinates, action)
-        self.stats["projected"] += int(not np.array_equal(out, action))
+        # moved by more than round-off (the MPC's own action may sit 1e-9 past a bound)
+        self.stats["projected"] += int(np.max(np.abs(out - action), initial=0.0) > 1e-6)
         return out
 
     def _apply_physical(self, a: np.ndarray) -> np.ndarray:
@@ -281,7 +282,7 @@ class Exploration:
         force, alpha = self._polar(a)
         raw = force + f_std * noise[: v.n_thrusters]
         force = np.clip(raw, v.f_min, v.f_max)
-        self.stats["clipped"] += int(not np.array_equal(force, raw))
+        self.stats["clipped"] += int(np.max(np.abs(force - raw), initial=0.0) > 1e-6)
         d_alpha = np.zeros(v.n_thrusters)
         d_alpha[list(v.azimuth_indices)] = a_std * noise[v.n_thrusters :]
         limit = 2.0 * _singularity(v, alpha)
