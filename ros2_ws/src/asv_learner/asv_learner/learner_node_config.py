@@ -312,6 +312,7 @@ class LearnerNodeConfig:
             std_fraction=core.exploration_std_fraction,
             angle_std=core.exploration_angle_std,
             correlation_time=core.exploration_correlation_time,
+            margin=core.exploration_margin,
         )
 
     def make_estimator(

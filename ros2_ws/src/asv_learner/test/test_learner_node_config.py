@@ -103,6 +103,12 @@ def test_invalid_learning_values__are_refused_naming_the_nested_field(field: str
         from_mapping(LearnerNodeConfig, {"learning": {field: value}})
 
 
+def test_exploration__the_core_configs_settings_reach_the_controllers_config() -> None:
+    core = LearnerConfig(exploration_space="gaussian", exploration_margin=2.5)
+    exploration = LearnerNodeConfig(learning=core).exploration()
+    assert (exploration.space, exploration.margin) == ("gaussian", 2.5)
+
+
 def test_refuse_worse__reaches_the_experiment_and_needs_safe_updates() -> None:
     default = LearnerNodeConfig().experiment_config()
     assert (default.refuse_worse, default.worse_z) == (False, 1.0)  # off, as the core's default
