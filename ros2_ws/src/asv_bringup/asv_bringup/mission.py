@@ -141,6 +141,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "(ws://127.0.0.1:8765; another port: --set asv_foxglove_bridge.port=N)",
     )
     parser.add_argument(
+        "--remote-workers",
+        type=int,
+        metavar="R",
+        help="of the W workers, the last R are started by hand on other hosts (the runner "
+        "prints their command and waits for them; docs/scaling.md)",
+    )
+    parser.add_argument(
         "--compose-workers",
         action="store_true",
         help="each worker's simulator and controller in one process (~2 ms less per step)",
@@ -171,6 +178,8 @@ def _overrides(args: argparse.Namespace) -> list[tuple[str, str, Any]]:
         out.append((MISSION_NODE, "live", True))
     if args.compose_workers:
         out.append((MISSION_NODE, "compose_workers", True))
+    if args.remote_workers is not None:
+        out.append((MISSION_NODE, "remote_workers", args.remote_workers))
     return out
 
 
@@ -271,6 +280,7 @@ class Outcome:
     status: str  # completed, failed, interrupted
     reason: str
     details: list[str] = field(default_factory=list)
+    learner_lost: list[dict[str, Any]] = field(default_factory=list)  # at the run's end
 
 
 def _ros_env_for_this_process(folder: RunFolder, domain_id: int, discovery: str) -> None:
@@ -309,10 +319,12 @@ class Supervisor:
             )
         if snap.first_state is not None and snap.idle(now) > self.mission.stall_timeout:
             where = f"episode {snap.episode} step {snap.step}, learner {snap.status}"
+            lost = learner_lost_workers(snap.status)
+            named = "; workers lost: " + ", ".join(f"{w['worker']} ({w['reason']})" for w in lost)
             return Outcome(
                 "failed",
                 f"stall: no vessel state or learner status for {self.mission.stall_timeout} s "
-                f"({where})",
+                f"({where})" + (named if lost else ""),
             )
         return None
 
@@ -328,6 +340,23 @@ class Supervisor:
             if outcome is not None:
                 return outcome
             time.sleep(POLL)
+
+
+def learner_lost_workers(status: dict[str, Any]) -> list[dict[str, Any]]:
+    """The workers the learner's last status names as lost, with why and in which update
+    (run.json ``learner_workers_lost``): a worker cut off by the network is lost to the
+    learner, not to the runner, whose processes of it (if any) are still alive."""
+    workers = status.get("lost_workers") or []
+    reasons = status.get("lost_reasons") or []
+    updates = status.get("lost_in_update") or []
+    return [
+        {
+            "worker": str(w),
+            "reason": str(reasons[i]) if i < len(reasons) else "",
+            "update": int(updates[i]) if i < len(updates) else None,
+        }
+        for i, w in enumerate(workers)
+    ]
 
 
 _READY = Outcome("ready", "every node is up")  # ends the start-up wait, not the run
@@ -419,6 +448,18 @@ def worker_process_name(spec: NodeSpec, namespace: str) -> str:
     return spec.name if namespace == ROOT else f"{worker_label(namespace)}/{spec.name}"
 
 
+def remote_command(folder: RunFolder, namespace: str, domain_id: int) -> str:
+    """The shell command that starts the run's worker ``namespace`` on another host: one
+    process (``asv_bringup.worker_process``) with the run's config.yaml (copy the run folder's
+    ``config.yaml`` and ``inputs/`` to the same path there), domain and namespace; discovery
+    (``ROS_STATIC_PEERS`` or ``ROS_AUTOMATIC_DISCOVERY_RANGE``) as that host needs it
+    (docs/scaling.md, "Workers on other hosts")."""
+    return (
+        f"ROS_DOMAIN_ID={domain_id} python -m asv_bringup.worker_process --ros-args "
+        f"--params-file {folder.config} -r __ns:={namespace}"
+    )
+
+
 class ProcessMission:
     """The nodes as separate OS processes."""
 
@@ -432,7 +473,8 @@ class ProcessMission:
         self.folder, self.resolved, self.domain_id = folder, resolved, domain_id
         env = ros_environment(domain_id, folder.ros_logs, os.environ, discovery_range)
         self.group = ProcessGroup(env, folder.logs, resolved.mission.stop_timeout)
-        self.namespaces = resolved.mission.namespaces
+        self.namespaces = resolved.mission.local_namespaces  # the workers it starts
+        self.remote = resolved.mission.remote_namespaces  # started on other hosts, by hand
         self.lost: dict[str, str] = {}  # worker namespace -> why
         self._worker_of: dict[str, str] = {}  # process name -> its worker's namespace
         self._process_of: dict[str, str] = {}  # a node's process name -> its process's
@@ -464,7 +506,7 @@ class ProcessMission:
                 continue
             namespace = self._worker_of.get(child.name)
             whole = [ns for ns in self.namespaces if ns not in self.lost and self._whole(ns)]
-            if namespace is not None and whole:
+            if namespace is not None and (whole or self.remote):
                 self._lose_worker(namespace, child)
                 continue
             return Outcome(
@@ -534,6 +576,9 @@ class ProcessMission:
                 self._worker_of[name] = ns
             self.folder.write_status("running", nodes=self.nodes())  # PIDs known at once
             report_line(f"started {name} (pid {child.pid})")
+        for ns in self.remote:
+            command = remote_command(self.folder, ns, self.domain_id)
+            report_line(f"waiting for remote worker {ns}: on its host run {command}")
         ready_since = time.monotonic()
         targets = _managed_targets(self.namespaces)
         self.bring_up = BringUp(
@@ -556,7 +601,7 @@ class ProcessMission:
             failure = self.bring_up.step()
             if failure is not None:
                 return _failed(failure)
-            namespaces = tuple(ns for ns in self.namespaces if ns not in self.lost)
+            namespaces = tuple(ns for ns in self.namespaces if ns not in self.lost) + self.remote
             missing = self.bring_up.waiting_for()
             if self.bring_up.done:
                 missing = graph_missing(
@@ -768,6 +813,7 @@ def execute(
                 spin_thread.join(timeout=5.0)
             monitor.destroy_node()
             rclpy.try_shutdown(context=context)
+    outcome.learner_lost = learner_lost_workers(monitor.snapshot().status)
     return outcome, mission.nodes()
 
 
@@ -793,6 +839,13 @@ def run(args: argparse.Namespace) -> int:
     from asv_bringup.report import format_summary, software_versions, write_report
 
     mode = "in_process" if args.in_process else "processes"
+    if args.in_process and resolved.mission.remote_workers:
+        print(
+            "mission: invalid configuration: remote_workers need separate processes "
+            "(not --in-process)",
+            file=sys.stderr,
+        )
+        return 2
     started = time.monotonic()
     domain_id, domain_lock = claim_domain_id(args.domain_id)
     try:
@@ -801,6 +854,7 @@ def run(args: argparse.Namespace) -> int:
             preset=resolved.mission.preset,
             mode=mode,
             workers=list(resolved.mission.namespaces),
+            remote_workers=list(resolved.mission.remote_namespaces),
             domain_id=domain_id,
             discovery_range=args.discovery_range,
             command=[sys.executable, "-m", "asv_bringup.mission", *sys.argv[1:]],
@@ -829,6 +883,7 @@ def run(args: argparse.Namespace) -> int:
         load_end=list(os.getloadavg()),
         wall_time_s=round(wall, 3),
         nodes=nodes,
+        learner_workers_lost=outcome.learner_lost,
     )
     # the signal handlers are the defaults again: Ctrl-C now only cuts the report short
     try:

@@ -156,7 +156,7 @@ def start_order(mission: MissionConfig) -> list[tuple[NodeSpec, str]]:
         if not spec.per_worker:
             out.append((spec, "/"))
         elif spec is WORKER_NODES[0]:
-            out += [(w, ns) for ns in mission.namespaces for w in WORKER_NODES]
+            out += [(w, ns) for ns in mission.local_namespaces for w in WORKER_NODES]
     return out
 
 
@@ -177,6 +177,11 @@ class MissionConfig:
     # state and the command stay in the process, ~2 ms less per step (docs/scaling.md); a
     # node that dies then takes its partner with it, and CPU and logs are per worker
     compose_workers: bool = False
+    # of the W workers, the last R run on other hosts: started there by hand (python -m
+    # asv_bringup.worker_process with this run's config.yaml, domain and namespace; the runner
+    # prints the command), not by the runner, which waits for them like for its own
+    # (startup_timeout) and never stops them (docs/scaling.md, "Workers on other hosts")
+    remote_workers: int = 0
 
     def __post_init__(self) -> None:
         require(bool(self.preset.strip()), "preset", "must not be empty")
@@ -185,12 +190,19 @@ class MissionConfig:
         require(self.stall_timeout > 0.0, "stall_timeout", "must be > 0")
         require(self.stop_timeout > 0.0, "stop_timeout", "must be > 0")
         require(0 <= self.workers <= 1024, "workers", "must be in [0, 1024] (0: core count)")
+        require(self.remote_workers >= 0, "remote_workers", "must be >= 0")
+        require(
+            self.workers == 0 or self.remote_workers <= self.workers,
+            "remote_workers",
+            f"must be <= workers ({self.workers}): the remote ones are among the W workers",
+        )
 
     def resolved(self) -> MissionConfig:
         """With ``workers`` 0 replaced by the machine's core count."""
         if self.workers:
             return self
-        return dataclasses.replace(self, workers=max(1, os.cpu_count() or 1))
+        cores = max(1, os.cpu_count() or 1)
+        return dataclasses.replace(self, workers=max(cores, self.remote_workers))
 
     @property
     def namespaces(self) -> tuple[str, ...]:
@@ -198,6 +210,20 @@ class MissionConfig:
         from asv_common.workers import mission_namespaces
 
         return mission_namespaces(self.resolved().workers)
+
+    @property
+    def local_namespaces(self) -> tuple[str, ...]:
+        """The namespaces of the workers the runner starts (all but the last
+        ``remote_workers``)."""
+        namespaces = self.namespaces
+        return namespaces[: len(namespaces) - self.remote_workers]
+
+    @property
+    def remote_namespaces(self) -> tuple[str, ...]:
+        """The namespaces of the workers started on other hosts (the last
+        ``remote_workers``)."""
+        namespaces = self.namespaces
+        return namespaces[len(namespaces) - self.remote_workers :]
 
 
 # --- the parameters each node declares -----------------------------------------------------

@@ -22,7 +22,8 @@ elsewhere, so service futures complete) drives the run:
    checkpoint stay), the checkpoint (atomic), a ``learning_update``. A worker that dies or
    stalls mid-episode is marked lost (status, checkpoint, log) and its spec runs again on
    another worker with the same seeds; a lost worker whose simulator restarted (new endpoint)
-   is used again;
+   or that delivers messages again (its link came back: a worker on another host cut off
+   longer than ``worker_stall_timeout``) is used again from the next batch on;
 4. optionally one evaluation episode without exploration; a final status; exit 0.
 
 Progress goes to ``learner_status`` (asv_msgs/LearnerStatus, built by
@@ -91,6 +92,13 @@ from asv_msgs.msg import LearnerStatus, LearningUpdate
 DISCOVERY_PERIOD = 0.5  # s between two looks at the graph for workers that joined
 
 
+def _delivered(client: WorkerClient) -> int:
+    """States and policy outputs the learner has received from a worker (a lost worker that
+    delivers again is reachable again)."""
+    counts = client.collector.messages
+    return int(counts["states"] + counts["policy_outputs"])
+
+
 class LearnerNode(Node):
     """See the module docstring. ``exit_code`` is set when the run ends (``finished``)."""
 
@@ -119,6 +127,8 @@ class LearnerNode(Node):
         self.workers: dict[str, WorkerClient] = {}  # namespace -> client, in adoption order
         self.lost_workers: dict[str, dict[str, Any]] = {}  # namespace -> why, when, which spec
         self._lost_gids: dict[str, set[bytes]] = {}
+        self._lost_delivered: dict[str, int] = {}  # messages a lost worker had delivered
+        self._losses: list[dict[str, Any]] = []  # every loss of the run, also of rejoined ones
         self._candidates: dict[str, float] = {}  # discovered, not yet usable -> first seen
         self._last_discovery = -math.inf
         for ns in self.configured_workers:
@@ -326,11 +336,21 @@ class LearnerNode(Node):
         self._last_discovery = now
         with self._lock:
             for ns, gids in list(self._lost_gids.items()):
-                fresh = self.workers[ns].state_publisher_gids() - gids
-                if fresh and not self.workers[ns].missing():
-                    self.get_logger().info(f"worker {ns} restarted (a new simulator): using it")
-                    del self._lost_gids[ns]
-                    self.lost_workers.pop(ns, None)
+                client = self.workers[ns]
+                if client.missing():
+                    continue
+                if client.state_publisher_gids() - gids:
+                    why = "restarted (a new simulator)"
+                elif ns in self._lost_delivered and _delivered(client) > self._lost_delivered[ns]:
+                    why = "delivers messages again (its link or its processes came back)"
+                else:
+                    continue
+                self.get_logger().info(f"worker {ns} {why}: using it from the next batch on")
+                del self._lost_gids[ns]
+                self._lost_delivered.pop(ns, None)
+                entry = self.lost_workers.pop(ns, None)
+                if entry is not None:
+                    entry["rejoined"] = why
             if not self.config.discover_workers:
                 return
             for ns in find_workers(self.get_service_names_and_types(), self.config.reset_service):
@@ -370,17 +390,26 @@ class LearnerNode(Node):
             missing += [f"{join_name(ns, name)} on {mine}" for ns, name in observers - have]
         return missing
 
-    def _lose(self, namespace: str, reason: str, spec: EpisodeSpec | None) -> None:
+    def _lose(
+        self, namespace: str, reason: str, spec: EpisodeSpec | None, permanent: bool = False
+    ) -> None:
+        """Mark a worker lost. Unless ``permanent`` (another vessel), it is used again once it
+        delivers messages again or its simulator restarted (``_discover``)."""
         client = self.workers[namespace]
         with self._lock:
-            self.lost_workers[namespace] = {
+            entry = {
                 "worker": namespace,
                 "reason": reason,
                 "update": self._current_update,
                 "spec": None if spec is None else spec.tag,
                 "episodes_run": client.episodes_run,
+                "rejoined": None,
             }
+            self.lost_workers[namespace] = entry
+            self._losses.append(entry)
             self._lost_gids[namespace] = client.state_publisher_gids()
+            if not permanent:
+                self._lost_delivered[namespace] = _delivered(client)
         self.get_logger().warning(
             f"worker {namespace} lost ({reason})"
             + ("" if spec is None else f": {spec.tag} runs again on another worker")
@@ -408,6 +437,10 @@ class LearnerNode(Node):
             self._episode_started(spec, namespace)
             try:
                 self.workers[namespace].check_theta_scale(scale)
+            except WorkerLost as exc:
+                self._lose(namespace, str(exc), spec, permanent=True)
+                raise
+            try:
                 outcome, records = self.workers[namespace].run_spec(spec, self.learner_config.gamma)
             except WorkerLost as exc:
                 with self._lock:
@@ -591,7 +624,7 @@ class LearnerNode(Node):
             "initial_evaluation": self.initial_evaluation,
             "final_evaluation": self.evaluation,
             "workers": self.worker_summary(),
-            "workers_lost": list(self.lost_workers.values()),
+            "workers_lost": list(self._losses),  # "rejoined": why, if used again
         }
         ckpt = Checkpoint(
             theta=tuple(theta),
@@ -605,7 +638,7 @@ class LearnerNode(Node):
         record = history_record(rec, self._update_records, self.config.learning_rate)
         record["messages"] = self.counters
         record["seeds"] = self._update_seeds
-        record["workers_lost"] = [w for w in self.lost_workers.values() if w["update"] == update]
+        record["workers_lost"] = [w for w in self._losses if w["update"] == update]
         self.history.append(record)
         self.update_index = update
         self.theta = theta
