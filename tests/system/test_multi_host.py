@@ -65,7 +65,12 @@ LEARNER = {
     "service_timeout": 3.0,
     "startup_timeout": 20.0,  # also how long the learner waits with no worker left
 }
-EPISODES = 1 + LEARNER["updates"] * (2 * LEARNER["perturbation_pairs"] + 1) + 1
+
+
+def episodes(updates: int = LEARNER["updates"]) -> int:
+    """Episodes of a run: the evaluation of theta_0, the batch and evaluation of each update,
+    the final policy's episode."""
+    return 1 + updates * (2 * LEARNER["perturbation_pairs"] + 1) + 1
 
 
 def _skip_reason() -> str | None:
@@ -391,6 +396,11 @@ def integrity(folder: RunFolder) -> dict[str, Any]:
         "lost_states": lost_states,
         "duplicated_states": duplicated_states,
         "recorded_episodes": len(recorded),
+        # the evaluation of theta_0, cut episodes, and those a late reset request started
+        "recorded_not_used": sorted(
+            f"{w}/{e}"
+            for w, e in set(recorded) - {(r["worker"], int(r["episode"])) for _, r in used}
+        ),
         "missing_episode_ids": {w: m for w, m in missing_ids.items() if m},
         "late_written_apart": recording.get("late_written_apart"),
         "workers_lost": ckpt["metadata"]["workers_lost"],
@@ -398,11 +408,11 @@ def integrity(folder: RunFolder) -> dict[str, Any]:
     }
 
 
-def assert_nothing_lost(counts: dict[str, Any]) -> None:
+def assert_nothing_lost(counts: dict[str, Any], updates: int = LEARNER["updates"]) -> None:
     # the evaluation of theta_0 has outcomes only in the checkpoint (no record naming its
     # worker and episode): every other episode the learner used has its record
-    assert counts["used"] == EPISODES - 1, counts
-    assert counts["recorded_episodes"] == EPISODES + len(counts["excluded"]), counts
+    assert counts["used"] == episodes(updates) - 1, counts
+    assert counts["recorded_episodes"] >= episodes(updates), counts
     for key in (
         "specs_used_twice",
         "lost_transitions",
@@ -463,23 +473,25 @@ def test_cross_host__remote_link_down_longer_than_an_episode_then_up__rerun_and_
 ):
     _require_opt_in()
     hosts = make_hosts(3)
-    run_config(tmp_path, workers=3, remote=2)
+    updates = 3  # batches after the rejoin for the worker to be used in
+    run_config(tmp_path, workers=3, remote=2, updates=updates)
     run = cross_host_mission(tmp_path, hosts, ros_domain_id, started, REMOTE)
-    run.wait_episode_file("/worker_1", 2)  # its second episode runs (update 1's batch)
+    run.wait_episode_file("/worker_1", 1)  # its first episode runs (update 1's batch) ...
+    time.sleep(1.5)  # ... past its reset's response
     hosts.link_down(1)
     cut = time.monotonic()
     lost_at = run.wait_learner(r"worker /worker_1 lost", timeout=60.0)
-    time.sleep(6.0)  # longer than an episode (60 steps) and the stall timeout together
+    time.sleep(12.0)  # with the stall: longer than an episode (60 steps, 6-15 s here)
     hosts.link_up(1)
     down = time.monotonic() - cut
-    run.wait_learner(r"worker /worker_1 delivers messages again", timeout=60.0)
+    run.wait_learner(r"worker /worker_1 (delivers messages again|is back in the graph)", 60.0)
     code, wall = run.finish()
     assert code == 0, run.log("runner")
     counts = integrity(run.folder())
-    assert_nothing_lost(counts)
+    assert_nothing_lost(counts, updates)
     lost = [w for w in counts["workers_lost"] if w["worker"] == "/worker_1"]
     assert lost and lost[0]["rejoined"], counts["workers_lost"]
-    excluded = [e for e in counts["excluded"] if e[0] == "/worker_1"]
+    excluded = [e for e in counts["excluded"] if e[0] == "/worker_1"]  # the cut episode
     assert excluded and "worker lost" in excluded[0][2], counts["excluded"]
     # used again after it rejoined: an episode of /worker_1 with a higher id than the cut one
     cut_episode = excluded[0][1]
@@ -502,6 +514,7 @@ def test_cross_host__remote_host_processes_killed__episode_reruns_elsewhere(
     run_config(tmp_path, workers=3, remote=2)
     run = cross_host_mission(tmp_path, hosts, ros_domain_id, started, REMOTE)
     run.wait_episode_file("/worker_2", 2)
+    time.sleep(1.5)  # mid-episode, past its reset's response
     killed = hosts.kill_processes(2)
     assert killed
     code, wall = run.finish()

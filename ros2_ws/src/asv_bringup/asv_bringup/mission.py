@@ -308,6 +308,7 @@ class Supervisor:
         self.interrupts = interrupts
         self.display = display
         self.started = time.monotonic()
+        self.learner_lost: dict[str, dict[str, Any]] = {}  # worker -> the learner's last word
 
     def stalled(self) -> Outcome | None:
         snap = self.monitor.snapshot()
@@ -330,6 +331,8 @@ class Supervisor:
 
     def run(self, check: Callable[[], Outcome | None]) -> Outcome:
         while True:
+            for lost in learner_lost_workers(self.monitor.snapshot().status):
+                self.learner_lost[lost["worker"]] = lost  # every one lost during the run
             if self.interrupts.received:
                 return Outcome("interrupted", f"{self.interrupts.received} received by the runner")
             outcome = check()
@@ -343,9 +346,10 @@ class Supervisor:
 
 
 def learner_lost_workers(status: dict[str, Any]) -> list[dict[str, Any]]:
-    """The workers the learner's last status names as lost, with why and in which update
-    (run.json ``learner_workers_lost``): a worker cut off by the network is lost to the
-    learner, not to the runner, whose processes of it (if any) are still alive."""
+    """The workers a learner status names as lost, with why and in which update (the runner
+    collects them over the run into run.json ``learner_workers_lost``): a worker cut off by
+    the network is lost to the learner, not to the runner, whose processes of it (if any) are
+    still alive."""
     workers = status.get("lost_workers") or []
     reasons = status.get("lost_reasons") or []
     updates = status.get("lost_in_update") or []
@@ -813,7 +817,9 @@ def execute(
                 spin_thread.join(timeout=5.0)
             monitor.destroy_node()
             rclpy.try_shutdown(context=context)
-    outcome.learner_lost = learner_lost_workers(monitor.snapshot().status)
+    for lost in learner_lost_workers(monitor.snapshot().status):
+        supervisor.learner_lost[lost["worker"]] = lost
+    outcome.learner_lost = list(supervisor.learner_lost.values())
     return outcome, mission.nodes()
 
 

@@ -128,6 +128,7 @@ class LearnerNode(Node):
         self.lost_workers: dict[str, dict[str, Any]] = {}  # namespace -> why, when, which spec
         self._lost_gids: dict[str, set[bytes]] = {}
         self._lost_delivered: dict[str, int] = {}  # messages a lost worker had delivered
+        self._lost_left: set[str] = set()  # lost workers whose publishers left the graph
         self._losses: list[dict[str, Any]] = []  # every loss of the run, also of rejoined ones
         self._candidates: dict[str, float] = {}  # discovered, not yet usable -> first seen
         self._last_discovery = -math.inf
@@ -204,7 +205,14 @@ class LearnerNode(Node):
                 if not isinstance(exc, LearnerError | LearningError | CheckpointError):
                     self.get_logger().error(traceback.format_exc())
                 self.get_logger().error(f"learning stopped: {self.error}")
-                self._publish_status(phase="error", error=self.error)
+                with self._lock:
+                    lost = list(self.lost_workers.values())
+                self._publish_status(
+                    phase="error",
+                    error=self.error,
+                    lost_workers=[w["worker"] for w in lost],
+                    lost=lost,
+                )
         finally:
             self.finished.set()
 
@@ -339,12 +347,20 @@ class LearnerNode(Node):
                 client = self.workers[ns]
                 if client.missing():
                     continue
-                if client.state_publisher_gids() - gids:
+                now_gids = client.state_publisher_gids()
+                if not now_gids:  # gone from the graph (its DDS lease ran out): may come back
+                    self._lost_left.add(ns)
+                    continue
+                recovering = ns in self._lost_delivered
+                if now_gids - gids:
                     why = "restarted (a new simulator)"
-                elif ns in self._lost_delivered and _delivered(client) > self._lost_delivered[ns]:
+                elif recovering and _delivered(client) > self._lost_delivered[ns]:
                     why = "delivers messages again (its link or its processes came back)"
+                elif recovering and ns in self._lost_left:
+                    why = "is back in the graph (its link came back after its DDS lease ran out)"
                 else:
                     continue
+                self._lost_left.discard(ns)
                 self.get_logger().info(f"worker {ns} {why}: using it from the next batch on")
                 del self._lost_gids[ns]
                 self._lost_delivered.pop(ns, None)
