@@ -190,7 +190,7 @@ def test_hosts__two_hosts_talk__a_downed_link_silences_them__teardown_leaves_non
     script.write_text(TALKER)
     env = _base_env(ros_domain_id, tmp_path / "ros")
     logs = {}
-    for i, (role, seconds) in enumerate((("sub", "14"), ("pub", "12"))):
+    for i, (role, seconds) in enumerate((("sub", "11"), ("pub", "9"))):
         logs[role] = tmp_path / f"{role}.log"
         with open(logs[role], "w") as log:
             started.append(
