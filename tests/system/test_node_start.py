@@ -16,12 +16,15 @@ START_LINES = {
     r"'default'\): publishing /vessel_state, episodes start on /reset_episode",
     "asv_mpc_controller": r"\[asv_mpc_controller\]: MPC ready \(lockstep\): cartesian inputs, "
     r"N=60; answering /vessel_state",
-    "asv_learner": r"\[asv_learner\]: learner ready: 13 update\(s\) of 10 episode\(s\); "
+    # the default estimator's batch (parameter_space: 2 x 6 pairs), not episodes_per_update
+    "asv_learner": r"\[asv_learner\]: learner ready: 13 update\(s\) of 12 parameter_space "
+    r"episode\(s\) \+ 4 evaluation episode\(s\) each; "
     r"waiting for /reset_episode and /asv_mpc_controller/set_parameters_atomically",
     # the record's topics and the standard view topics (docs/standard-topics.md)
-    "asv_recorder": r"\[asv_recorder\]: recording \['/learning_update', '/mpc_horizon', "
-    r"'/mpc_markers', '/odom', '/policy_sensitivity', '/reference_path', '/scenario_markers', "
-    r"'/thruster_command', '/thruster_markers', '/travelled_path', '/vessel_state'\] to ",
+    "asv_recorder": r"\[asv_recorder\]: recording \['/diagnostics', '/learning_update', "
+    r"'/mpc_horizon', '/mpc_markers', '/odom', '/policy_sensitivity', '/reference_path', "
+    r"'/scenario_markers', '/tf', '/tf_static', '/thruster_command', '/thruster_markers', "
+    r"'/travelled_path', '/vessel_state'\] to ",
 }
 
 
