@@ -68,8 +68,8 @@ class Watcher(Node):
         )
         assert wait_until(client.service_is_ready, timeout=30.0)
         params = [
-            Parameter(n, Parameter.Type.DOUBLE_ARRAY, list(theta[sl])).to_parameter_msg()
-            for n, sl in THETA.slices().items()
+            Parameter(n, Parameter.Type.DOUBLE_ARRAY, part).to_parameter_msg()
+            for n, part in THETA.to_parameters(theta).items()
         ]
         future = client.call_async(SetParametersAtomically.Request(parameters=params))
         assert wait_until(future.done, timeout=10.0) and future.result().result.successful

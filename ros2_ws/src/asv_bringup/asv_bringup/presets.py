@@ -267,14 +267,14 @@ def _theta_parameters() -> dict[str, Any]:
     """The controller's theta parameters (declared outside its config dataclass)."""
     from asv_mpc_controller.theta import THETA, THETA_0
 
-    return {name: [float(v) for v in THETA_0[sl]] for name, sl in THETA.slices().items()}
+    return THETA.to_parameters(THETA_0)
 
 
 def _check_theta(values: Mapping[str, Any]) -> None:
     from asv_mpc_controller.theta import THETA, validate_theta
 
     try:
-        validate_theta([float(v) for name in THETA.names for v in values[name]])
+        validate_theta(THETA.from_parameters(values))
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"theta: {exc}") from exc
 

@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> None:
         vessel_file=sim.vessel_file, scenario_file=sim.scenario_file, mpc_file=ctl.mpc_file
     )
     controller = res.params["asv_mpc_controller"]
-    theta_0 = [float(v) for name in THETA.names for v in controller[name]]
+    theta_0 = THETA.from_parameters(controller).tolist()
     print(f"preset {args.preset} ({path}): {res.learner}", flush=True)
     study_main(
         rest,

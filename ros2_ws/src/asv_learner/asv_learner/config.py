@@ -81,7 +81,7 @@ class LearnerConfig:
     theta_upper: tuple[float, ...] = field(default=CONTROLLER_THETA_UPPER, metadata=_PAPER_STEP)
     # lstd_dpg's exploration on the controller (asv_mpc_controller.exploration)
     exploration_space: Literal["physical", "action", "gaussian"] = field(
-        default="physical",
+        default=ExplorationConfig.space,
         metadata=_meta(
             "lstd_dpg: noise on thrust magnitude and azimuth angle (physical), on every "
             "action coordinate (action, the paper's literal a = pi + e), or zero-mean Gaussian "
@@ -112,14 +112,16 @@ class LearnerConfig:
         ),
     )
     exploration_std_fraction: float = field(
-        default=0.05,
+        default=ExplorationConfig.std_fraction,
         metadata=_meta("lstd_dpg: thrust noise std as a fraction of each thruster's range"),
     )
     exploration_angle_std: float = field(
-        default=0.05, metadata=_meta("lstd_dpg: azimuth angle noise std (rad), physical space")
+        default=ExplorationConfig.angle_std,
+        metadata=_meta("lstd_dpg: azimuth angle noise std (rad), physical space"),
     )
     exploration_correlation_time: float = field(
-        default=0.0, metadata=_meta("lstd_dpg: AR(1) correlation time of the noise (steps)")
+        default=ExplorationConfig.correlation_time,
+        metadata=_meta("lstd_dpg: AR(1) correlation time of the noise (steps)"),
     )
     exploration_decay: float = field(
         default=1.0, metadata=_meta("std times exploration_decay**(update index - 1), in (0, 1]")
@@ -213,14 +215,6 @@ class LearnerConfig:
                 value = list(value)
             out[f.name] = value
         return out
-
-    def exploration_std(self, input_range: Any, update_index: int) -> list[float]:
-        """Std of the exploration noise per input at ``update_index`` (0 = first batch)."""
-        ranges = [float(r) for r in input_range]
-        if any(not (math.isfinite(r) and r >= 0.0) for r in ranges):
-            raise ValueError("input_range: every entry must be finite and >= 0")
-        factor = self.exploration_std_fraction * self.exploration_decay ** int(update_index)
-        return [factor * r for r in ranges]
 
 
 def _coerce(name: str, value: Any, f: dataclasses.Field[Any]) -> Any:

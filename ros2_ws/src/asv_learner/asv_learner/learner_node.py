@@ -165,7 +165,8 @@ class LearnerNode(Node):
         )
         joining = " (and any worker that joins)" if cfg.discover_workers else ""
         self.get_logger().info(
-            f"learner ready: {cfg.updates} update(s) of {cfg.episodes_per_update} episode(s); "
+            f"learner ready: {cfg.updates} update(s) of {cfg.batch_episodes()} {cfg.estimator} "
+            f"episode(s) + {cfg.evaluation_episodes} evaluation episode(s) each; "
             f"waiting for {waits}{joining}"
         )
         if autostart:

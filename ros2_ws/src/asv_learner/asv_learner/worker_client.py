@@ -186,8 +186,15 @@ class WorkerClient:
                 f"controller {self.controller} returned {len(res.values)} of {len(names)} "
                 "theta parts"
             )
-        parts = [np.asarray(parameter_value_to_python(v), dtype=float) for v in res.values]
-        return np.concatenate(parts)
+        values = {
+            name: parameter_value_to_python(v) for name, v in zip(names, res.values, strict=True)
+        }
+        try:
+            return THETA.from_parameters(values)
+        except ValueError as exc:
+            raise LearnerError(
+                f"controller {self.controller} holds no valid theta: {exc}"
+            ) from None
 
     def read_theta_scale(self) -> np.ndarray:
         """The controller's ``theta_scale`` (its vessel's normalised coordinates of theta)."""
@@ -237,8 +244,8 @@ class WorkerClient:
         """theta to the controller, atomically; read back to confirm. A rejection raises (the
         caller keeps its theta and the checkpoint is not advanced)."""
         values = {
-            name: Parameter(name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in theta[sl]])
-            for name, sl in THETA.slices().items()
+            name: Parameter(name, Parameter.Type.DOUBLE_ARRAY, part)
+            for name, part in THETA.to_parameters(theta).items()
         }
         res = self.call(
             self._set_params,

@@ -147,11 +147,3 @@ def test_from_yaml__a_preset_key_is_refused_with_where_presets_live(tmp_path: Pa
     path.write_text(yaml.safe_dump({"preset": "quick", "learning_rate": 0.02}))
     with pytest.raises(ConfigError, match=r"^preset: .*--preset NAME.*learner.yaml"):
         LearnerConfig.from_yaml(path)
-
-
-def test_exploration_std__fraction_of_range_decaying() -> None:
-    c = LearnerConfig(exploration_decay=0.5)
-    assert c.exploration_std([200.0, 100.0], 0) == [10.0, 5.0]
-    assert c.exploration_std([200.0, 100.0], 2) == [2.5, 1.25]
-    with pytest.raises(ValueError):
-        c.exploration_std([math.inf], 0)

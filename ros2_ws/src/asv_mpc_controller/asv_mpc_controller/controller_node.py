@@ -195,8 +195,8 @@ class MpcControllerNode(ManagedNode):
 
     # --- theta parameters --------------------------------------------------------------------
     def _declare_theta(self) -> None:
-        slices = THETA.slices()
-        for name, sl in slices.items():
+        defaults = THETA.to_parameters(THETA_0)
+        for name, sl in THETA.slices().items():
             desc = ParameterDescriptor(
                 name=name,
                 type=Parameter.Type.DOUBLE_ARRAY.value,
@@ -206,7 +206,7 @@ class MpcControllerNode(ManagedNode):
                     f"{THETA_UPPER[sl][0]}]"
                 ),
             )
-            declare_checked(self, name, [float(v) for v in THETA_0[sl]], desc)
+            declare_checked(self, name, defaults[name], desc)
         self.add_on_set_parameters_callback(self._validate_theta)
         self.add_post_set_parameters_callback(self._apply_theta)
 
@@ -235,14 +235,9 @@ class MpcControllerNode(ManagedNode):
         self.declare_parameter(name, [float(v) for v in scale], desc, ignore_override=True)
 
     def _theta_from_parameters(self, proposed: dict[str, Any]) -> np.ndarray:
-        parts = []
-        for name, sl in THETA.slices().items():
-            value = proposed.get(name, self.get_parameter(name).value)
-            value = np.asarray(list(value), dtype=float)
-            if value.size != sl.stop - sl.start:
-                raise ValueError(f"{name} needs {sl.stop - sl.start} values, got {value.size}")
-            parts.append(value)
-        return validate_theta(np.concatenate(parts))
+        """theta from the proposed parts, the held ones for the rest (ValueError if invalid)."""
+        held = {name: self.get_parameter(name).value for name in THETA.names}
+        return validate_theta(THETA.from_parameters({**held, **proposed}))
 
     def _validate_theta(self, parameters: list[Parameter]) -> SetParametersResult:
         proposed = {p.name: p.value for p in parameters if p.name in THETA.slices()}

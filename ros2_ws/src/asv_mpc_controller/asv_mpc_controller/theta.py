@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -59,6 +60,29 @@ class ThetaLayout:
     def split(self, theta: np.ndarray) -> dict[str, np.ndarray]:
         theta = np.asarray(theta, dtype=float)
         return {name: theta[sl] for name, sl in self.slices().items()}
+
+    def to_parameters(self, theta: np.ndarray) -> dict[str, list[float]]:
+        """theta as the controller's ROS array parameters, one per part (name -> floats)."""
+        theta = np.asarray(theta, dtype=float).ravel()
+        if theta.size != self.size:
+            raise ValueError(f"theta must have {self.size} entries, got {theta.size}")
+        return {name: [float(v) for v in theta[sl]] for name, sl in self.slices().items()}
+
+    def from_parameters(self, values: Mapping[str, Sequence[float]]) -> np.ndarray:
+        """The flat theta from its parts (the inverse of :meth:`to_parameters`); ValueError
+        naming a missing part or one of the wrong size. Bounds are :func:`validate_theta`'s."""
+        parts = []
+        for name, sl in self.slices().items():
+            if name not in values:
+                raise ValueError(f"theta part {name} is missing")
+            try:
+                part = np.asarray(list(values[name]), dtype=float).ravel()
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{name} must be numeric: {exc}") from exc
+            if part.size != sl.stop - sl.start:
+                raise ValueError(f"{name} needs {sl.stop - sl.start} values, got {part.size}")
+            parts.append(part)
+        return np.concatenate(parts)
 
     def labels(self) -> list[str]:
         """One label per entry, e.g. theta_eta[2]."""
