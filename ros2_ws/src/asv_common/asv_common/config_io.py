@@ -109,7 +109,10 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
         kwargs[name] = _convert(value, hints[name], f"{where}.{name}" if where else name)
     try:
         return cls(**kwargs)
-    except ConfigError:
+    except ConfigError as exc:
+        # a nested config's own validation names its field; say where it sits (learning: ...)
+        if where and not str(exc).startswith(where):
+            raise ConfigError(f"{where}: {exc}") from exc
         raise
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{where or cls.__name__}: {exc}") from exc

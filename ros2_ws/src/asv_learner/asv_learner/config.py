@@ -6,8 +6,8 @@ of updates in ``experiment.ExperimentConfig``, m (episodes per update) in
 ``estimators.LstdDpgEstimator``, the checkpoint in the learner node's config. Presets
 (``quick``, ``paper``) are the mission runner's YAML files (``asv_bringup/config/presets``),
 the one preset system of the stack; they state only what differs from these defaults.
-``from_dict``/``from_yaml`` reject unknown keys and bad values with a :class:`ConfigError`
-whose message starts with the field name."""
+``from_dict``/``from_yaml`` are ``asv_common.config_io``'s loader (the stack's one): unknown
+keys and bad values raise its :class:`ConfigError`, naming the field."""
 
 from __future__ import annotations
 
@@ -18,8 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
-
+from asv_common.config_io import ConfigError, from_mapping, read_yaml_mapping, to_mapping
 from asv_common.config_io import parameter_meta as _meta
 from asv_learner.compatible_dpg import CriticTarget, DpgForm
 from asv_learner.lstd import Averaging
@@ -40,10 +39,6 @@ CONTROLLER_THETA_UPPER: tuple[float, ...] = tuple(float(v) for v in THETA_UPPER)
 STATE_NAMES: tuple[str, ...] = ("x", "y", "psi", "u", "v", "r")
 
 _DOCK_HEADING = math.remainder(8.4, 2.0 * math.pi)  # 8.4 rad wrapped: 2.1168 (docs/design.md §2)
-
-
-class ConfigError(ValueError):
-    """A learner configuration value is invalid; the message starts with the field name."""
 
 
 #: metadata of a field that is no ROS parameter of the learner node: the paper's literal step
@@ -166,106 +161,31 @@ class LearnerConfig:
                     pass  # reported by _validate with the field name
         _validate(self)
 
-    # -- construction ------------------------------------------------------------------------
+    # -- construction (asv_common's loader, as every config of the stack) ---------------------
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> LearnerConfig:
-        """Build from a mapping (e.g. parsed YAML); unknown keys are an error."""
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"LearnerConfig: expected a mapping, got {type(data).__name__}")
-        fields = {f.name: f for f in dataclasses.fields(cls)}
-        unknown = sorted(str(k) for k in data if k not in fields)
-        if unknown:
-            raise ConfigError(f"{unknown[0]}: unknown field (known: {', '.join(sorted(fields))})")
-        kwargs = {name: _coerce(name, value, fields[name]) for name, value in data.items()}
-        return cls(**kwargs)
+        """Build from a mapping (e.g. parsed YAML); unknown keys and ill-typed values are a
+        :class:`ConfigError` naming the field."""
+        return from_mapping(cls, data)
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> LearnerConfig:
         """Load a YAML mapping of fields over the defaults. Presets are the mission runner's
         (``asv_bringup/config/presets/*.yaml``), one preset system for the whole stack."""
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"{path}: cannot read ({exc})") from None
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: invalid YAML ({exc})") from None
-        data = {} if data is None else data
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{path}: expected a mapping at the top level")
+        data = read_yaml_mapping(path)
         if "preset" in data:
             raise ConfigError(
                 f"preset: a learner YAML holds fields only; presets are the mission runner's "
                 f"(./asv mission --preset NAME) (in {path})"
             )
         try:
-            return cls.from_dict(dict(data))
+            return cls.from_dict(data)
         except ConfigError as exc:
             raise ConfigError(f"{exc} (in {path})") from None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain (YAML/JSON-friendly) mapping that ``from_dict`` reads back."""
-        out: dict[str, Any] = {}
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, Averaging | DpgForm | CriticTarget):
-                value = value.value
-            elif isinstance(value, tuple):
-                value = list(value)
-            out[f.name] = value
-        return out
-
-
-def _coerce(name: str, value: Any, f: dataclasses.Field[Any]) -> Any:
-    """Convert a parsed value to the field's type; a clear error otherwise."""
-    default = f.default
-    enums: dict[str, type[Averaging] | type[DpgForm] | type[CriticTarget]] = {
-        "averaging": Averaging,
-        "dpg_form": DpgForm,
-        "critic_target": CriticTarget,
-    }
-    if name in enums:
-        kind = enums[name]
-        try:
-            return kind(value)
-        except ValueError:
-            choices = ", ".join(a.value for a in kind)
-            raise ConfigError(f"{name}: must be one of {choices}, got {value!r}") from None
-    if isinstance(default, tuple):
-        if not isinstance(value, list | tuple):
-            raise ConfigError(f"{name}: expected a list, got {type(value).__name__}")
-        kind = int if name == "angle_states" else float
-        return tuple(_number(f"{name}[{i}]", v, kind) for i, v in enumerate(value))
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f"{name}: expected true/false, got {value!r}")
-        return value
-    if isinstance(default, int):
-        return _number(name, value, int)
-    if isinstance(default, float) or default is None:
-        return None if value is None else _number(name, value, float)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise ConfigError(f"{name}: expected a string, got {value!r}")
-        return value
-    return value  # pragma: no cover - every field is handled above
-
-
-def _number(name: str, value: Any, kind: type) -> Any:
-    if isinstance(value, bool):
-        raise ConfigError(f"{name}: expected a number, got {value!r}")
-    if kind is int:
-        if isinstance(value, int):
-            return value
-        if isinstance(value, float) and value.is_integer():
-            return int(value)
-        raise ConfigError(f"{name}: expected an integer, got {value!r}")
-    if isinstance(value, str) and value.strip().lower() in ("inf", "+inf", "-inf", ".inf", "-.inf"):
-        return -INF if value.strip().startswith("-") else INF
-    if isinstance(value, int | float):
-        return float(value)
-    raise ConfigError(f"{name}: expected a number, got {value!r}")
+        return to_mapping(self)
 
 
 def _fail(name: str, message: str, value: Any) -> None:

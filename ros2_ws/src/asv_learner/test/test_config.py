@@ -81,8 +81,8 @@ def test_validation__bounds() -> None:
     assert LearnerConfig(theta_upper=tuple(narrow)).theta_upper[g] == 0.8
 
 
-def test_from_dict__types_unknown_keys_and_infinities() -> None:
-    with pytest.raises(ConfigError, match="^learnin_rate: unknown field"):
+def test_from_dict__types_unknown_keys_and_non_numbers() -> None:
+    with pytest.raises(ConfigError, match=r"unknown field\(s\) \['learnin_rate'\]"):
         LearnerConfig.from_dict({"learnin_rate": 0.1})
     with pytest.raises(ConfigError, match=r"^angle_states\[0\]: expected an integer"):
         LearnerConfig.from_dict({"angle_states": [2.5]})
@@ -97,15 +97,17 @@ def test_from_dict__types_unknown_keys_and_infinities() -> None:
     c = LearnerConfig.from_dict({"ridge": 1e-4, "averaging": "per_episode", "trust_region": None})
     assert c.ridge == 1e-4 and c.averaging is Averaging.PER_EPISODE
     assert c.trust_region is None
-    # "-inf" is read as a number (and then refused: the controller's box is finite)
-    with pytest.raises(ConfigError, match=r"^theta_lower\[0\].*got -inf"):
+    # the stack's loader: a string is no number, and an infinite bound no finite one
+    with pytest.raises(ConfigError, match=r"^theta_lower\[0\]: expected a number"):
         LearnerConfig.from_dict({"theta_lower": ["-inf"] * 14})
+    with pytest.raises(ConfigError, match=r"^theta_lower\[0\]: must be finite"):
+        LearnerConfig.from_dict({"theta_lower": [-math.inf] * 14})
 
 
 @pytest.mark.parametrize("field", ["episodes_per_update", "updates", "checkpoint_path"])
 def test_orchestration_fields__not_in_the_core(field: str) -> None:
     """How a run is driven lives where it is used (experiment, estimator, learner node)."""
-    with pytest.raises(ConfigError, match=rf"^{field}: unknown field"):
+    with pytest.raises(ConfigError, match=rf"unknown field\(s\) \['{field}'\]"):
         LearnerConfig.from_dict({field: 1})
 
 
@@ -135,7 +137,7 @@ def test_from_yaml__fields_over_the_defaults_and_errors(tmp_path: Path) -> None:
         LearnerConfig.from_yaml(bad)
     broken = tmp_path / "broken.yaml"
     broken.write_text("gamma: [1.0\n")
-    with pytest.raises(ConfigError, match="invalid YAML"):
+    with pytest.raises(ConfigError, match="not valid YAML"):
         LearnerConfig.from_yaml(broken)
     with pytest.raises(ConfigError, match="cannot read"):
         LearnerConfig.from_yaml(tmp_path / "missing.yaml")
