@@ -38,7 +38,7 @@ def estimators(critic_target: str, step: str) -> dict[str, LstdDpgEstimator]:
     old_cfg = LearnerConfig()
     new_cfg = LearnerConfig(
         dpg_form="whitened",
-        exploration_space="gaussian",
+        exploration=ExplorationConfig(space="gaussian"),
         critic_target=critic_target,
         dpg_step=step,
     )
@@ -47,13 +47,7 @@ def estimators(critic_target: str, step: str) -> dict[str, LstdDpgEstimator]:
             exploration=ExplorationConfig(enabled=True, space="physical"), config=old_cfg
         ),
         "corrected": LstdDpgEstimator(
-            exploration=ExplorationConfig(
-                enabled=True,
-                space="gaussian",
-                std_fraction=new_cfg.exploration_std_fraction,
-                angle_std=new_cfg.exploration_angle_std,
-                margin=new_cfg.exploration_margin,
-            ),
+            exploration=dataclasses.replace(new_cfg.exploration, enabled=True),
             config=new_cfg,
         ),
     }

@@ -74,18 +74,15 @@ class LearnerConfig:
     # default: the controller's own box, which configured bounds may only narrow
     theta_lower: tuple[float, ...] = field(default=CONTROLLER_THETA_LOWER, metadata=_PAPER_STEP)
     theta_upper: tuple[float, ...] = field(default=CONTROLLER_THETA_UPPER, metadata=_PAPER_STEP)
-    # lstd_dpg's exploration on the controller (asv_mpc_controller.exploration)
-    exploration_space: Literal["physical", "action", "gaussian"] = field(
-        default=ExplorationConfig.space,
+    # lstd_dpg's exploration on the controller: one ExplorationConfig, the controller's own
+    exploration: ExplorationConfig = field(
+        default_factory=ExplorationConfig,
         metadata=_meta(
-            "lstd_dpg: noise on thrust magnitude and azimuth angle (physical), on every "
-            "action coordinate (action, the paper's literal a = pi + e), or zero-mean Gaussian "
-            "with a known per-step covariance kept inside the inputs' set (gaussian)"
+            "lstd_dpg: the exploration noise on the controller (asv_mpc_controller.exploration: "
+            "space physical / action / gaussian, std_fraction, angle_std, correlation_time, "
+            "margin); enabled, seed and derive_seed keep their defaults: the learner sets them "
+            "per episode"
         ),
-    )
-    exploration_margin: float = field(
-        default=ExplorationConfig.margin,
-        metadata=_meta("lstd_dpg gaussian: noise std <= distance to the input set / margin"),
     )
     # issue 24: the compatible features and metric, the advantage target, the step direction
     dpg_form: DpgForm = field(
@@ -106,20 +103,12 @@ class LearnerConfig:
             "the cap required) or along w (natural)"
         ),
     )
-    exploration_std_fraction: float = field(
-        default=ExplorationConfig.std_fraction,
-        metadata=_meta("lstd_dpg: thrust noise std as a fraction of each thruster's range"),
-    )
-    exploration_angle_std: float = field(
-        default=ExplorationConfig.angle_std,
-        metadata=_meta("lstd_dpg: azimuth angle noise std (rad), physical space"),
-    )
-    exploration_correlation_time: float = field(
-        default=ExplorationConfig.correlation_time,
-        metadata=_meta("lstd_dpg: AR(1) correlation time of the noise (steps)"),
-    )
     exploration_decay: float = field(
-        default=1.0, metadata=_meta("std times exploration_decay**(update index - 1), in (0, 1]")
+        default=1.0,
+        metadata=_meta(
+            "lstd_dpg: the batch of update u explores with exploration's stds times "
+            "exploration_decay**(u - 1) (u = 1 first), in (0, 1]"
+        ),
     )
     bootstrap_truncated: bool = field(
         default=False,
@@ -216,22 +205,25 @@ def _validate(c: LearnerConfig) -> None:
     ):
         _fail("relative_change_floor", "must be a finite number > 0", c.relative_change_floor)
     _validate_bounds(c)
-    if not (
-        isinstance(c.exploration_std_fraction, int | float)
-        and math.isfinite(c.exploration_std_fraction)
-        and c.exploration_std_fraction > 0.0
-    ):
-        _fail("exploration_std_fraction", "must be a finite number > 0", c.exploration_std_fraction)
+    if not isinstance(c.exploration, ExplorationConfig):
+        _fail("exploration", "must be an ExplorationConfig", c.exploration)
+    for name in ("enabled", "seed", "derive_seed"):  # the learner sets them per episode
+        value = getattr(ExplorationConfig(), name)
+        if getattr(c.exploration, name) != value:
+            _fail(
+                f"exploration.{name}",
+                f"set per episode by the learner (it explores in lstd_dpg's batches with the "
+                f"spec's seed): keep {value}",
+                getattr(c.exploration, name),
+            )
+    if not (math.isfinite(c.exploration.std_fraction) and c.exploration.std_fraction > 0.0):
+        _fail("exploration.std_fraction", "must be a finite number > 0", c.exploration.std_fraction)
+    for name in ("angle_std", "correlation_time"):
+        value = getattr(c.exploration, name)
+        if not math.isfinite(value):
+            _fail(f"exploration.{name}", "must be a finite number >= 0", value)
     if not (isinstance(c.exploration_decay, int | float) and 0.0 < c.exploration_decay <= 1.0):
         _fail("exploration_decay", "must be in (0, 1]", c.exploration_decay)
-    if c.exploration_space not in ("physical", "action", "gaussian"):
-        _fail("exploration_space", "must be physical, action or gaussian", c.exploration_space)
-    if not (
-        isinstance(c.exploration_margin, int | float)
-        and math.isfinite(c.exploration_margin)
-        and c.exploration_margin > 0.0
-    ):
-        _fail("exploration_margin", "must be a finite number > 0", c.exploration_margin)
     if not isinstance(c.dpg_form, DpgForm):
         _fail("dpg_form", f"must be one of {[a.value for a in DpgForm]}", c.dpg_form)
     if not isinstance(c.critic_target, CriticTarget):
@@ -241,22 +233,18 @@ def _validate(c: LearnerConfig) -> None:
     if c.dpg_step == "trust_region" and c.trust_region is None:
         _fail("trust_region", "dpg_step trust_region needs a radius", c.trust_region)
     if c.dpg_form is DpgForm.WHITENED:
-        if c.exploration_space != "gaussian":
+        if c.exploration.space != "gaussian":
             _fail(
-                "exploration_space",
+                "exploration.space",
                 "dpg_form whitened needs the gaussian space (a known Sigma per step)",
-                c.exploration_space,
+                c.exploration.space,
             )
-        if c.exploration_correlation_time != 0.0:
+        if c.exploration.correlation_time != 0.0:
             _fail(
-                "exploration_correlation_time",
+                "exploration.correlation_time",
                 "dpg_form whitened needs white noise (0)",
-                c.exploration_correlation_time,
+                c.exploration.correlation_time,
             )
-    for name in ("exploration_angle_std", "exploration_correlation_time"):
-        value = getattr(c, name)
-        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
-            _fail(name, "must be a finite number >= 0", value)
     if len(c.state_offset) != len(c.state_scale) or not c.state_offset:
         _fail(
             "state_scale",

@@ -13,6 +13,7 @@ and the step rule's fields take their defaults from the core objects that read t
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -41,30 +42,50 @@ from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 
 NODE_NAME = "asv_learner"
 
-#: learner parameters of earlier versions -> their name now (refused with it, never ignored)
+_EXPLORATION_FIELDS = ("space", "std_fraction", "angle_std", "correlation_time", "margin")
+
+#: learner parameters of earlier versions -> their name now (refused with it, never ignored):
+#: the flat names before ``learning`` was nested, and the flat exploration fields before they
+#: became the nested ``learning.exploration`` (the controller's ExplorationConfig)
 RENAMED_PARAMETERS: dict[str, str] = {
-    name: f"learning.{name}"
-    for name in (
-        "gamma",
-        "ridge",
-        "averaging",
-        "exploration_space",
-        "exploration_std_fraction",
-        "exploration_angle_std",
-        "exploration_correlation_time",
-        "exploration_decay",
-        "bootstrap_truncated",
-        "allow_mixed_theta_versions",
-        "state_offset",
-        "state_scale",
-        "angle_states",
-    )
+    **{
+        name: f"learning.{name}"
+        for name in (
+            "gamma",
+            "ridge",
+            "averaging",
+            "exploration_decay",
+            "bootstrap_truncated",
+            "allow_mixed_theta_versions",
+            "state_offset",
+            "state_scale",
+            "angle_states",
+        )
+    },
+    **{f"exploration_{name}": f"learning.exploration.{name}" for name in _EXPLORATION_FIELDS},
+    **{
+        f"learning.exploration_{name}": f"learning.exploration.{name}"
+        for name in _EXPLORATION_FIELDS
+    },
 }
 
 
-def check_renamed(names: Iterable[str], where: str = "") -> None:
+def _dotted(names: Iterable[str] | Mapping[str, Any], prefix: str = "") -> list[str]:
+    """Parameter names, dotted: a nested mapping (a params file's ``learning: {...}``) is
+    walked; an iterable of names is taken as it is."""
+    if not isinstance(names, Mapping):
+        return [f"{prefix}{n}" for n in names]
+    out: list[str] = []
+    for key, value in names.items():
+        out.append(f"{prefix}{key}")
+        if isinstance(value, Mapping):
+            out += _dotted(value, f"{prefix}{key}.")
+    return out
+
+
+def check_renamed(names: Iterable[str] | Mapping[str, Any], where: str = "") -> None:
     """Raise ConfigError for a parameter name that was renamed, saying its new name."""
-    old = sorted(n for n in names if n in RENAMED_PARAMETERS)
+    old = sorted(n for n in _dotted(names) if n in RENAMED_PARAMETERS)
     if old:
         moved = ", ".join(f"{n} -> {RENAMED_PARAMETERS[n]}" for n in old)
         raise ConfigError(f"{where}renamed parameter(s): {moved} (the core learning config)")
@@ -304,16 +325,9 @@ class LearnerNodeConfig:
         )
 
     def exploration(self) -> ExplorationConfig:
-        """lstd_dpg's exploration on the controller (the std decays per update in the batch)."""
-        core = self.learning
-        return ExplorationConfig(
-            enabled=True,
-            space=core.exploration_space,
-            std_fraction=core.exploration_std_fraction,
-            angle_std=core.exploration_angle_std,
-            correlation_time=core.exploration_correlation_time,
-            margin=core.exploration_margin,
-        )
+        """lstd_dpg's exploration on the controller (``learning.exploration``, switched on; its
+        stds decay per update with ``learning.exploration_decay``, the seed is per episode)."""
+        return dataclasses.replace(self.learning.exploration, enabled=True)
 
     def make_estimator(
         self,

@@ -295,7 +295,6 @@ class WorkerClient:
                     "exploration.std_fraction": float(exploration.std_fraction),
                     "exploration.angle_std": float(exploration.angle_std),
                     "exploration.correlation_time": float(exploration.correlation_time),
-                    "exploration.decay": 1.0,
                     "exploration.seed": int(seed if seed is not None else exploration.seed),
                     "exploration.derive_seed": False,
                 }

@@ -25,7 +25,7 @@ PI = np.array([20.0, 60.0, -50.0, 0.0, 0.0])
 
 def test_gaussian_exploration__samples_have_the_stated_covariance_and_stay_admissible() -> None:
     ex = Exploration(VESSEL, "cartesian", GAUSSIAN)
-    ex.start_episode(0, seed=3)
+    ex.start_episode(seed=3)
     samples = np.array([ex.apply(PI) - PI for _ in range(20000)])
     cov = exploration_covariance(VESSEL, "cartesian", GAUSSIAN, PI)
     np.testing.assert_allclose(
@@ -47,7 +47,7 @@ def test_gaussian_exploration__std_shrinks_to_the_margin_near_a_bound() -> None:
     cov = exploration_covariance(VESSEL, "cartesian", GAUSSIAN, near)
     assert np.sqrt(cov[0, 0]) == pytest.approx(1.0 / GAUSSIAN.margin)
     ex = Exploration(VESSEL, "cartesian", GAUSSIAN)
-    ex.start_episode(0, seed=1)
+    ex.start_episode(seed=1)
     draws = np.array([ex.apply(near) for _ in range(5000)])
     assert np.all(draws[:, 0] <= 100.0)
     assert ex.stats["projected"] <= 5  # P(leave) = P(|z| > 4) one-sided ~ 3e-5 per draw
@@ -58,7 +58,7 @@ def test_gaussian_exploration__std_shrinks_to_the_margin_near_a_bound() -> None:
 
 def test_physical_exploration__counts_its_clipping() -> None:
     ex = Exploration(VESSEL, "cartesian", ExplorationConfig(enabled=True))
-    ex.start_episode(0, seed=2)
+    ex.start_episode(seed=2)
     low = np.array([0.0, 2.0, 0.0, 0.0, 2.0])  # azimuths at 2 N: thrust noise clips at 0
     for _ in range(200):
         ex.apply(low)
@@ -66,28 +66,29 @@ def test_physical_exploration__counts_its_clipping() -> None:
 
 
 def test_config__whitened_needs_gaussian_white_noise_and_options_round_trip() -> None:
-    with pytest.raises(ConfigError, match="^exploration_space"):
+    with pytest.raises(ConfigError, match=r"^exploration\.space"):
         LearnerConfig(dpg_form="whitened")
-    with pytest.raises(ConfigError, match="^exploration_correlation_time"):
+    with pytest.raises(ConfigError, match=r"^exploration\.correlation_time"):
         LearnerConfig(
-            dpg_form="whitened", exploration_space="gaussian", exploration_correlation_time=2.0
+            dpg_form="whitened",
+            exploration=ExplorationConfig(space="gaussian", correlation_time=2.0),
         )
     with pytest.raises(ConfigError, match="^trust_region"):
         LearnerConfig(dpg_step="trust_region")
     with pytest.raises(ConfigError, match="^critic_target"):
         LearnerConfig.from_dict({"critic_target": "td0"})
-    with pytest.raises(ConfigError, match="^exploration_margin"):
-        LearnerConfig(exploration_margin=0.0)
+    with pytest.raises(ConfigError, match=r"exploration\.margin"):
+        LearnerConfig.from_dict({"exploration": {"margin": 0.0}})
     cfg = LearnerConfig.from_dict(
         {
             "dpg_form": "whitened",
-            "exploration_space": "gaussian",
+            "exploration": {"space": "gaussian"},
             "critic_target": "monte_carlo",
             "dpg_step": "natural",
         }
     )
     assert LearnerConfig.from_dict(cfg.to_dict()) == cfg
-    assert LearnerConfig().exploration_margin == ExplorationConfig().margin  # one default
+    assert LearnerConfig().exploration == ExplorationConfig()  # one default
 
 
 def test_returns_to_go__sum_the_remaining_costs_at_each_transition_step() -> None:

@@ -16,7 +16,7 @@ from asv_mpc_controller.theta import THETA, THETA_LOWER, THETA_UPPER
 def test_defaults__paper_values_and_spec_bounds() -> None:
     c = LearnerConfig()
     assert c.gamma == 1.0
-    assert c.ridge == 1e-6 and c.exploration_std_fraction == 0.05
+    assert c.ridge == 1e-6 and c.exploration.std_fraction == 0.05
     assert c.averaging is Averaging.POOLED
     assert len(c.theta_lower) == len(c.theta_upper) == len(THETA_NAMES) == 14
     d = THETA_NAMES.index("theta_d")
@@ -43,7 +43,6 @@ def test_defaults__paper_values_and_spec_bounds() -> None:
         ("ridge", -1e-9),
         ("trust_region", -1.0),
         ("max_relative_change", -0.1),
-        ("exploration_std_fraction", 0.0),
         ("exploration_decay", 1.5),
         ("exploration_decay", 0.0),
         ("state_scale", (1.0, 1.0, 1.0, 1.0, 1.0, 0.0)),

@@ -214,7 +214,7 @@ def test_learner__lstd_dpg_explores_and_updates(
         estimator="lstd_dpg",
         updates=1,
         final_evaluation=False,
-        **{"learning.exploration_correlation_time": 5.0},
+        **{"learning.exploration.correlation_time": 5.0},
     )
     spin(node)
     assert wait_until(node.finished.is_set, timeout=RUN_TIMEOUT), node.status

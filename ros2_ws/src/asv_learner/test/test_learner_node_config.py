@@ -19,7 +19,8 @@ from asv_learner.estimators import (
     ParameterSpaceEstimator,
 )
 from asv_learner.experiment import StepRule
-from asv_learner.learner_node_config import LearnerNodeConfig, load_node_config
+from asv_learner.learner_node_config import LearnerNodeConfig, check_renamed, load_node_config
+from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 
 
@@ -91,8 +92,10 @@ def test_invalid_values__are_refused_naming_the_field(field: str, value) -> None
     ("field", "value"),
     [
         ("exploration_decay", 1.5),
-        ("exploration_space", "polar"),
-        ("exploration_angle_std", -0.1),
+        ("exploration", {"space": "polar"}),
+        ("exploration", {"angle_std": -0.1}),
+        ("exploration", {"enabled": True}),
+        ("exploration", {"seed": 4}),
         ("state_scale", [1.0, 2.0]),
         ("averaging", "mean"),
         ("gamma", 0.0),
@@ -104,9 +107,23 @@ def test_invalid_learning_values__are_refused_naming_the_nested_field(field: str
 
 
 def test_exploration__the_core_configs_settings_reach_the_controllers_config() -> None:
-    core = LearnerConfig(exploration_space="gaussian", exploration_margin=2.5)
+    core = LearnerConfig(exploration=ExplorationConfig(space="gaussian", margin=2.5))
     exploration = LearnerNodeConfig(learning=core).exploration()
-    assert (exploration.space, exploration.margin) == ("gaussian", 2.5)
+    assert (exploration.space, exploration.margin, exploration.enabled) == ("gaussian", 2.5, True)
+
+
+def test_exploration__nested_from_a_params_mapping_and_old_names_refused_with_the_new() -> None:
+    cfg = from_mapping(
+        LearnerNodeConfig, {"learning": {"exploration": {"std_fraction": 0.02, "angle_std": 0.1}}}
+    )
+    assert (cfg.exploration().std_fraction, cfg.exploration().angle_std) == (0.02, 0.1)
+    with pytest.raises(ConfigError, match=r"exploration_space -> learning\.exploration\.space"):
+        check_renamed(["exploration_space"])
+    with pytest.raises(
+        ConfigError, match=r"learning\.exploration_std_fraction -> learning\.exploration\.std_"
+    ):
+        check_renamed({"learning": {"exploration_std_fraction": 0.02}})
+    check_renamed({"learning": {"exploration": {"std_fraction": 0.02}}})  # the new name passes
 
 
 def test_refuse_worse__reaches_the_experiment_and_needs_safe_updates() -> None:
@@ -144,6 +161,8 @@ def test_ros_parameters__declared_from_the_dataclass_and_validated(ros_context) 
         ros_free = {"learning_rate", "trust_region", "max_relative_change"}
         ros_free |= {"relative_change_floor", "theta_lower", "theta_upper"}
         nested = {f"learning.{f.name}" for f in dataclasses.fields(LearnerConfig)}
+        nested -= {"learning.exploration"}  # a nested config: its fields are the parameters
+        nested |= {f"learning.exploration.{f.name}" for f in dataclasses.fields(ExplorationConfig)}
         assert set(params.names) == flat | nested - {f"learning.{n}" for n in ros_free}
         assert node.get_parameter("learning_rate").value == LearnerNodeConfig().learning_rate
         assert node.get_parameter("learning.gamma").value == 1.0

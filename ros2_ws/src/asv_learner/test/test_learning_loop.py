@@ -49,7 +49,7 @@ def run_closed_loop(n_episodes: int, step_cap: int) -> dict:
     states, policies, costs = [], [], []
     for i in range(n_episodes):
         st = sim.reset(seed=episode_seed(0, 1, i))
-        policy.reset_episode(i)
+        policy.reset_episode()
         states.append(_state(st, 0.0, done=False, terminated=False))
         total = 0.0
         while True:

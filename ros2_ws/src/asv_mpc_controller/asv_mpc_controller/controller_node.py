@@ -106,7 +106,6 @@ class MpcControllerNode(ManagedNode):
         self._episode: int | None = None
         self._last_step = -1
         self._last_state: VesselState | None = None  # the newest state answered
-        self._episodes_seen = 0
         self._answered: VesselState | None = None  # lockstep: the state the current answer is for
 
     # --- lifecycle ------------------------------------------------------------------------
@@ -299,8 +298,7 @@ class MpcControllerNode(ManagedNode):
             self._refuse("stale_step", msg)
             return
         if msg.episode != self._episode or restarted:
-            self.policy.reset_episode(self._episodes_seen, seed=self._exploration_seed(msg))
-            self._episodes_seen += 1
+            self.policy.reset_episode(seed=self._exploration_seed(msg))
             self._episode = msg.episode
         self._last_step = msg.step
         self._last_state = msg

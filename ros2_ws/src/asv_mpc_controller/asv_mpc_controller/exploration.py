@@ -41,7 +41,6 @@ class ExplorationConfig:
     # correlation time of the noise in steps: AR(1) e_k = c e_(k-1) + sqrt(1 - c^2) n_k with
     # c = exp(-1 / correlation_time); 0 = white (independent per step)
     correlation_time: float = 0.0
-    decay: float = 1.0  # std multiplied by decay**episode_index
     seed: int = 0
     # the controller node's noise seed of an episode: derived from (seed, episode id) when
     # true (reproducible across controller restarts), else ``seed`` as given (the learner sets
@@ -63,7 +62,6 @@ class ExplorationConfig:
         require(self.std_fraction >= 0.0, "exploration.std_fraction", "must be >= 0")
         require(self.angle_std >= 0.0, "exploration.angle_std", "must be >= 0")
         require(self.correlation_time >= 0.0, "exploration.correlation_time", "must be >= 0")
-        require(0.0 < self.decay <= 1.0, "exploration.decay", "must be in (0, 1]")
 
     @property
     def correlation(self) -> float:
@@ -136,14 +134,12 @@ def exploration_factor(
     coordinates: str,
     config: ExplorationConfig,
     policy_action: np.ndarray,
-    scale: float = 1.0,
 ) -> np.ndarray:
-    """F with Sigma = F F^T of space "gaussian" at the policy action (module docstring);
-    ``scale`` multiplies every std (the per-episode decay)."""
+    """F with Sigma = F F^T of space "gaussian" at the policy action (module docstring)."""
     a = np.asarray(policy_action, dtype=float)
     n = a.size
     out = np.zeros((n, n))
-    frac, ang, z = config.std_fraction * scale, config.angle_std * scale, config.margin
+    frac, ang, z = config.std_fraction, config.angle_std, config.margin
     if coordinates == "polar":
         lo = np.concatenate(
             [vessel.f_min, [vessel.thrusters[i].alpha_bounds[0] for i in vessel.azimuth_indices]]
@@ -184,13 +180,12 @@ def exploration_covariance(
     coordinates: str,
     config: ExplorationConfig,
     policy_actions: np.ndarray,
-    scale: float = 1.0,
 ) -> np.ndarray:
     """Sigma_k of space "gaussian" for each policy action: (n_a,) -> (n_a, n_a), or a batch
     (K, n_a) -> (K, n_a, n_a). What the learner whitens the compatible features with."""
     acts = np.asarray(policy_actions, dtype=float)
     batch = np.atleast_2d(acts)
-    factors = np.array([exploration_factor(vessel, coordinates, config, a, scale) for a in batch])
+    factors = np.array([exploration_factor(vessel, coordinates, config, a) for a in batch])
     cov = np.einsum("kij,klj->kil", factors, factors)
     return cov[0] if acts.ndim == 1 else cov
 
@@ -207,7 +202,8 @@ def _singularity(vessel: VesselConfig, alpha: np.ndarray) -> float:
 
 
 class Exploration:
-    """Seeded exploration noise (white or AR(1)-correlated) with optional per-episode decay.
+    """Seeded exploration noise (white or AR(1)-correlated), with the stds of its config (a
+    schedule over a run, e.g. the learner's decay per update, sets them: one convention).
 
     "physical" space: the tunnel's thrust, each azimuth's thrust magnitude (clipped to
     [0, f_max]) and its angle; an angle perturbation that would bring the thrusters closer to
@@ -221,27 +217,21 @@ class Exploration:
         self._ranges = input_ranges(vessel, coordinates)
         self._force_ranges = np.array([t.f_max - t.f_min for t in vessel.thrusters])
         self._rng = np.random.default_rng(config.seed)
-        self._episode_index = 0
         self._noise: np.ndarray | None = None  # the AR(1) state, unit variance
         #: per-episode counts: steps explored, and those where the noise was changed after
         #: sampling (clipped thrust, halved/dropped angle, projection onto the admissible set)
         self.stats = dict.fromkeys(("steps", "clipped", "angle_reduced", "projected"), 0)
 
-    def start_episode(self, episode_index: int, seed: int | None = None) -> None:
-        self._episode_index = episode_index
+    def start_episode(self, seed: int | None = None) -> None:
         self._noise = None
         self.stats = dict.fromkeys(self.stats, 0)
         if seed is not None:
             self._rng = np.random.default_rng(seed)
 
     @property
-    def _scale(self) -> float:
-        return self.config.decay**self._episode_index
-
-    @property
     def std(self) -> np.ndarray:
         """Std of each action coordinate's noise ("action" space)."""
-        return self.config.std_fraction * self._scale * self._ranges
+        return self.config.std_fraction * self._ranges
 
     def _unit_noise(self, n: int) -> np.ndarray:
         fresh = self._rng.normal(0.0, 1.0, n)
@@ -261,9 +251,7 @@ class Exploration:
             noisy = policy_action + self._unit_noise(policy_action.size) * self.std
             return self._project(noisy)
         if self.config.space == "gaussian":
-            factor = exploration_factor(
-                self.vessel, self.coordinates, self.config, policy_action, self._scale
-            )
+            factor = exploration_factor(self.vessel, self.coordinates, self.config, policy_action)
             return self._project(policy_action + factor @ self._unit_noise(policy_action.size))
         return self._apply_physical(policy_action)
 
@@ -277,8 +265,8 @@ class Exploration:
         v, cfg = self.vessel, self.config
         n_az = len(v.azimuth_indices)
         noise = self._unit_noise(v.n_thrusters + n_az)
-        f_std = cfg.std_fraction * self._scale * self._force_ranges
-        a_std = cfg.angle_std * self._scale
+        f_std = cfg.std_fraction * self._force_ranges
+        a_std = cfg.angle_std
         force, alpha = self._polar(a)
         raw = force + f_std * noise[: v.n_thrusters]
         force = np.clip(raw, v.f_min, v.f_max)

@@ -113,11 +113,11 @@ class MpcPolicy:
             self.theta_version += 1
 
     # --- episodes -------------------------------------------------------------------------
-    def reset_episode(self, episode_index: int = 0, seed: int | None = None) -> None:
+    def reset_episode(self, seed: int | None = None) -> None:
         self.solver.reset()
         self._projection = 0.0
         self._previous_alpha: np.ndarray | None = None
-        self.exploration.start_episode(episode_index, seed)
+        self.exploration.start_episode(seed)
 
     def inject_failures(self, count: int) -> None:
         """Treat the next ``count`` solves as failed (fault-injection for tests and drills)."""

@@ -80,7 +80,7 @@ def test_correlated__lag_one_autocorrelation_is_exp_minus_one_over_tau(vessel) -
     rho = np.corrcoef(e[:-1], e[1:])[0, 1]
     assert rho == pytest.approx(math.exp(-1 / tau), abs=0.02)
     assert e.std() == pytest.approx(cfg.std_fraction * (vessel.f_max[0] - vessel.f_min[0]), rel=0.1)
-    ex.start_episode(0, seed=5)  # a new episode restarts the noise (no carry-over)
+    ex.start_episode(seed=5)  # a new episode restarts the noise (no carry-over)
     white = Exploration(
         vessel, "cartesian", ExplorationConfig(enabled=True, space="action", seed=4)
     )
