@@ -29,6 +29,7 @@ from asv_learner.assembler import TransitionAssembler
 from asv_learner.performance import episode_performance
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_learner.transitions import Episode, ExclusionReason
+from asv_mpc_controller.policy import SolveStatus
 
 FloatArray = NDArray[np.float64]
 
@@ -81,7 +82,7 @@ def sensitivity_matrix(msg: Any) -> FloatArray:
 
 def policy_ok(msg: Any) -> bool:
     """The solve and its sensitivity succeeded (else the transition is a FAILED_SOLVE)."""
-    return int(msg.solver_status) == 0 and bool(msg.sensitivity_valid)
+    return int(msg.solver_status) == SolveStatus.SUCCESS and bool(msg.sensitivity_valid)
 
 
 def feed_state(assembler: TransitionAssembler, msg: Any) -> None:

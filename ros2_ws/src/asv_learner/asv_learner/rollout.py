@@ -31,7 +31,7 @@ from asv_learner.transitions import Episode
 from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.exploration import Exploration, ExplorationConfig
 from asv_mpc_controller.mpc_config import MpcConfig, load_mpc_config
-from asv_mpc_controller.policy import MpcPolicy, PolicyOutput
+from asv_mpc_controller.policy import MpcPolicy, PolicyOutput, SolveStatus
 from asv_mpc_controller.theta import ThetaCoordinates, coordinates_for_vessel
 from asv_sim.scenario import Scenario, ScenarioConfig, load_scenario_config
 from asv_sim.simulator import SimState, Simulator, StepResult
@@ -162,7 +162,7 @@ class _Recorder:
         first = self.steps[0][0]
         asm.add_state(1, 0, first.s, 0.0, False, False)
         for state, out, result in self.steps:
-            ok = out.status == 0 and out.sensitivity_valid
+            ok = out.status == SolveStatus.SUCCESS and out.sensitivity_valid
             asm.add_policy(
                 1,
                 state.step,

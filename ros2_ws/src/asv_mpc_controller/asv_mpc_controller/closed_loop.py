@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from asv_mpc_controller.policy import CommandSource, MpcPolicy, PolicyOutput
+from asv_mpc_controller.policy import CommandSource, MpcPolicy, PolicyOutput, SolveStatus
 from asv_sim.simulator import SimState, Simulator, StepResult
 
 #: Called with (state s_k, the policy output at s_k, the step's result) after every step.
@@ -76,7 +76,7 @@ def run_episode(
         solve_t.append(out.solve_time)
         sens_t.append(out.sensitivity_time)
         iters.append(out.iterations)
-        failures += int(out.status != 0)
+        failures += int(out.status != SolveStatus.SUCCESS)
         fallbacks += int(out.source != CommandSource.MPC)
         result = sim.step(out.force, out.alpha)
         if observer is not None:

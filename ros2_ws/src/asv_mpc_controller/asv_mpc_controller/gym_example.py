@@ -16,7 +16,7 @@ import gymnasium
 import numpy as np
 
 from asv_mpc_controller.mpc_config import load_mpc_config
-from asv_mpc_controller.policy import MpcPolicy
+from asv_mpc_controller.policy import MpcPolicy, SolveStatus
 from asv_sim.gym_env import ENV_ID, AsvFreightEnv
 
 
@@ -54,7 +54,7 @@ def rollout(env: gymnasium.Env, policy: MpcPolicy, seed: int, steps: int | None 
     failures = 0
     while not (terminated or truncated) and (steps is None or len(rewards) < steps):
         out = policy.act(obs)
-        failures += int(out.status != 0)
+        failures += int(out.status != SolveStatus.SUCCESS)
         action = base.action_of(out.force, out.alpha)
         obs, reward, terminated, truncated, _ = env.step(action)
         rewards.append(float(reward))
