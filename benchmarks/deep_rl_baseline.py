@@ -45,8 +45,8 @@ from gymnasium import spaces
 from asv_learner.experiment import heldout_seeds
 from asv_learner.performance import discounted_return
 from asv_learner.study_stats import summarize
+from asv_model.scenario import PACKAGE_DIR
 from asv_sim.gym_env import ENV_ID
-from asv_sim.scenario import PACKAGE_DIR
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = {

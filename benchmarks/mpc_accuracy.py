@@ -18,12 +18,12 @@ import time
 
 import numpy as np
 
+from asv_model.scenario import Scenario, load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.mpc import MpcSolver
 from asv_mpc_controller.mpc_config import load_mpc_config
 from asv_mpc_controller.theta import THETA_0
-from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.simulator import Simulator
-from asv_sim.vessel import load_vessel
 
 
 def main() -> None:

@@ -9,8 +9,8 @@ the timing of (solve + sensitivity) per step: median, p95, max, iterations, and 
 CyberShip II on its scaled scenario (README, "CyberShip II"):
 
     .venv/bin/python benchmarks/mpc_closed_loop.py --seeds 0 \
-        --vessel ros2_ws/src/asv_sim/asv_sim/config/vessel_cybership2.yaml \
-        --scenario ros2_ws/src/asv_sim/asv_sim/config/scenario_cybership2.yaml \
+        --vessel ros2_ws/src/asv_model/asv_model/config/vessel_cybership2.yaml \
+        --scenario ros2_ws/src/asv_model/asv_model/config/scenario_cybership2.yaml \
         --length-scale 1.255/7.62
 """
 
@@ -23,13 +23,13 @@ import time
 import numpy as np
 
 from asv_common.config_io import from_mapping, to_mapping
+from asv_model.scenario import Scenario, load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.mpc_config import MpcConfig, load_mpc_config
 from asv_mpc_controller.policy import MpcPolicy
 from asv_mpc_controller.theta import theta_0_for_length_scale
-from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.simulator import Simulator
-from asv_sim.vessel import load_vessel
 
 
 def ratio(text: str) -> float:

@@ -37,13 +37,13 @@ import casadi as ca
 import numpy as np
 from acados_ocp import AcadosMpc, import_acados
 
+from asv_model.scenario import Scenario, load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.mpc import MpcSolver
 from asv_mpc_controller.mpc_config import load_mpc_config
 from asv_mpc_controller.nlp import MpcNlp
 from asv_mpc_controller.theta import THETA_0
-from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.simulator import Simulator
-from asv_sim.vessel import load_vessel
 
 ROOT = Path(__file__).resolve().parents[1]
 SAME_OPTIMUM = 1e-3  # N, |du0|_inf against the tol-1e-12 reference

@@ -22,10 +22,10 @@ import numpy as np
 
 from asv_learner.experiment import evaluate, heldout_seeds
 from asv_learner.rollout import ParallelRunner, RolloutSetup
+from asv_model.scenario import PACKAGE_DIR, Scenario
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.theta import THETA_0
 from asv_sim.disturbance import Disturbance
-from asv_sim.scenario import PACKAGE_DIR, Scenario
-from asv_sim.vessel import load_vessel
 
 SEA_STATE = PACKAGE_DIR / "config" / "scenario_sea_state.yaml"
 

@@ -6,8 +6,8 @@ of sigma = 0.1 a model force of a quarter of its thrust; its own unit (0.025 x f
 at 5 mN. Prints, per variant, each episode's steps, failed solves, docking and J:
 
     .venv/bin/python benchmarks/theta_scale_vessel.py \\
-        --vessel ros2_ws/src/asv_sim/asv_sim/config/vessel_cybership2.yaml \\
-        --scenario ros2_ws/src/asv_sim/asv_sim/config/scenario_cybership2.yaml \\
+        --vessel ros2_ws/src/asv_model/asv_model/config/vessel_cybership2.yaml \\
+        --scenario ros2_ws/src/asv_model/asv_model/config/scenario_cybership2.yaml \\
         --length-scale 1.255/7.62 --pairs 3 --step-cap 60
 """
 

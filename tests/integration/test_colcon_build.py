@@ -23,6 +23,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 
 EXECUTABLES = {
     "asv_common": [],  # a library: no console scripts, but indexed and installed
+    "asv_model": [],  # the domain model, a library too
     "asv_sim": ["simulator_node"],
     "asv_mpc_controller": ["mpc_controller_node", "check_sensitivity"],
     "asv_learner": ["learner_node", "evaluate", "gradient_truth", "offline"],

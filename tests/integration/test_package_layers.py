@@ -3,16 +3,19 @@
 Pure Python (ast over the sources, no rclpy). The layers, bottom first:
 
 1. ``asv_msgs`` (interfaces) and ``asv_common`` (plumbing every package uses);
-2. ``asv_sim``, ``asv_recording``, ``asv_live``, ``asv_mpc_controller``, ``asv_learner``;
-3. ``asv_bringup`` (runner, replay, report: anything below).
+2. ``asv_model`` (the ROS-free domain model: vessel, scenario, dynamics, stage cost), which
+   imports ``asv_common`` only;
+3. ``asv_sim``, ``asv_recording``, ``asv_live``, ``asv_mpc_controller``, ``asv_learner``;
+4. ``asv_bringup`` (runner, replay, report: anything below).
 
-Inside layer 2 the imports that exist are allowed, in this order and never back:
-``asv_mpc_controller`` imports ``asv_sim`` (the vessel and scenario model, the simulator as
-the plant of closed-loop runs); ``asv_learner`` imports ``asv_sim``, ``asv_mpc_controller``
-(θ, the policy, exploration) and ``asv_recording`` (the offline update reads episode files).
-``asv_live`` (the live view) imports ``asv_recording`` (the message definitions) only.
-``asv_sim`` and ``asv_recording`` import nothing of layer 2. A package's tests may import
-what the package may import.
+``asv_sim``, ``asv_mpc_controller``, ``asv_learner`` and ``asv_bringup`` import
+``asv_model`` (the one model the simulator and the controller share). Inside layer 3 the
+imports that exist are allowed, in this order and never back: ``asv_mpc_controller`` imports
+``asv_sim`` (the simulator as the plant of closed-loop runs, its Gymnasium env);
+``asv_learner`` imports ``asv_sim``, ``asv_mpc_controller`` (θ, the policy, exploration) and
+``asv_recording`` (the offline update reads episode files). ``asv_live`` (the live view)
+imports ``asv_recording`` (the message definitions) only. ``asv_sim`` and ``asv_recording``
+import nothing of layer 3. A package's tests may import what the package may import.
 """
 
 from __future__ import annotations
@@ -31,14 +34,23 @@ SRC = Path(__file__).resolve().parents[2] / "ros2_ws" / "src"
 ALLOWED: dict[str, set[str]] = {
     "asv_msgs": set(),
     "asv_common": {"asv_msgs"},
-    "asv_sim": {"asv_msgs", "asv_common"},
+    "asv_model": {"asv_common"},
+    "asv_sim": {"asv_msgs", "asv_common", "asv_model"},
     "asv_recording": {"asv_msgs", "asv_common"},
     "asv_live": {"asv_msgs", "asv_common", "asv_recording"},
-    "asv_mpc_controller": {"asv_msgs", "asv_common", "asv_sim"},
-    "asv_learner": {"asv_msgs", "asv_common", "asv_sim", "asv_mpc_controller", "asv_recording"},
+    "asv_mpc_controller": {"asv_msgs", "asv_common", "asv_model", "asv_sim"},
+    "asv_learner": {
+        "asv_msgs",
+        "asv_common",
+        "asv_model",
+        "asv_sim",
+        "asv_mpc_controller",
+        "asv_recording",
+    },
     "asv_bringup": {
         "asv_msgs",
         "asv_common",
+        "asv_model",
         "asv_sim",
         "asv_mpc_controller",
         "asv_learner",

@@ -15,11 +15,11 @@ import pytest
 from rclpy.serialization import serialize_message
 
 from asv_common.qos import reliable_qos
+from asv_model.scenario import load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
 from asv_recording.mcap_episode_writer import McapEpisodeWriter
-from asv_sim.scenario import load_scenario_config
 from asv_sim.simulator import Simulator
-from asv_sim.vessel import load_vessel
 
 CRUISE_F, CRUISE_A = [0.0, 60.0, 60.0], [math.pi / 2, 0.0, 0.0]
 SEED = 11

@@ -14,6 +14,7 @@
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>asv_msgs</exec_depend>
   <exec_depend>asv_common</exec_depend>
+  <exec_depend>asv_model</exec_depend>
   <exec_depend>asv_sim</exec_depend>
   <exec_depend>asv_mpc_controller</exec_depend>
   <exec_depend>asv_learner</exec_depend>

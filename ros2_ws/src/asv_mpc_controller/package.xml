@@ -11,6 +11,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>asv_msgs</exec_depend>
   <exec_depend>asv_common</exec_depend>
+  <exec_depend>asv_model</exec_depend>
   <exec_depend>asv_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <!-- installed with pip at requirements.txt's version (docker/Dockerfile skips the key) -->

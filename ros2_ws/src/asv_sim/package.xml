@@ -3,7 +3,7 @@
 <package format="3">
   <name>asv_sim</name>
   <version>0.1.0</version>
-  <description>Vessel simulator (the 'real system'): 3-DOF ASV dynamics, disturbances, RL stage cost, lockstep and real-time stepping.</description>
+  <description>Vessel simulator (the 'real system'): steps the 3-DOF dynamics of asv_model with disturbances and computes its RL stage cost, lockstep and real-time stepping.</description>
   <maintainer email="asv-maintainers@example.com">ASV maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>asv_msgs</exec_depend>
   <exec_depend>asv_common</exec_depend>
+  <exec_depend>asv_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <!-- pip only (requirements.txt; docker/Dockerfile pip-installs it and skips the key) -->
   <exec_depend>casadi</exec_depend>

@@ -280,15 +280,15 @@ def _check_theta(values: Mapping[str, Any]) -> None:
 
 
 def _shipped_scenario() -> Path:
-    from asv_sim.scenario import PACKAGE_DIR as SIM_DIR
+    from asv_model.scenario import PACKAGE_DIR as MODEL_DIR
 
-    return SIM_DIR / "config" / "scenario_default.yaml"
+    return MODEL_DIR / "config" / "scenario_default.yaml"
 
 
 def _shipped_vessel() -> Path:
-    from asv_sim.vessel import PACKAGE_DIR as SIM_DIR
+    from asv_model.vessel import PACKAGE_DIR as MODEL_DIR
 
-    return SIM_DIR / "config" / "vessel_default.yaml"
+    return MODEL_DIR / "config" / "vessel_default.yaml"
 
 
 def _shipped_mpc() -> Path:

@@ -29,8 +29,8 @@ STATE, COMMAND, SENSITIVITY, UPDATE = (
 @dataclass(frozen=True)
 class RunInputs:
     params: dict[str, dict[str, Any]]
-    scenario: Any  # asv_sim.scenario.Scenario; None when the run's files cannot be loaded
-    vessel: Any  # asv_sim.vessel.VesselConfig; None likewise
+    scenario: Any  # asv_model.scenario.Scenario; None when the run's files cannot be loaded
+    vessel: Any  # asv_model.vessel.VesselConfig; None likewise
     problem: str | None = None  # why they cannot be loaded (e.g. a malformed vessel file)
 
     @property
@@ -43,8 +43,8 @@ def load_inputs(folder: RunFolder) -> RunInputs:
     vessel file (the reason a bring-up stopped, say) is no exception here: ``problem`` names
     it and the report says so instead of measuring the episodes against it."""
     from asv_common.config_io import ConfigError
-    from asv_sim.scenario import Scenario, load_scenario_config
-    from asv_sim.vessel import load_vessel
+    from asv_model.scenario import Scenario, load_scenario_config
+    from asv_model.vessel import load_vessel
 
     params = read_params_file(folder.config) if folder.config.exists() else {}
     sim = params.get("asv_simulator", {})

@@ -10,7 +10,7 @@ asv_bringup, hence this thin command here; every other option is asv_learner.stu
 
     ./asv run asv_bringup.study --preset paper --replicates 5 --out runs/study/paper
     ./asv run asv_bringup.study --preset paper --replicates 5 \
-        --scenario ros2_ws/src/asv_sim/asv_sim/config/scenario_sea_state.yaml --out DIR
+        --scenario ros2_ws/src/asv_model/asv_model/config/scenario_sea_state.yaml --out DIR
     ./asv run asv_bringup.study --preset paper --method cma_es --replicates 3 --out DIR
 """
 

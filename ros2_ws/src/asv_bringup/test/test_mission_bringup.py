@@ -20,7 +20,7 @@ from asv_bringup import mission
 from asv_bringup.managed import BringUp
 from asv_bringup.presets import MANAGED_NODES, NODE_BY_ROLE, NODES
 from asv_bringup.run_folder import RunFolder
-from asv_sim.vessel import PACKAGE_DIR
+from asv_model.vessel import PACKAGE_DIR
 
 BAD_FIELD = "radius"
 

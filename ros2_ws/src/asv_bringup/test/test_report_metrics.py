@@ -26,9 +26,9 @@ from asv_bringup.progress import (
 from asv_bringup.report_episodes import Episode, RunInputs, episode_metrics
 from asv_bringup.report_learning import accepted_evaluation_ids, final_episode, update_entry
 from asv_learner.learner_status import status_fields, status_message
+from asv_model.scenario import Scenario, load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_msgs.msg import VesselState
-from asv_sim.scenario import Scenario, load_scenario_config
-from asv_sim.vessel import load_vessel
 
 
 @pytest.fixture(scope="module")

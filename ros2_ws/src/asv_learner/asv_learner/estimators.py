@@ -38,9 +38,9 @@ from asv_learner.dpg import compatible_dpg_gradient, feature_map_from_config
 from asv_learner.learning_loop import episode_seed
 from asv_learner.lstd import lstd_advantage, lstd_critic
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.exploration import ExplorationConfig, exploration_covariance
 from asv_mpc_controller.theta import DEFAULT_COORDINATES, THETA, ThetaCoordinates
-from asv_sim.vessel import load_vessel
 
 FloatArray = NDArray[np.float64]
 

@@ -48,6 +48,7 @@ from asv_learner.learning_loop import (
 from asv_learner.progress_bar import NO_PROGRESS_HELP, counting_bar
 from asv_learner.rollout import EpisodeSpec
 from asv_learner.transitions import Episode
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.theta import (
     DEFAULT_COORDINATES,
     THETA,
@@ -55,7 +56,6 @@ from asv_mpc_controller.theta import (
     coordinates_for_vessel,
     validate_theta,
 )
-from asv_sim.vessel import load_vessel
 
 
 @dataclass(frozen=True, eq=False)

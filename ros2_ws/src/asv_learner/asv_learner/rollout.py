@@ -28,15 +28,15 @@ from asv_common.config_io import from_mapping, to_mapping
 from asv_learner.assembler import TransitionAssembler
 from asv_learner.performance import discounted_return
 from asv_learner.transitions import Episode
+from asv_model.scenario import Scenario, ScenarioConfig, load_scenario_config
+from asv_model.stage_cost import Mode, StageCostBreakdown
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.exploration import Exploration, ExplorationConfig
 from asv_mpc_controller.mpc_config import MpcConfig, load_mpc_config
 from asv_mpc_controller.policy import MpcPolicy, PolicyOutput, SolveStatus
 from asv_mpc_controller.theta import ThetaCoordinates, coordinates_for_vessel
-from asv_sim.scenario import Scenario, ScenarioConfig, load_scenario_config
 from asv_sim.simulator import SimState, Simulator, StepResult
-from asv_sim.stage_cost import Mode, StageCostBreakdown
-from asv_sim.vessel import load_vessel
 
 NO_EXPLORATION = ExplorationConfig()
 _TERMS = tuple(f.name for f in dataclasses.fields(StageCostBreakdown) if f.name != "mode")

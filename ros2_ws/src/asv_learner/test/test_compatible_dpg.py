@@ -9,13 +9,13 @@ import pytest
 from asv_learner.compatible_dpg import returns_to_go
 from asv_learner.config import ConfigError, LearnerConfig
 from asv_learner.transitions import Episode, Transition
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.exploration import (
     Exploration,
     ExplorationConfig,
     exploration_covariance,
     project_action,
 )
-from asv_sim.vessel import load_vessel
 
 VESSEL = load_vessel(None)
 GAUSSIAN = ExplorationConfig(enabled=True, space="gaussian", std_fraction=0.05, angle_std=0.1)

@@ -11,10 +11,10 @@ import pytest
 
 from asv_learner.config import LearnerConfig
 from asv_learner.learner_node_config import LearnerNodeConfig
+from asv_model.dynamics import cartesian_to_polar, polar_to_cartesian
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.exploration import Exploration, ExplorationConfig
 from asv_mpc_controller.theta import THETA_0
-from asv_sim.dynamics import cartesian_to_polar, polar_to_cartesian
-from asv_sim.vessel import load_vessel
 
 BASE = ExplorationConfig(std_fraction=0.04, angle_std=0.08)
 

@@ -133,16 +133,16 @@ def test_workers__a_worker_of_another_vessel_is_not_used(
 
     from asv_common import names
     from asv_common.config_io import config_path
+    from asv_model.scenario import PACKAGE_DIR as MODEL_DIR
+    from asv_model.vessel import load_vessel
     from asv_mpc_controller.theta import coordinates_for_vessel
     from asv_msgs.msg import PolicySensitivity
-    from asv_sim.scenario import PACKAGE_DIR as SIM_DIR
-    from asv_sim.vessel import load_vessel
 
     good = worker(ros_context, scenario, "/worker_0")
     simulator = SimulatorNode(context=ros_context, parameter_overrides=scenario, namespace="/w9")
     # a controller of CyberShip II (only its parameters: no episode may reach it)
     other = Node("asv_mpc_controller", namespace="/w9", context=ros_context)
-    cs2 = coordinates_for_vessel(load_vessel(config_path(SIM_DIR, "vessel_cybership2.yaml")))
+    cs2 = coordinates_for_vessel(load_vessel(config_path(MODEL_DIR, "vessel_cybership2.yaml")))
     other.declare_parameter(names.THETA_SCALE_PARAMETER, cs2.scale.tolist())
     other.create_publisher(PolicySensitivity, names.POLICY_SENSITIVITY, 10)
     spin(*good, simulator, other)

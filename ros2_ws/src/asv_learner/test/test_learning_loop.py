@@ -22,13 +22,13 @@ from asv_learner.learning_loop import (
 )
 from asv_learner.rollout import EpisodeSpec
 from asv_learner.transitions import EpisodeBuilder, Transition
+from asv_model.scenario import Scenario, load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.mpc_config import load_mpc_config
 from asv_mpc_controller.policy import MpcPolicy
 from asv_mpc_controller.theta import THETA_0, THETA_SCALE
-from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.simulator import Simulator
-from asv_sim.vessel import load_vessel
 
 STEP_CAP = 12
 EPISODES = 2

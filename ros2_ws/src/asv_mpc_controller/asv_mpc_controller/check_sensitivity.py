@@ -13,15 +13,15 @@ import argparse
 import dataclasses
 import sys
 
+from asv_model.scenario import Scenario, load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.fd_check import compare, finite_difference_sensitivity
 from asv_mpc_controller.mpc import MpcSolver
 from asv_mpc_controller.mpc_config import SolverConfig, load_mpc_config
 from asv_mpc_controller.policy import MpcPolicy
 from asv_mpc_controller.sensitivity import PolicySensitivity
 from asv_mpc_controller.theta import THETA_0
-from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.simulator import Simulator
-from asv_sim.vessel import load_vessel
 
 
 def main(argv: list[str] | None = None) -> int:

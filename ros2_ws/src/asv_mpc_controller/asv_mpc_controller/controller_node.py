@@ -48,6 +48,8 @@ from asv_common.ros_params import (
     declare_checked,
     reject_unknown_overrides,
 )
+from asv_model.scenario import Scenario, load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.controller_config import ControllerConfig
 from asv_mpc_controller.mpc_config import load_mpc_config
 from asv_mpc_controller.policy import CommandSource, MpcPolicy, PolicyOutput, SolveStatus
@@ -61,8 +63,6 @@ from asv_mpc_controller.theta import (
     validate_theta,
 )
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
-from asv_sim.scenario import Scenario, load_scenario_config
-from asv_sim.vessel import load_vessel
 
 
 class MpcControllerNode(ManagedNode):

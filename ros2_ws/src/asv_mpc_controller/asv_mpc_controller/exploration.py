@@ -21,8 +21,8 @@ from typing import Any, Literal
 import numpy as np
 
 from asv_common.config_io import require
-from asv_sim.dynamics import cartesian_to_polar, polar_to_cartesian
-from asv_sim.vessel import VesselConfig
+from asv_model.dynamics import cartesian_to_polar, polar_to_cartesian
+from asv_model.vessel import VesselConfig
 
 
 @dataclass(frozen=True)

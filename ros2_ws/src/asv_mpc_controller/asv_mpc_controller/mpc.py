@@ -10,19 +10,19 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from asv_mpc_controller.mpc_config import MpcConfig
-from asv_mpc_controller.nlp import N_STATE, MpcNlp
-from asv_mpc_controller.oracle import NlpOracle
-from asv_mpc_controller.theta import THETA
-from asv_sim.dynamics import (
+from asv_model.dynamics import (
     cartesian_to_polar,
     discrete_dynamics,
     polar_to_cartesian,
     thrust_cartesian,
     thrust_polar,
 )
-from asv_sim.scenario import Scenario
-from asv_sim.vessel import VesselConfig
+from asv_model.scenario import Scenario
+from asv_model.vessel import VesselConfig
+from asv_mpc_controller.mpc_config import MpcConfig
+from asv_mpc_controller.nlp import N_STATE, MpcNlp
+from asv_mpc_controller.oracle import NlpOracle
+from asv_mpc_controller.theta import THETA
 
 THETA_A = THETA.slices()["theta_a"]  # theta_a: the additive model force, in p and theta
 

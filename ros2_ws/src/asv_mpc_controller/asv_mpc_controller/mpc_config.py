@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from asv_common.config_io import ConfigError, config_path, from_mapping, read_yaml_mapping, require
-from asv_sim.vessel import VesselConfig
+from asv_model.vessel import VesselConfig
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 

@@ -14,10 +14,10 @@ import math
 import casadi as ca
 import numpy as np
 
+from asv_model.dynamics import cartesian_components
+from asv_model.scenario import Scenario
 from asv_mpc_controller.mpc_model import PredictionModel
 from asv_mpc_controller.nlp_layout import N_STATE
-from asv_sim.dynamics import cartesian_components
-from asv_sim.scenario import Scenario
 
 
 class MpcConstraints:

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import casadi as ca
 
+from asv_model.dynamics import singularity_penalty_from_matrix
+from asv_model.scenario import Scenario
 from asv_mpc_controller.mpc_config import MpcConfig
 from asv_mpc_controller.mpc_model import PredictionModel
-from asv_sim.dynamics import singularity_penalty_from_matrix
-from asv_sim.scenario import Scenario
 
 Theta = dict[str, ca.SX]
 

@@ -3,7 +3,7 @@
 The decision input u of a stage is the thrust in scaled units (f / force_scale): Cartesian
 (default) body-frame components, one per tunnel and (f_x, f_y) per azimuth, or the paper's
 polar (f, alpha). This module maps u to the generalised force tau = T(alpha) f, steps the shared
-dynamics (``asv_sim.dynamics``) with tau + theta_a, and gives u's bounds and its f / f_max
+dynamics (``asv_model.dynamics``) with tau + theta_a, and gives u's bounds and its f / f_max
 normaliser. The cost (``mpc_cost``) and the constraints (``mpc_constraints``) use it.
 """
 
@@ -14,8 +14,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from asv_mpc_controller.mpc_config import ForceConstants, MpcConfig
-from asv_sim.dynamics import (
+from asv_model.dynamics import (
     cartesian_components,
     cartesian_dim,
     rk4,
@@ -24,7 +23,8 @@ from asv_sim.dynamics import (
     thruster_matrix,
     thruster_matrix_from_directions,
 )
-from asv_sim.vessel import VesselConfig
+from asv_model.vessel import VesselConfig
+from asv_mpc_controller.mpc_config import ForceConstants, MpcConfig
 
 
 class PredictionModel:

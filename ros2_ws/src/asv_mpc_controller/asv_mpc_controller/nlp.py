@@ -13,14 +13,14 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from asv_model.scenario import Scenario
+from asv_model.vessel import VesselConfig
 from asv_mpc_controller.mpc_config import MpcConfig, force_constants
 from asv_mpc_controller.mpc_constraints import MpcConstraints
 from asv_mpc_controller.mpc_cost import MpcCost
 from asv_mpc_controller.mpc_model import PredictionModel
 from asv_mpc_controller.nlp_layout import N_STATE, NlpLayout
 from asv_mpc_controller.theta import THETA
-from asv_sim.scenario import Scenario
-from asv_sim.vessel import VesselConfig
 
 __all__ = ["N_STATE", "MpcNlp", "NlpLayout"]
 

@@ -13,13 +13,13 @@ from enum import IntEnum
 
 import numpy as np
 
+from asv_model.scenario import Scenario
+from asv_model.vessel import VesselConfig
 from asv_mpc_controller.exploration import Exploration, ExplorationConfig
 from asv_mpc_controller.mpc import MpcSolution, MpcSolver
 from asv_mpc_controller.mpc_config import MpcConfig
 from asv_mpc_controller.sensitivity import PolicySensitivity
 from asv_mpc_controller.theta import THETA_0, validate_theta
-from asv_sim.scenario import Scenario
-from asv_sim.vessel import VesselConfig
 
 
 class CommandSource(IntEnum):

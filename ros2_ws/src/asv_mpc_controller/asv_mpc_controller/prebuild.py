@@ -9,10 +9,10 @@ from __future__ import annotations
 import sys
 import time
 
+from asv_model.scenario import Scenario, load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.mpc import MpcSolver
 from asv_mpc_controller.mpc_config import load_mpc_config
-from asv_sim.scenario import Scenario, load_scenario_config
-from asv_sim.vessel import load_vessel
 
 
 def main() -> int:

@@ -24,9 +24,9 @@ from visualization_msgs.msg import MarkerArray
 from asv_common import names
 from asv_common import standard_msgs as sm
 from asv_common.qos import reliable_qos
+from asv_model.scenario import Scenario
 from asv_mpc_controller.policy import CommandSource, PolicyOutput, SolveStatus
 from asv_mpc_controller.theta import THETA
-from asv_sim.scenario import Scenario
 
 TIGHTENED = (0.95, 0.75, 0.1, 1.0)
 DEPTH = 10

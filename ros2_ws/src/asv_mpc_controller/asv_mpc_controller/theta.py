@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from asv_sim.vessel import VesselConfig
+    from asv_model.vessel import VesselConfig
 
 # (name, size, theta_0 entry, lower bound, upper bound, scale) in the order of the paper:
 # theta = {theta_l, theta_eta, theta_nu, theta_a, theta_kappa, theta_d, theta_g}.

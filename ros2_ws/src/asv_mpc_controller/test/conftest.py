@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from asv_model.scenario import Scenario, load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.mpc_config import MpcConfig, SolverConfig, load_mpc_config
 from asv_mpc_controller.policy import MpcPolicy
-from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.simulator import Simulator
-from asv_sim.vessel import load_vessel
 
 
 @pytest.fixture(scope="module")

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from asv_common.config_io import config_path
+from asv_model.scenario import PACKAGE_DIR as MODEL_DIR
+from asv_model.scenario import Scenario, load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.closed_loop import run_episode
 from asv_mpc_controller.policy import MpcPolicy
 from asv_mpc_controller.theta import THETA, THETA_0, theta_0_for_length_scale
-from asv_sim.scenario import PACKAGE_DIR as SIM_DIR
-from asv_sim.scenario import Scenario, load_scenario_config
 from asv_sim.simulator import Simulator
-from asv_sim.vessel import load_vessel
 
 LENGTH_SCALE = 1.255 / 7.62  # scenario_cybership2.yaml: CyberShip II's length / the default's
 
@@ -33,8 +33,8 @@ def test_theta_0_for_length_scale__scales_theta_l_only():
 
 @pytest.mark.slow
 def test_cybership2__docks_inside_s_on_its_scaled_scenario(mpc_config):
-    vessel = load_vessel(config_path(SIM_DIR, "vessel_cybership2.yaml"))
-    config = load_scenario_config(config_path(SIM_DIR, "scenario_cybership2.yaml"))
+    vessel = load_vessel(config_path(MODEL_DIR, "vessel_cybership2.yaml"))
+    config = load_scenario_config(config_path(MODEL_DIR, "scenario_cybership2.yaml"))
     scenario = Scenario(config, vessel.radius)
     theta = theta_0_for_length_scale(LENGTH_SCALE)
     policy = MpcPolicy(vessel, scenario, mpc_config, theta=theta, compute_sensitivity=False)

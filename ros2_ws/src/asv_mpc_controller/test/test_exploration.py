@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from asv_model.dynamics import cartesian_to_polar, polar_to_cartesian
 from asv_mpc_controller.exploration import Exploration, ExplorationConfig, _singularity
-from asv_sim.dynamics import cartesian_to_polar, polar_to_cartesian
 
 
 def _policy_action(vessel, force: list[float], alpha: list[float]) -> np.ndarray:

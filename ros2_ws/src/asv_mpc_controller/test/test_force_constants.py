@@ -8,6 +8,8 @@ import dataclasses
 import pytest
 
 from asv_common.config_io import ConfigError, config_path, to_mapping
+from asv_model.vessel import PACKAGE_DIR as MODEL_DIR
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.mpc_config import (
     RETIRED_FIELDS,
     MpcConfig,
@@ -15,8 +17,6 @@ from asv_mpc_controller.mpc_config import (
     load_mpc_config,
     mpc_config_from_mapping,
 )
-from asv_sim.vessel import PACKAGE_DIR as SIM_DIR
-from asv_sim.vessel import load_vessel
 
 
 def test_default_vessel__constants_equal_the_former_literals_exactly(vessel, mpc_config):
@@ -31,7 +31,7 @@ def test_default_vessel__constants_equal_the_former_literals_exactly(vessel, mpc
 
 
 def test_cybership2__constants_scale_with_its_thrust(mpc_config):
-    cs2 = load_vessel(config_path(SIM_DIR, "vessel_cybership2.yaml"))
+    cs2 = load_vessel(config_path(MODEL_DIR, "vessel_cybership2.yaml"))
     forces = force_constants(mpc_config, cs2)
     assert forces.characteristic_force == 2.0
     assert forces.force_scale == pytest.approx(1.0)

@@ -9,13 +9,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from asv_model.dynamics import polar_to_cartesian
 from asv_mpc_controller.mpc_config import force_constants
 from asv_mpc_controller.mpc_constraints import MpcConstraints
 from asv_mpc_controller.mpc_cost import MpcCost
 from asv_mpc_controller.mpc_model import PredictionModel
 from asv_mpc_controller.nlp import MpcNlp
 from asv_mpc_controller.theta import THETA, THETA_0
-from asv_sim.dynamics import polar_to_cartesian
 
 
 def _model(vessel, scenario, config) -> PredictionModel:

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from asv_model.dynamics import cartesian_to_polar, polar_to_cartesian
 from asv_mpc_controller.exploration import ExplorationConfig, project_action
 from asv_mpc_controller.policy import CommandSource, MpcPolicy, SolveStatus
 from asv_mpc_controller.theta import THETA, THETA_0, validate_theta
-from asv_sim.dynamics import cartesian_to_polar, polar_to_cartesian
 
 
 def test_failure_ladder__shifted_plan_then_zero_thrust(start, vessel, scenario, mpc_config):

@@ -10,6 +10,8 @@ from rclpy.parameter import Parameter
 
 from asv_common import names
 from asv_common.config_io import ConfigError, config_path
+from asv_model.scenario import PACKAGE_DIR as MODEL_DIR
+from asv_model.vessel import load_vessel
 from asv_mpc_controller.theta import (
     DEFAULT_COORDINATES,
     THETA,
@@ -21,8 +23,6 @@ from asv_mpc_controller.theta import (
     coordinates_for_vessel,
     theta_scale,
 )
-from asv_sim.scenario import PACKAGE_DIR as SIM_DIR
-from asv_sim.vessel import load_vessel
 
 A = THETA.slices()["theta_a"]
 
@@ -37,7 +37,7 @@ def test_default_vessel__keeps_the_former_constants():
 
 
 def test_cybership2__theta_a_scale_is_a_fraction_of_its_thrust():
-    vessel = load_vessel(config_path(SIM_DIR, "vessel_cybership2.yaml"))
+    vessel = load_vessel(config_path(MODEL_DIR, "vessel_cybership2.yaml"))
     scale = coordinates_for_vessel(vessel).scale
     f_max = max(t.f_max for t in vessel.thrusters)  # 2 N
     lever = max(abs(t.lx) for t in vessel.thrusters)  # 0.5 m
@@ -72,7 +72,7 @@ def test_coordinates__round_trip_step_in_the_box_and_bad_values_refused():
 def test_controller_node__offers_its_vessels_scale_read_only(ros_context):
     from asv_mpc_controller.controller_node import MpcControllerNode
 
-    path = str(config_path(SIM_DIR, "vessel_cybership2.yaml"))
+    path = str(config_path(MODEL_DIR, "vessel_cybership2.yaml"))
     ctrl = MpcControllerNode(
         context=ros_context,
         parameter_overrides=[Parameter("vessel_file", value=path)],

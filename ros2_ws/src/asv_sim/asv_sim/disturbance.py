@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from asv_sim.scenario import DisturbanceConfig
+from asv_model.scenario import DisturbanceConfig
 
 CURRENT_STREAM = 1  # SeedSequence([seed, stream]): the current's direction
 GAUSS_MARKOV_STREAM = 2  # the Gauss-Markov process's draws

@@ -38,11 +38,11 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from asv_sim.dynamics import wrap_azimuth
-from asv_sim.scenario import load_scenario_config
+from asv_model.dynamics import wrap_azimuth
+from asv_model.scenario import load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_sim.sim_config import SimulatorConfig
 from asv_sim.simulator import Simulator
-from asv_sim.vessel import load_vessel
 
 ENV_ID = "AsvFreight-v0"
 OBSERVATION_NAMES = ("x", "y", "psi", "u", "v", "r")

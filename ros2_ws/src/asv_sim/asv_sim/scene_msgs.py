@@ -17,8 +17,8 @@ from visualization_msgs.msg import MarkerArray
 
 from asv_common import frames
 from asv_common import standard_msgs as sm
-from asv_sim.scenario import Scenario
-from asv_sim.vessel import VesselConfig
+from asv_model.scenario import Scenario
+from asv_model.vessel import VesselConfig
 
 GREY = (0.45, 0.45, 0.45, 0.9)
 RED = (0.9, 0.1, 0.1, 1.0)

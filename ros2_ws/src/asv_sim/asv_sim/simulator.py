@@ -13,12 +13,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from asv_model.dynamics import discrete_dynamics, thrust_polar, wrap_angle, wrap_azimuth
+from asv_model.scenario import Scenario, ScenarioConfig
+from asv_model.stage_cost import Mode, StageCost, StageCostBreakdown
+from asv_model.vessel import VesselConfig
 from asv_sim.disturbance import Disturbance
-from asv_sim.dynamics import discrete_dynamics, thrust_polar, wrap_angle, wrap_azimuth
-from asv_sim.scenario import Scenario, ScenarioConfig
 from asv_sim.sim_config import SimulatorConfig
-from asv_sim.stage_cost import Mode, StageCost, StageCostBreakdown
-from asv_sim.vessel import VesselConfig
 
 ANGLE_TOLERANCE = 1e-9  # rad: an azimuth moved by less than this is not reported as clipped
 

@@ -44,13 +44,13 @@ from asv_common.node_signals import spin_until_shutdown
 from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
 from asv_common.ros_params import ConfigParameters, reject_unknown_overrides
+from asv_model.scenario import load_scenario_config
+from asv_model.vessel import load_vessel
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
-from asv_sim.scenario import load_scenario_config
 from asv_sim.sim_config import SimulatorConfig
 from asv_sim.simulator import SimState, Simulator, StepResult
 from asv_sim.standard_topics import SimulatorStandardTopics, simulator_diagnostic
-from asv_sim.vessel import load_vessel
 
 
 class SimulatorNode(ManagedNode):

@@ -28,9 +28,9 @@ from visualization_msgs.msg import MarkerArray
 from asv_common import names
 from asv_common import standard_msgs as sm
 from asv_common.qos import reliable_qos
+from asv_model.scenario import Scenario
+from asv_model.vessel import VesselConfig
 from asv_sim import scene_msgs, transforms
-from asv_sim.scenario import Scenario
-from asv_sim.vessel import VesselConfig
 
 DEPTH = 10
 TF_DEPTH = 100  # what tf2_ros's broadcaster offers on /tf

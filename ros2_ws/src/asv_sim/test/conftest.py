@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import pytest
 
-from asv_sim.scenario import DisturbanceConfig, ScenarioConfig, load_scenario_config
-from asv_sim.vessel import VesselConfig, load_vessel
+from asv_model.scenario import DisturbanceConfig, ScenarioConfig, load_scenario_config
+from asv_model.vessel import PACKAGE_DIR as MODEL_DIR
+from asv_model.vessel import VesselConfig, load_vessel
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "asv_sim" / "config"
+CONFIG_DIR = MODEL_DIR / "config"
 
 
 @pytest.fixture(scope="session")

@@ -8,11 +8,12 @@ import pytest
 import yaml
 
 from asv_common.config_io import ConfigError
-from asv_sim.scenario import load_scenario_config
+from asv_model.scenario import load_scenario_config
+from asv_model.vessel import PACKAGE_DIR as MODEL_DIR
+from asv_model.vessel import load_vessel
 from asv_sim.sim_config import SimulatorConfig, load_simulator_config
-from asv_sim.vessel import load_vessel
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "asv_sim" / "config"
+CONFIG_DIR = MODEL_DIR / "config"
 
 
 def _write(tmp_path: Path, data: dict) -> Path:

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
+from asv_model.scenario import DisturbanceConfig
 from asv_sim.disturbance import Disturbance
-from asv_sim.scenario import DisturbanceConfig
 
 
 def test_disturbance__mean_and_variance():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from asv_sim.dynamics import thruster_matrix
+from asv_model.dynamics import thruster_matrix
 from asv_sim.sim_config import SimulatorConfig
 from asv_sim.simulator import Simulator
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import warnings
-from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -12,11 +11,12 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from asv_common.config_io import ConfigError
+from asv_model.vessel import PACKAGE_DIR as MODEL_DIR
 from asv_sim.gym_env import ENV_ID, AsvFreightEnv
 from asv_sim.sim_config import SimulatorConfig
 from asv_sim.simulator import Simulator, derive_seed
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "asv_sim" / "config"
+CONFIG_DIR = MODEL_DIR / "config"
 
 FORWARD = [0.0, 50.0, 50.0, 0.0, 0.0]  # tunnel idle, both azimuths ahead
 COMMAND = ([0.0, 50.0, 50.0], [math.pi / 2, 0.0, 0.0])  # the same with the tunnel's angle

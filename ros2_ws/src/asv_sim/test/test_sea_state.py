@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
+from asv_model.scenario import PACKAGE_DIR, DisturbanceConfig, Scenario, load_scenario_config
 from asv_sim.disturbance import Disturbance, gauss_markov_coefficient
-from asv_sim.scenario import PACKAGE_DIR, DisturbanceConfig, Scenario, load_scenario_config
 from asv_sim.simulator import Simulator
 
 SEA_STATE = PACKAGE_DIR / "config" / "scenario_sea_state.yaml"

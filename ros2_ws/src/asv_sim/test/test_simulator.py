@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from asv_model.stage_cost import Mode
 from asv_sim.sim_config import SimulatorConfig
 from asv_sim.simulator import Simulator, derive_seed
-from asv_sim.stage_cost import Mode
 
 CRUISE = ([0.0, 50.0, 50.0], [math.pi / 2, 0.0, 0.0])
 PSI_D = 8.4 - 2 * math.pi

@@ -18,10 +18,10 @@ from asv_common.config_io import ConfigError
 from asv_common.lifecycle import TRANSITIONS, LifecycleClient
 from asv_common.qos import reliable_qos
 from asv_common.repeats import RepeatFilter
+from asv_model.vessel import PACKAGE_DIR
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_msgs.srv import ResetEpisode
 from asv_sim.simulator_node import SimulatorNode
-from asv_sim.vessel import PACKAGE_DIR
 
 VESSEL_DIR = PACKAGE_DIR / "config"
 

@@ -20,9 +20,9 @@ from asv_common import frames, names
 from asv_common import standard_msgs as sm
 from asv_common.lifecycle import LifecycleClient
 from asv_common.qos import reliable_qos
+from asv_model.scenario import Scenario
 from asv_msgs.msg import ThrusterCommand, VesselState
 from asv_sim import scene_msgs, transforms
-from asv_sim.scenario import Scenario
 from asv_sim.simulator_node import SimulatorNode
 from asv_sim.standard_topics import simulator_diagnostic
 

@@ -13,7 +13,7 @@ from typing import Literal
 import numpy as np
 
 from asv_common.config_io import config_path, load_yaml, require
-from asv_sim.dynamics import wrap_angle
+from asv_model.dynamics import wrap_angle
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 Vec2 = tuple[float, float]

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from asv_sim.scenario import Scenario, StageCostConfig
-from asv_sim.stage_cost import Mode, StageCost
+from asv_model.scenario import Scenario, StageCostConfig
+from asv_model.stage_cost import Mode, StageCost
 
 PSI_D = 8.4 - 2 * math.pi  # dock heading, wrapped
 PORT = np.array([math.sin(PSI_D), -math.cos(PSI_D)])  # (cos(psi - pi/2), sin(psi - pi/2))

@@ -1,5 +1,5 @@
 # Default freight-mission scenario (docs/design.md §2). Every field is optional: a missing field
-# takes the default of asv_sim.scenario.ScenarioConfig (the single source of truth); the values
+# takes the default of asv_model.scenario.ScenarioConfig (the single source of truth); the values
 # are spelled out here so the file documents the scenario.
 name: default
 dt: 0.5

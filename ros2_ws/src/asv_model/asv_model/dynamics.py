@@ -12,7 +12,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from asv_sim.vessel import VesselConfig
+from asv_model.vessel import VesselConfig
 
 Sym = ca.SX | ca.MX | ca.DM
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from asv_common.config_io import config_path
-from asv_sim.scenario import PACKAGE_DIR, Scenario, load_scenario_config
-from asv_sim.stage_cost import StageCost
+from asv_model.scenario import PACKAGE_DIR, Scenario, load_scenario_config
+from asv_model.stage_cost import StageCost
 
 K = 1.255 / 7.62  # CyberShip II's length over the default vessel's
 FROUDE = math.sqrt(K)

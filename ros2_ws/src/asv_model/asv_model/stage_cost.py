@@ -15,9 +15,9 @@ from enum import IntEnum
 import casadi as ca
 import numpy as np
 
-from asv_sim.dynamics import singularity_penalty_from_matrix, thruster_matrix
-from asv_sim.scenario import Scenario
-from asv_sim.vessel import VesselConfig
+from asv_model.dynamics import singularity_penalty_from_matrix, thruster_matrix
+from asv_model.scenario import Scenario
+from asv_model.vessel import VesselConfig
 
 
 class Mode(IntEnum):

@@ -1,6 +1,6 @@
 # Sea state (issue 23): the default scenario, where conditions vary per episode seed and the
 # MPC's model is wrong (docs/simulator.md "Sea state"). Fields not given take the default
-# scenario's values (asv_sim.scenario.ScenarioConfig); the default scenario stays the paper's.
+# scenario's values (asv_model.scenario.ScenarioConfig); the default scenario stays the paper's.
 #
 # - Start pose A drawn per seed uniformly in start_pose +- start_pose_spread:
 #   x, y within +- 2 m of (0, 0), heading within +- 0.3 rad of pi/4.

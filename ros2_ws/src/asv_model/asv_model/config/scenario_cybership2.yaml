@@ -1,7 +1,7 @@
 # The default freight mission scaled to CyberShip II (config/vessel_cybership2.yaml: L = 1.255 m,
 # m = 23.8 kg, r0 = 0.7 m, azimuths of 2 N), for use with that vessel file (README, "CyberShip
 # II"). Derived from scenario_default.yaml (the 7.62 m, 6 t vessel), checked by
-# asv_sim/test/test_scenario_cybership2.py:
+# asv_model/test/test_scenario_cybership2.py:
 # - lengths x k = 1.255 / 7.62 = 0.16470 (start, path, dock, S's b, projection window);
 #   headings and S's unit normals unchanged;
 # - speeds x sqrt(k) = 0.40583 (Froude): start and reference speed 0.4 -> 0.16233 m/s, the

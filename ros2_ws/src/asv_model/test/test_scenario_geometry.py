@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from asv_sim.scenario import Scenario
+from asv_model.scenario import Scenario
 
 # docs/design.md §2, typed in from the design record (not read from the config)
 DOCK = np.array([21.3, 23.3, 8.4])
