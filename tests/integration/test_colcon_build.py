@@ -3,8 +3,10 @@
 The workspace is built into a temporary build/install base with the venv as the underlay
 (AMENT_PREFIX_PATH, CMAKE_PREFIX_PATH). Checked: the console scripts land where ``ros2 run``
 looks (install/<pkg>/lib/<pkg>/), the ament index and package.xml are installed, asv_msgs'
-generated python module is in its install space, and after ``source install/setup.bash`` the
-installed ``mission`` script runs (importing asv_msgs from the install space).
+generated python module is in its install space, asv_model's vessel and scenario YAML files
+are installed with its python package (where its loaders look) and in share/asv_model/config,
+and after ``source install/setup.bash`` the installed ``mission`` script runs (importing
+asv_msgs from the install space).
 """
 
 from __future__ import annotations
@@ -93,6 +95,38 @@ def test_asv_msgs_python_module_installed(colcon_install):
     assert (
         colcon_install / "asv_msgs" / "share" / "asv_msgs" / "msg" / "VesselState.msg"
     ).is_file()
+
+
+def test_model_configs_installed_where_the_loaders_look(colcon_install, subprocess_env):
+    shipped = sorted(
+        p.name for p in (REPO_ROOT / "ros2_ws/src/asv_model/asv_model/config").glob("*.yaml")
+    )
+    assert "vessel_default.yaml" in shipped and "scenario_default.yaml" in shipped
+    package = _site_packages(colcon_install / "asv_model") / "asv_model"
+    assert sorted(p.name for p in (package / "config").glob("*.yaml")) == shipped
+    share = colcon_install / "asv_model" / "share" / "asv_model" / "config"
+    assert sorted(p.name for p in share.glob("*.yaml")) == shipped
+    # after sourcing, asv_model is the installed one and its defaults load from its config/
+    script = f"""
+set -e
+export AMENT_PREFIX_PATH="{sys.prefix}"
+source "{colcon_install}/setup.bash"
+python -c 'from asv_model import scenario, vessel
+vessel.load_vessel(); scenario.load_scenario_config()
+print("asv_model config in", vessel.PACKAGE_DIR / "config", scenario.PACKAGE_DIR / "config")'
+"""
+    result = subprocess.run(
+        ["bash", "-c", script],
+        env=subprocess_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output
+    config = (package / "config").resolve()
+    assert f"asv_model config in {config} {config}" in output
 
 
 def test_installed_workspace_runs_after_sourcing(colcon_install, subprocess_env):

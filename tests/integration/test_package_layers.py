@@ -174,3 +174,13 @@ def test_package_xml_declares_no_asv_package_it_does_not_use(package):
     used = _asv(imported(package, "source")) | RUNTIME_ONLY.get(package, set())
     unused = sorted(d for d in declared(package)["run"] if d.startswith("asv_") and d not in used)
     assert not unused, f"{package}/package.xml declares {unused}, which it does not import"
+
+
+def test_asv_model_is_ros_free():
+    """The domain model (sources and tests) imports no ROS module: plain Python and CasADi."""
+    ros = {"rclpy", "rcl_interfaces", "builtin_interfaces", "ament_index_python", "launch"}
+    for part in ("source", "test"):
+        modules = imported("asv_model", part)
+        found = {m: modules[m] for m in modules if m in ros or m.startswith(("launch", "rosidl"))}
+        found |= {m: modules[m] for m in modules if m.endswith("_msgs")}
+        assert not found, f"asv_model ({part}) imports ROS modules: {found}"
