@@ -79,6 +79,7 @@ from asv_common.config_io import ConfigError
 from asv_common.lifecycle import failure_in_log
 from asv_common.workers import ROOT, join_name, worker_label
 from asv_learner.learner_node_config import LearnerNodeConfig
+from asv_learner.learner_phase import LearnerPhase
 
 DEFAULT_PRESET = "quick"
 BRIDGE = NODE_BY_ROLE["bridge"]
@@ -367,7 +368,7 @@ _READY = Outcome("ready", "every node is up")  # ends the start-up wait, not the
 
 
 def _learner_outcome(phase: str | None, error: str | None, code: int | None) -> Outcome:
-    if phase == "done" and code in (0, None):
+    if phase == LearnerPhase.DONE and code in (0, None):
         return Outcome("completed", "the learner completed every update")
     reason = f"the learner stopped in phase {phase!r}"
     if code not in (None, 0):

@@ -31,6 +31,7 @@ from asv_common import names
 from asv_common.qos import reliable_qos
 from asv_common.repeats import RepeatFilter
 from asv_common.workers import ROOT, find_workers, join_name, normalize_namespace
+from asv_learner.learner_phase import LearnerPhase
 from asv_learner.learner_status import status_fields
 from asv_msgs.msg import LearnerStatus, LearningUpdate, VesselState
 
@@ -217,16 +218,16 @@ class ProgressDisplay:
         phase = status.get("phase")
         update = status.get("update", len(snap.updates) + 1)
         of = status.get("episodes_of") or None  # 0: not known
-        if phase == "collecting":
+        if phase == LearnerPhase.COLLECTING:
             text = f"update {update}/{self.updates} episode {status.get('episode', '?')}"
             text += f"/{of}" if of is not None else ""
-        elif phase == "updating":
+        elif phase == LearnerPhase.UPDATING:
             text = f"update {update}/{self.updates}: computing"
-        elif phase == "evaluating":
+        elif phase == LearnerPhase.EVALUATING:
             text = f"update {update}/{self.updates} evaluation episode {status.get('episode', '?')}"
             text += f"/{of}" if of is not None else ""
         else:
-            text = f"[{phase or 'starting'}]"
+            text = f"[{phase or LearnerPhase.STARTING}]"
         text += f" step {snap.step} J {_fmt(snap.episode_cost, '.1f')}"
         if snap.updates:
             text += f" | last J {_fmt(snap.updates[-1].evaluation_j)}"

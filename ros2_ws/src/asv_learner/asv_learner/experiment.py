@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from asv_learner.estimators import GradientEstimator
+from asv_learner.learner_phase import LearnerPhase
 from asv_learner.learning_loop import EpisodeRecord, episode_seed
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_mpc_controller.theta import DEFAULT_COORDINATES, ThetaCoordinates, validate_theta
@@ -435,7 +436,7 @@ def run_experiment(
     first_update: int = 1,
     previous_gradient: FloatArray | None = None,
     evaluate_initial: bool = True,
-    on_begin: Callable[[int, str], None] | None = None,
+    on_begin: Callable[[int, LearnerPhase], None] | None = None,
     on_initial: Callable[[Evaluation], None] | None = None,
 ) -> ExperimentResult:
     """Evaluate theta_0, then updates ``first_update`` .. ``config.updates`` (see the module
@@ -452,7 +453,7 @@ def run_experiment(
     initial = None
     if evaluate_initial and seeds:
         if on_begin is not None:
-            on_begin(0, "evaluating")
+            on_begin(0, LearnerPhase.EVALUATING)
         initial = evaluate(runner, theta, seeds, "u0 evaluation")
         if on_initial is not None:
             on_initial(initial)
@@ -461,7 +462,7 @@ def run_experiment(
     current = initial  # theta's evaluation on the evaluation seeds (refuse_worse's reference)
     for u in range(first_update, config.updates + 1):
         if on_begin is not None:
-            on_begin(u, "collecting")
+            on_begin(u, LearnerPhase.COLLECTING)
         rec = run_update(runner, estimator, theta, u, config, seeds, previous, current)
         result.updates.append(rec)
         previous = rec.gradient_z

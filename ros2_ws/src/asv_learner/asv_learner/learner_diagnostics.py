@@ -11,6 +11,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from asv_common import standard_msgs as sm
+from asv_learner.learner_phase import LearnerPhase
 
 TROUBLE = ("gaps", "duplicates", "invalid")
 
@@ -23,7 +24,7 @@ def learner_diagnostic(
     counters_before: Mapping[str, int],
     lost_workers: Mapping[str, Any],
 ) -> Any:
-    phase = str(status.get("phase", "starting"))
+    phase = str(status.get("phase", LearnerPhase.STARTING))
     values: dict[str, Any] = {
         k: status[k] for k in ("phase", "update", "updates", "episode", "of") if k in status
     }
@@ -32,7 +33,7 @@ def learner_diagnostic(
     new = {k: counters.get(k, 0) - counters_before.get(k, 0) for k in TROUBLE}
     new = {k: n for k, n in new.items() if n > 0}
     progress = f"update {status.get('update', 0)}/{status.get('updates', '?')}"
-    if phase == "error":
+    if phase == LearnerPhase.ERROR:
         level, message = sm.ERROR, f"error: {status.get('error', 'unknown')}"
     elif lost_workers:
         level, message = sm.WARN, f"{phase}, {progress}; lost: {values['lost_workers']}"

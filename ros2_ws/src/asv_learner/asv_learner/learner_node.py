@@ -76,6 +76,7 @@ from asv_learner.experiment import (
 )
 from asv_learner.learner_diagnostics import learner_diagnostic
 from asv_learner.learner_node_config import NODE_NAME, LearnerNodeConfig, check_renamed
+from asv_learner.learner_phase import LearnerPhase
 from asv_learner.learner_status import status_message
 from asv_learner.learning_loop import (
     EpisodeCollector,
@@ -154,7 +155,7 @@ class LearnerNode(Node):
         self.exit_code: int | None = None
         self.error: str | None = None
         self.finished = threading.Event()
-        self._status: dict[str, Any] = {"phase": "starting"}
+        self._status: dict[str, Any] = {"phase": LearnerPhase.STARTING}
         self._reported: dict[str, int] = {}
         if cfg.diagnostics_period > 0.0:
             DiagnosticsPublisher(self, cfg.diagnostics_period, self.diagnostics)
@@ -197,7 +198,7 @@ class LearnerNode(Node):
             self.exit_code = 0
         except _Stopped:
             self.exit_code = 0
-            self._publish_status(phase="stopped")
+            self._publish_status(phase=LearnerPhase.STOPPED)
         except Exception as exc:  # every failure ends the run with a reason, never silently
             stopping = self._stop.is_set() or not self.context.ok()
             self.exit_code = 0 if stopping else 1
@@ -209,7 +210,7 @@ class LearnerNode(Node):
                 with self._lock:
                     lost = list(self.lost_workers.values())
                 self._publish_status(
-                    phase="error",
+                    phase=LearnerPhase.ERROR,
                     error=self.error,
                     lost_workers=[w["worker"] for w in lost],
                     lost=lost,
@@ -223,11 +224,11 @@ class LearnerNode(Node):
 
     def _learn(self) -> None:
         cfg = self.config
-        self._publish_status(phase="waiting", updates=cfg.updates)
+        self._publish_status(phase=LearnerPhase.WAITING, updates=cfg.updates)
         self._wait_for_peers()
         evaluations = len(evaluation_seeds(cfg.seed, cfg.evaluation_episodes))
 
-        def begin(update: int, phase: str) -> None:
+        def begin(update: int, phase: LearnerPhase) -> None:
             batch = cfg.batch_episodes() if update > 0 else 0
             self._begin_update(update, phase=phase, of=batch + evaluations)
 
@@ -236,7 +237,7 @@ class LearnerNode(Node):
             self._save(ev.theta)
 
         def updated(rec: UpdateRecord) -> None:
-            self._publish_status(phase="updating", update=rec.update_index)
+            self._publish_status(phase=LearnerPhase.UPDATING, update=rec.update_index)
             # the controller may hold the last evaluated candidate: it must hold theta_after
             self._push_theta(rec.theta_after)
             self._commit(rec.update_index, rec.theta_after, rec)
@@ -258,7 +259,7 @@ class LearnerNode(Node):
         if cfg.final_evaluation:
             self._evaluate(theta)
         self._publish_status(
-            phase="done",
+            phase=LearnerPhase.DONE,
             update=self.update_index,
             J=[r.get("J_mean") for r in self.history],
             J_evaluation=self.learning_curve(),
@@ -433,7 +434,7 @@ class LearnerNode(Node):
         )
 
     # --- episodes as the experiment's runner ----------------------------------------------------
-    def _begin_update(self, update: int, phase: str, of: int | None = None) -> None:
+    def _begin_update(self, update: int, phase: LearnerPhase, of: int | None = None) -> None:
         """Start the episodes of update ``update`` (0: the evaluation of theta_0); ``of``: how
         many it runs when no step is shortened (progress reports)."""
         with self._lock:
@@ -495,7 +496,9 @@ class LearnerNode(Node):
             episode = self._update_episodes
         counts = self.counters
         self._publish_status(
-            phase="evaluating" if is_evaluation_tag(spec.tag) else "collecting",
+            phase=LearnerPhase.EVALUATING
+            if is_evaluation_tag(spec.tag)
+            else LearnerPhase.COLLECTING,
             update=self._current_update,
             episode=episode,
             worker=namespace,
@@ -615,7 +618,7 @@ class LearnerNode(Node):
     def _evaluate(self, theta: np.ndarray) -> None:
         """The final policy's episode: exploration off, its own seed stream."""
         cfg = self.config
-        self._begin_update(self.update_index, phase="evaluating", of=1)
+        self._begin_update(self.update_index, phase=LearnerPhase.EVALUATING, of=1)
         seed = episode_seed(cfg.seed, self.update_index, 0, "evaluation")
         spec = EpisodeSpec(tuple(float(v) for v in theta), seed, tag="final evaluation")
         (outcome,) = self.run_many([spec])

@@ -14,19 +14,9 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from asv_learner.learner_phase import PHASES, LearnerPhase
 from asv_msgs.msg import LearnerStatus
 
-#: the phases, in the order a run passes through them (error / stopped end it early)
-PHASES = (
-    "starting",
-    "waiting",
-    "collecting",
-    "evaluating",
-    "updating",
-    "done",
-    "error",
-    "stopped",
-)
 #: the learner's message counts the status carries (``LearnerNode.counters`` keys)
 MESSAGE_COUNTS = ("gaps", "duplicates", "out_of_order", "late")
 
@@ -56,7 +46,7 @@ def status_message(status: Mapping[str, Any], stamp: Any = None) -> LearnerStatu
     msg = LearnerStatus()
     if stamp is not None:
         msg.header.stamp = stamp
-    phase = str(status.get("phase", "starting"))
+    phase = str(status.get("phase", LearnerPhase.STARTING))
     msg.phase = phase
     msg.update = _count(status.get("update"))
     msg.updates = _count(status.get("updates"))
@@ -64,7 +54,7 @@ def status_message(status: Mapping[str, Any], stamp: Any = None) -> LearnerStatu
     msg.episodes_of = _count(status.get("of"))
     msg.worker = str(status.get("worker") or "")
     costs = _floats(status.get("J"))
-    if phase == "done":
+    if phase == LearnerPhase.DONE:
         msg.update_j = costs
     else:
         msg.episode_costs = costs

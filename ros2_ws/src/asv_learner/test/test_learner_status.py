@@ -102,3 +102,32 @@ def test_learner_status__a_recorded_message_decodes_with_rosbags(tmp_path):
     assert rest == [] and conn.msgtype == "asv_msgs/msg/LearnerStatus"
     assert decoded.phase == "done" and decoded.final_j == 799.0
     assert list(decoded.lost_reasons) == ["its simulator died"] and decoded.late == 4
+
+
+def test_status_message__phase_enum__value_on_the_wire_and_in_json():
+    import json
+
+    from asv_learner.learner_diagnostics import learner_diagnostic
+    from asv_learner.learner_phase import PHASES, LearnerPhase
+
+    assert PHASES == (
+        "starting",
+        "waiting",
+        "collecting",
+        "evaluating",
+        "updating",
+        "done",
+        "error",
+        "stopped",
+    )
+    done = {**COLLECTING, "phase": LearnerPhase.DONE, "J": [800.0]}
+    msg = status_message(done)
+    assert msg.phase == "done" and type(msg.phase) is str
+    assert list(msg.update_j) == [800.0] and list(msg.episode_costs) == []  # done's branch
+    assert json.loads(json.dumps({"phase": LearnerPhase.UPDATING})) == {"phase": "updating"}
+    # a received string compares equal to the enum (the monitor's and mission's comparisons)
+    assert status_fields(msg)["phase"] == LearnerPhase.DONE
+    diag = learner_diagnostic(
+        "learner", "", {"phase": LearnerPhase.ERROR, "error": "x"}, {}, {}, {}
+    )
+    assert diag.message == "error: x"
