@@ -503,7 +503,9 @@ def history_record(
         evaluation_episodes=[e.to_dict() for e in episodes if is_evaluation_tag(e.tag)],
         episodes_used=len(used),
         episodes_excluded=[
-            {"episode": e.episode, "reason": e.excluded_reason} for e in episodes if not e.used
+            {"episode": e.episode, "exclusion": e.exclusion, "reason": e.excluded_reason}
+            for e in episodes
+            if not e.used
         ],
         transitions_used=sum(e.transitions for e in used),
         transitions_excluded=sum(sum(e.slots_excluded.values()) for e in used),

@@ -1,14 +1,9 @@
 """What the online learner and the offline update share, ROS-free: the adapters from VesselState
 / PolicySensitivity messages (duck-typed: no ROS import) to the core's
 :class:`TransitionAssembler`, the thread-safe :class:`EpisodeCollector` built on it (with each
-episode's safety figures), the episode seeds, the screening of an episode and its record.
+episode's safety figures), the episode seeds and an episode's record.
 
-Episode screening (what "an episode whose transitions are incomplete" means here): an episode
-is not used, with its reason in the record, when it has no done state (cut off by a timeout or
-abandoned), a missing stage cost, a transition slot without its messages (gap) or with a
-malformed message, was collected with a theta other than the one asked for, or has no usable
-transition. Failed solves (solver_status != 0 or sensitivity_valid false) exclude only their
-own transition; the episode is used and J still counts their stage costs.
+The screening of an episode (whether it can be learned from) is in ``screening``.
 """
 
 from __future__ import annotations
@@ -22,12 +17,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from asv_common.repeats import RepeatFilter
 from asv_learner.assembler import TransitionAssembler
 from asv_learner.performance import episode_performance
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
+from asv_learner.screening import USABLE, EpisodeExclusion, Screening, slot_reasons
 from asv_learner.transitions import Episode, ExclusionReason
 from asv_mpc_controller.policy import SolveStatus
 
@@ -325,49 +321,6 @@ def outcome_from_episode(
     )
 
 
-# -- screening --------------------------------------------------------------------------------
-def _slot_reasons(episode: Episode) -> Counter[str]:
-    """Why each transition slot without a transition has none (one reason per slot)."""
-    excluded = set(episode.excluded_steps)
-    reasons: dict[int, str] = {}
-    for e in episode.exclusions:
-        if e.step in excluded and e.reason in (
-            ExclusionReason.FAILED_SOLVE,
-            ExclusionReason.GAP,
-            ExclusionReason.INVALID,
-        ):
-            if reasons.get(e.step) != ExclusionReason.FAILED_SOLVE.value:
-                reasons[e.step] = e.reason.value
-    for k in excluded:
-        reasons.setdefault(k, ExclusionReason.GAP.value)
-    return Counter(reasons.values())
-
-
-def screen_episode(episode: Episode, seen_theta: ArrayLike | None, theta: ArrayLike) -> str:
-    """'' if the episode can be learned from, else why not (see the module docstring)."""
-    if episode.length == 0:
-        return "no messages"
-    if not episode.finished:
-        return "cut off: no done state (timeout or abandoned)"
-    if not episode.complete:
-        missing = int(np.sum(~np.isfinite(episode.stage_costs)))
-        return f"incomplete: {missing} stage cost(s) missing"
-    slots = _slot_reasons(episode)
-    bad = slots[ExclusionReason.GAP.value] + slots[ExclusionReason.INVALID.value]
-    if bad:
-        return f"incomplete: {bad} transition slot(s) with missing or invalid messages"
-    if seen_theta is not None:
-        seen = np.asarray(seen_theta, dtype=float)
-        if seen.shape != np.shape(theta) or not np.array_equal(seen, np.asarray(theta, float)):
-            return "collected with a theta other than theta_before"
-    if len(episode.theta_versions) > 1:
-        versions = sorted(episode.theta_versions)
-        return f"theta changed during the episode (theta versions {versions})"
-    if not episode.transitions:
-        return "no usable transition (every solve failed)"
-    return ""
-
-
 @dataclass(frozen=True)
 class EpisodeRecord:
     """One episode the learner ran (an update's record, the checkpoint, the summary): its id
@@ -384,20 +337,21 @@ class EpisodeRecord:
     duplicates: int
     theta_versions: tuple[int, ...]
     used: bool
-    excluded_reason: str
+    excluded_reason: str  # the screening's text, "" when used
     seed: int | None = None
     tag: str = ""
     worker: str = ""
+    exclusion: EpisodeExclusion | None = None  # the screening's reason, None when used
 
     @classmethod
     def of(
         cls,
         episode: Episode,
         gamma: float,
-        excluded_reason: str = "",
+        screening: Screening = USABLE,
         **spec: Any,
     ) -> EpisodeRecord:
-        """The record of a joined episode; ``spec``: seed, tag and worker."""
+        """The record of a joined episode and its screening; ``spec``: seed, tag and worker."""
         return cls(
             episode=episode.episode,
             length=episode.length,
@@ -405,11 +359,12 @@ class EpisodeRecord:
             truncated=episode.truncated,
             J=episode_performance(episode, gamma) if episode.length else float("nan"),
             transitions=len(episode.transitions),
-            slots_excluded=dict(_slot_reasons(episode)),
+            slots_excluded=dict(slot_reasons(episode)),
             duplicates=episode.count(ExclusionReason.DUPLICATE),
             theta_versions=tuple(sorted(episode.theta_versions)),
-            used=not excluded_reason,
-            excluded_reason=excluded_reason,
+            used=screening.used,
+            excluded_reason=str(screening),
+            exclusion=screening.reason,
             **spec,
         )
 
@@ -430,5 +385,4 @@ __all__ = [
     "feed_sensitivity",
     "feed_state",
     "policy_ok",
-    "screen_episode",
 ]

@@ -43,10 +43,10 @@ from asv_learner.learning_loop import (
     EpisodeCollector,
     LearningError,
     outcome_from_episode,
-    screen_episode,
 )
 from asv_learner.progress_bar import NO_PROGRESS_HELP, counting_bar
 from asv_learner.rollout import EpisodeSpec
+from asv_learner.screening import EpisodeExclusion, screen_episode
 from asv_learner.transitions import Episode
 from asv_model.vessel import load_vessel
 from asv_mpc_controller.theta import (
@@ -129,11 +129,17 @@ def offline_update(
         e, name = r.episode, {"episode": r.episode.episode, "worker": r.worker}
         seen = r.collector.first_theta(e.episode)
         if seen is None:
-            excluded.append({**name, "reason": "no PolicySensitivity message"})
+            excluded.append(
+                {
+                    **name,
+                    "exclusion": EpisodeExclusion.NO_SENSITIVITY,
+                    "reason": "no PolicySensitivity message",
+                }
+            )
             continue
-        reason = screen_episode(e, seen, seen)
-        if reason:
-            excluded.append({**name, "reason": reason})
+        screening = screen_episode(e, seen, seen)
+        if screening:
+            excluded.append({**name, "exclusion": screening.reason, "reason": str(screening)})
             continue
         spec = EpisodeSpec(tuple(float(v) for v in seen), -1, transitions=True)
         outcomes.append(outcome_from_episode(spec, e, r.collector.safety(e.episode)))

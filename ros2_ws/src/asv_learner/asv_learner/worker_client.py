@@ -40,9 +40,9 @@ from asv_learner.learning_loop import (
     EpisodeRecord,
     EpisodeStalled,
     outcome_from_episode,
-    screen_episode,
 )
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
+from asv_learner.screening import EpisodeExclusion, Screening, screen_episode
 from asv_learner.transitions import Episode
 from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.theta import THETA
@@ -320,7 +320,8 @@ class WorkerClient:
                 started = time.monotonic()
                 episode, abandoned = self.run_episode(spec.seed)
             except EpisodeStalled as exc:
-                records.append(self._record(exc.episode, spec, gamma, f"worker lost: {exc}"))
+                lost = Screening.excluded(EpisodeExclusion.WORKER_LOST, f"worker lost: {exc}")
+                records.append(self._record(exc.episode, spec, gamma, lost))
                 raise WorkerLost(str(exc), records) from None
             except WorkerLost as exc:
                 raise WorkerLost(str(exc), records) from None
@@ -328,12 +329,12 @@ class WorkerClient:
                 self.node.get_logger().warning(
                     f"{self.namespace} episode {e.episode} abandoned: not used"
                 )
-            reason = screen_episode(episode, self.collector.first_theta(episode.episode), theta)
-            records.append(self._record(episode, spec, gamma, reason))
-            if not reason:
+            screening = screen_episode(episode, self.collector.first_theta(episode.episode), theta)
+            records.append(self._record(episode, spec, gamma, screening))
+            if screening.used:
                 break
             self.node.get_logger().warning(
-                f"{self.namespace} episode {episode.episode} ({spec.tag}) not usable: {reason} "
+                f"{self.namespace} episode {episode.episode} ({spec.tag}) not usable: {screening} "
                 f"(attempt {attempt}/{cfg.service_retries})"
             )
         else:
@@ -346,10 +347,10 @@ class WorkerClient:
         return outcome, records
 
     def _record(
-        self, episode: Episode, spec: EpisodeSpec, gamma: float, reason: str
+        self, episode: Episode, spec: EpisodeSpec, gamma: float, screening: Screening
     ) -> EpisodeRecord:
         return EpisodeRecord.of(
-            episode, gamma, reason, seed=spec.seed, tag=spec.tag, worker=self.namespace
+            episode, gamma, screening, seed=spec.seed, tag=spec.tag, worker=self.namespace
         )
 
     def run_episode(self, seed: int) -> tuple[Episode, list[Episode]]:

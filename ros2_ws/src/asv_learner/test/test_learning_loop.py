@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 from types import SimpleNamespace
 
 import numpy as np
@@ -18,9 +19,9 @@ from asv_learner.learning_loop import (
     EpisodeRecord,
     episode_seed,
     outcome_from_episode,
-    screen_episode,
 )
 from asv_learner.rollout import EpisodeSpec
+from asv_learner.screening import USABLE, EpisodeExclusion, screen_episode
 from asv_learner.transitions import EpisodeBuilder, Transition
 from asv_model.scenario import Scenario, load_scenario_config
 from asv_model.vessel import load_vessel
@@ -114,10 +115,8 @@ def collect(states, policies) -> tuple[EpisodeCollector, list]:
 
 def test_lstd_dpg__estimate_from_messages_equals_the_core_on_independent_episodes(loop) -> None:
     collector, episodes = collect(loop["states"], loop["policies"])
-    assert [screen_episode(e, collector.first_theta(e.episode), THETA_0) for e in episodes] == [
-        "",
-        "",
-    ]
+    screenings = [screen_episode(e, collector.first_theta(e.episode), THETA_0) for e in episodes]
+    assert screenings == [USABLE, USABLE] and [str(s) for s in screenings] == ["", ""]
     specs = [EpisodeSpec(tuple(THETA_0), 0, transitions=True) for _ in episodes]
     outcomes = [
         outcome_from_episode(s, e, collector.safety(e.episode))
@@ -187,11 +186,16 @@ def test_screening__failed_solve_gap_and_foreign_theta(loop) -> None:
     assert r1.used and r1.slots_excluded == {"failed_solve": 1}
     assert r1.transitions == STEP_CAP - 1
     reason = screen_episode(second, collector.first_theta(second.episode), THETA_0)
-    assert reason.startswith("incomplete")
+    assert reason.reason is EpisodeExclusion.INCOMPLETE and str(reason).startswith("incomplete")
+    r2 = EpisodeRecord.of(second, 1.0, reason)
+    assert not r2.used and r2.exclusion is EpisodeExclusion.INCOMPLETE
+    assert r2.excluded_reason == str(reason)
+    assert json.loads(json.dumps(r2.to_dict()))["exclusion"] == "incomplete"
     assert collector.counters["gaps"] == 1
     assert outcome_from_episode(EpisodeSpec((), 0), first, collector.safety(1)).solver_failures == 1
     # an episode collected with another theta than the one asked for is not used
-    assert "theta other" in screen_episode(first, THETA_0 * 1.01, THETA_0)
+    other = screen_episode(first, THETA_0 * 1.01, THETA_0)
+    assert other.reason is EpisodeExclusion.OTHER_THETA and "theta other" in str(other)
 
 
 def test_collector__duplicates_and_out_of_order_are_counted_not_used(loop) -> None:
