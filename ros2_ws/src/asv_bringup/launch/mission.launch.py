@@ -4,7 +4,7 @@
         [runs_dir:=runs] [workers:=W] [live:=true]
 
 Starts the executables ``./asv mission`` starts, with the same parameter file: the run
-folder and its ``config.yaml`` come from ``asv_bringup.mission.prepare_run`` (the runner's
+folder and its ``config.yaml`` come from ``asv_bringup.mission_prepare.prepare_run`` (the runner's
 own resolution of the preset), and every node gets ``--params-file <run>/config.yaml``.
 ``workers`` (default: the config's ``asv_mission.workers``, 0 = the machine's core count) is
 W: one simulator and one controller per worker, in namespace ``/worker_i`` (the root
@@ -17,7 +17,7 @@ Managed bring-up, on events only (no timer), in the runner's order (``asv_bringu
 the simulators and controllers are ``LifecycleNode`` actions started with
 ``autostart: false``; each is asked to configure when its process has started; once every one
 reached ``inactive`` every one is asked to activate; once every one is ``active``, the ROS
-graph is watched (``asv_bringup.mission.graph_missing``, the runner's own condition, through
+graph is watched (``asv_bringup.mission_graph.graph_missing``, the runner's own condition, through
 launch_ros's node: the recorder subscribed to every topic it records, each controller to its
 state, each simulator's reset service offered) and the learner starts once nothing is
 missing -- no log line is waited for, so any ``RCUTILS_CONSOLE_OUTPUT_FORMAT`` works. Still
@@ -59,7 +59,8 @@ from launch_ros.events.lifecycle import ChangeState
 from launch_ros.ros_adapters import get_ros_node
 from lifecycle_msgs.msg import Transition
 
-from asv_bringup.mission import DEFAULT_PRESET, graph_missing
+from asv_bringup.mission_graph import graph_missing
+from asv_bringup.mission_prepare import DEFAULT_PRESET
 from asv_bringup.presets import preset_names
 
 #: s between two looks at the ROS graph while waiting for the nodes' endpoints
@@ -97,7 +98,7 @@ def _failure_line(text: bytes | str) -> str | None:
 
 
 def _nodes(context: Any) -> list[Any]:
-    from asv_bringup.mission import live_url, prepare_run, write_live_layout
+    from asv_bringup.mission_prepare import live_url, prepare_run, write_live_layout
     from asv_bringup.presets import AUTOSTART_PARAMETER, start_order
     from asv_common.workers import join_name
 

@@ -20,7 +20,7 @@ import pytest
 import yaml
 from lifecycle_msgs.msg import Transition
 
-from asv_bringup import mission
+from asv_bringup import mission, mission_prepare
 from asv_bringup.presets import COMPOSED_WORKER, NODES, preset_names, read_params_file
 from asv_common.workers import join_name
 
@@ -79,7 +79,7 @@ def stub_launch(monkeypatch):
 
 
 class Graph:
-    """The ROS graph as launch_ros's node sees it (what ``mission.graph_missing`` asks):
+    """The ROS graph as launch_ros's node sees it (what ``mission_graph.graph_missing`` asks):
     empty until ``ready_after`` looks, then every endpoint of the bring-up there."""
 
     def __init__(self, namespaces: list[str], ready_after: int = 0) -> None:
@@ -373,7 +373,7 @@ def test_launch_file__preset_argument__choices_from_the_presets_module(stub_laun
     ]
     assert preset.kwargs["choices"] == preset_names()
     assert {"quick", "paper", "paper_lstd"} <= set(preset.kwargs["choices"])
-    assert preset.kwargs["default_value"] == mission.DEFAULT_PRESET
+    assert preset.kwargs["default_value"] == mission_prepare.DEFAULT_PRESET
     # the runner's --preset takes the same names
     with pytest.raises(SystemExit):
         mission.parse_args(["--preset", "nonexistent"])
@@ -382,7 +382,7 @@ def test_launch_file__preset_argument__choices_from_the_presets_module(stub_laun
 
 def test_launch_file__no_log_line_is_waited_for__the_graph_is(stub_launch, tmp_path):
     """The recorder's output is not read at all (any RCUTILS_CONSOLE_OUTPUT_FORMAT works);
-    the learner waits for the graph the runner waits for (``mission.graph_missing``)."""
+    the learner waits for the graph the runner waits for (``mission_graph.graph_missing``)."""
     text = LAUNCH_FILE.read_text()
     assert "RECORDER_READY" not in text and "]: recording" not in text
     assert "graph_missing" in text

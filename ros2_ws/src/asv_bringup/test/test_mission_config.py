@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from asv_bringup import mission
+from asv_bringup import mission, mission_prepare
 from asv_bringup.presets import (
     MISSION_NODE,
     NODE_PARAMETERS,
@@ -228,7 +228,7 @@ def test_prepare_run__run_specific_values_and_copied_inputs(tmp_path):
 def test_prepare_run__bad_config_creates_no_folder(tmp_path):
     runs = tmp_path / "runs"
     with pytest.raises(ConfigError):
-        mission.prepare_run(runs_dir=runs, overrides=[("asv_learner", "updates", -1)])
+        mission_prepare.prepare_run(runs_dir=runs, overrides=[("asv_learner", "updates", -1)])
     assert not runs.exists()
     assert mission.main(["--runs-dir", str(runs), "--set", "asv_learner.nope=1"]) == 2
     assert not runs.exists()
@@ -236,7 +236,7 @@ def test_prepare_run__bad_config_creates_no_folder(tmp_path):
 
 def test_prepare_run__percent_in_folder_is_escaped_for_the_recorder(tmp_path):
     runs = tmp_path / "100%"
-    folder, res = mission.prepare_run(runs_dir=runs)
+    folder, res = mission_prepare.prepare_run(runs_dir=runs)
     assert res.params["asv_recorder"]["run_dir"] == str(folder.episodes).replace("%", "%%")
 
 
@@ -282,8 +282,8 @@ def test_live__flag_url_workers_and_the_runs_layout(tmp_path):
     bridge = params["asv_foxglove_bridge"]
     assert bridge["workers"] == ["/worker_0", "/worker_1"]  # derived from W, like the recorder's
     assert (bridge["host"], bridge["port"]) == ("127.0.0.1", 8765)
-    assert mission.live_url(res) == "ws://127.0.0.1:8765"
-    layout = mission.write_live_layout(folder, res)
+    assert mission_prepare.live_url(res) == "ws://127.0.0.1:8765"
+    layout = mission_prepare.write_live_layout(folder, res)
     assert layout == folder.path / "foxglove_layout.json"
     topics = yaml.safe_load(layout.read_text())["configById"]["3D!asv_map"]["topics"]
     assert "/worker_0/odom" in topics and "/worker_1/odom" in topics and "/odom" not in topics

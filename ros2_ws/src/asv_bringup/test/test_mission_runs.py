@@ -20,7 +20,7 @@ import yaml
 from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 
-from asv_bringup import mission, report
+from asv_bringup import mission, mission_prepare, report
 from asv_bringup.figures import FILES
 from asv_bringup.presets import read_params_file
 from asv_bringup.run_folder import RunFolder
@@ -179,7 +179,7 @@ def test_mission__config_yaml__is_the_exact_rerunnable_config(in_process_run, tm
     assert params["asv_mpc_controller"]["scenario_file"] == str(scenario)
     assert params["asv_recorder"]["run_dir"] == str(folder.episodes)
     assert params["asv_learner"]["checkpoint_path"] == str(folder.checkpoint)
-    again, resolved = mission.prepare_run(config=folder.config, runs_dir=tmp_path)
+    again, resolved = mission_prepare.prepare_run(config=folder.config, runs_dir=tmp_path)
     rerun = read_params_file(again.config)
     moved = {
         ("asv_recorder", "run_dir"),

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from asv_bringup import mission
+from asv_bringup import mission, mission_graph
 from asv_bringup.presets import MissionConfig, given_values, preset_path, resolve, start_order
 from asv_bringup.run_folder import RunFolder
 from asv_common.config_io import ConfigError
@@ -58,7 +58,7 @@ def test_remote_workers__core_count_default_covers_them():
 
 def test_remote_command__the_runs_config_domain_and_namespace(tmp_path: Path):
     folder = RunFolder(tmp_path)
-    command = mission.remote_command(folder, "/worker_2", 17)
+    command = mission_graph.remote_command(folder, "/worker_2", 17)
     assert command.startswith("ROS_DOMAIN_ID=17 python -m asv_bringup.worker_process ")
     assert f"--params-file {tmp_path / 'config.yaml'}" in command
     assert command.endswith("-r __ns:=/worker_2")
