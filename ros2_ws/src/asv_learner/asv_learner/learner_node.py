@@ -84,6 +84,7 @@ from asv_learner.learning_loop import (
     LearningError,
     episode_seed,
 )
+from asv_learner.learning_update_msg import learning_update_message
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_learner.worker_client import LearnerError, WorkerClient, episode_key
 from asv_learner.worker_client import Stopped as _Stopped
@@ -663,7 +664,7 @@ class LearnerNode(Node):
         self.update_index = update
         self.theta = theta
         self._save(theta)
-        self._update_pub.publish(self._update_msg(record))
+        self._update_pub.publish(learning_update_message(record, self.get_clock().now().to_msg()))
         ev = record["evaluation"]
         self.get_logger().info(
             f"update {update}: batch J={record['J_mean']:.6g} |dJ/dz|="
@@ -671,33 +672,6 @@ class LearnerNode(Node):
             f"({record['safety']}); evaluation J="
             f"{'-' if ev is None else format(ev['J_mean'], '.6g')}"
         )
-
-    def _update_msg(self, record: dict[str, Any]) -> LearningUpdate:
-        msg = LearningUpdate()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.update_index = int(record["update_index"])
-        msg.estimator = str(record["estimator"])
-        msg.episodes = int(record["episodes_used"])
-        msg.episode_costs = [float(j) for j in record["J"]]
-        msg.j_estimate = float(record["J_mean"])
-        msg.gradient = [float(g) for g in record["gradient"]]
-        msg.gradient_norm = float(record["gradient_norm"])
-        msg.gradient_normalized = [float(g) for g in record["gradient_z"]]
-        msg.theta_before = [float(v) for v in record["theta_before"]]
-        msg.theta_after = [float(v) for v in record["theta_after"]]
-        msg.learning_rate = float(record["learning_rate"])
-        msg.step_scale = float(record["step_scale"])
-        msg.safety = str(record["safety"])
-        ev = record["evaluation"] or {}
-        msg.evaluation_costs = [float(j) for j in ev.get("J", [])]
-        msg.evaluation_j = float(ev.get("J_mean", math.nan))
-        msg.evaluation_min_clearance = float(ev.get("min_clearance", math.nan))
-        msg.evaluation_docking_steps_outside_s = int(ev.get("docking_steps_outside_S", 0))
-        msg.transitions_used = int(record["transitions_used"])
-        msg.transitions_excluded = int(record["transitions_excluded"])
-        msg.critic_v_condition = float(record["critic_condition"])
-        msg.critic_w_condition = float(record["advantage_condition"])
-        return msg
 
     def _publish_status(self, **fields: Any) -> None:
         try:
