@@ -31,6 +31,7 @@ a worker started by hand). False: the node waits, unconfigured, for its
 from __future__ import annotations
 
 import threading
+import time
 import traceback
 from dataclasses import dataclass
 from typing import Any
@@ -61,6 +62,15 @@ TRANSITIONS: dict[str, tuple[str, str]] = {
     "cleanup": ("cleaningup", "unconfigured"),
     "shutdown": ("shuttingdown", "finalized"),  # from unconfigured, inactive or active
 }
+#: the state a transition starts from (shutdown has several: not asked again)
+START_STATES: dict[str, str] = {
+    "configure": "unconfigured",
+    "activate": "inactive",
+    "deactivate": "active",
+    "cleanup": "inactive",
+}
+#: s without an outcome after which ``LifecycleClient.result`` asks the node's state
+OUTCOME_RECHECK = 3.0
 
 
 def service_names(node: str) -> dict[str, str]:
@@ -105,13 +115,32 @@ def declare_autostart(node: Node, given: bool | None = None) -> bool:
     return bool(given)
 
 
-@dataclass(frozen=True)
+@dataclass
 class Requested:
-    """A transition requested with ``LifecycleClient.request``."""
+    """A transition requested with ``LifecycleClient.request`` (updated by ``result`` when it
+    has to ask the node's state or request the transition again)."""
 
     transition: str  # a label of TRANSITIONS
     future: Future  # the change_state response
     first_event: int  # the index the node's next transition event gets in ``events``
+    since: float = 0.0  # monotonic time of the (last) request or state query
+    state_query: Future | None = None  # get_state, once the outcome is overdue
+    attempts: int = 1  # change_state requests sent
+    from_state: bool | None = None  # the outcome as the node's state told it, once known
+
+
+def outcome_from_state(transition: str, label: str) -> bool | None | str:
+    """What the node's current state ``label`` says of ``transition`` when neither its
+    response nor its event arrived: True (it reached its goal), None (still passing through
+    it, or a state it cannot be judged from) or "again" (the node is where the transition
+    starts: the request or its outcome was lost -- a failed configure returns there too --
+    so the transition is requested again and its outcome, now deliverable, decides)."""
+    through, goal = TRANSITIONS[transition]
+    if label == goal:
+        return True
+    if label == START_STATES.get(transition):
+        return "again"
+    return None
 
 
 class LifecycleClient:
@@ -120,12 +149,20 @@ class LifecycleClient:
     ``request(name)`` asks for a transition (change_state); ``result(requested)`` is True or
     False once it is known (the response, or the node's transition event for it: a lost
     service response does not hide the outcome), None before. ``ready()``: the services are
-    offered and the event subscription matched, so no event of a transition requested from
-    then on is missed."""
+    offered and the event subscription matched from this side.
 
-    def __init__(self, node: Node, target: str) -> None:
+    Under load discovery is not symmetric: this side can see the node's services and events
+    matched before the node has matched this side's response reader and event subscription,
+    and then the node's answer and its event are both dropped ("failed to send response"):
+    measured on a loaded 2-core machine, a configure that failed at once left the runner
+    waiting for its whole start-up timeout. So an outcome overdue by ``recheck`` s is asked
+    for: get_state (again every ``recheck`` s until answered), judged by
+    ``outcome_from_state``; at the transition's start state the transition is requested
+    again."""
+
+    def __init__(self, node: Node, target: str, recheck: float = OUTCOME_RECHECK) -> None:
         names = service_names(target)
-        self.node, self.target = node, target
+        self.node, self.target, self.recheck = node, target, recheck
         self._change = node.create_client(ChangeState, names["change_state"])
         self._get = node.create_client(GetState, names["get_state"])
         self._lock = threading.Lock()
@@ -148,17 +185,65 @@ class LifecycleClient:
     def request(self, transition: str) -> Requested:
         with self._lock:
             first = len(self.events)
+        future = self._change_state(transition)
+        return Requested(transition, future, first, since=time.monotonic())
+
+    def _change_state(self, transition: str) -> Future:
         request = ChangeState.Request(transition=Transition(label=transition))
-        return Requested(transition, self._change.call_async(request), first)
+        return self._change.call_async(request)
 
     def result(self, requested: Requested) -> bool | None:
+        if requested.from_state is not None:
+            return requested.from_state
         if requested.future.done():
             response = requested.future.result()
-            return None if response is None else bool(response.success)
+            if response is None:
+                return None
+            if response.success or requested.attempts == 1:
+                return bool(response.success)
+            # a repeated request refused: a first one delayed, not lost, may have done it
+            return self._recheck(requested, confirm=True)
         through, goal = TRANSITIONS[requested.transition]
         with self._lock:
             ends = [g for s, g in self.events[requested.first_event :] if s == through]
-        return None if not ends else ends[0] == goal
+        if ends:
+            return ends[0] == goal
+        return self._recheck(requested)
+
+    def _recheck(self, requested: Requested, confirm: bool = False) -> bool | None:
+        """The overdue outcome from the node's state (see the class docstring); ``confirm``:
+        a repeated request was refused, so the state alone decides (goal or not), at once."""
+        now = time.monotonic()
+        query = requested.state_query
+        if query is not None and query.done():
+            response = query.result()
+            requested.state_query = None
+            if response is not None:
+                verdict = outcome_from_state(requested.transition, response.current_state.label)
+                if confirm:
+                    requested.from_state = verdict is True
+                    return requested.from_state
+                if verdict == "again":
+                    with self._lock:
+                        requested.first_event = len(self.events)
+                    requested.future = self._change_state(requested.transition)
+                    requested.attempts += 1
+                    requested.since = now
+                    self.node.get_logger().warning(
+                        f"{self.target}: no outcome of {requested.transition} after "
+                        f"{self.recheck:g} s and the node is still "
+                        f"{response.current_state.label}: requesting it again "
+                        f"(attempt {requested.attempts})"
+                    )
+                    return None
+                if verdict is not None:
+                    requested.from_state = bool(verdict)
+                    return requested.from_state
+        overdue = now - requested.since >= self.recheck
+        if (requested.state_query is None and (confirm or overdue)) or (confirm and overdue):
+            requested.state_query = self.get_state()  # (again, when unanswered)
+            requested.since = now
+        return None
 
     def get_state(self) -> Future:
         """get_state; the future's result has ``current_state.label``."""
@@ -325,9 +410,12 @@ __all__ = [
     "FAILURE",
     "SUCCESS",
     "TRANSITIONS",
+    "OUTCOME_RECHECK",
+    "START_STATES",
     "LifecycleClient",
     "ManagedNode",
     "Requested",
+    "outcome_from_state",
     "declare_autostart",
     "failure_in_log",
     "one_line",
