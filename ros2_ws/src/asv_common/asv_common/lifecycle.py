@@ -239,9 +239,9 @@ class LifecycleClient:
                 if verdict is not None:
                     requested.from_state = bool(verdict)
                     return requested.from_state
-        overdue = now - requested.since >= self.recheck
-        if (requested.state_query is None and (confirm or overdue)) or (confirm and overdue):
-            requested.state_query = self.get_state()  # (again, when unanswered)
+        # a first query at once to confirm, else when overdue; an unanswered one again then
+        if now - requested.since >= self.recheck or (confirm and requested.state_query is None):
+            requested.state_query = self.get_state()
             requested.since = now
         return None
 
