@@ -124,6 +124,8 @@ MALFORMED = {
     "controller unknown": ("asv_mpc_controller", {"inject_failure": 3}, "inject_failure"),
     "learner wrong type": ("asv_learner", {"episodes_per_update": "two"}, "episodes_per_update"),
     "learner unknown": ("asv_learner", {"episodes_per_updates": 2}, "episodes_per_updates"),
+    "learner theta_0 out of bounds": ("asv_learner", {"theta_g": [5.0]}, "theta_g"),
+    "learner vessel missing": ("asv_learner", {"vessel_file": "/no/such_vessel.yaml"}, "vessel"),
     "recorder wrong type": ("asv_recorder", {"chunk_size": "big"}, "chunk_size"),
     "recorder unknown": ("asv_recorder", {"chunk_sizes": 4096}, "chunk_sizes"),
 }

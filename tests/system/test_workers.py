@@ -175,9 +175,8 @@ def test_worker_sigkilled_mid_episode__rerun_elsewhere__theta_as_with_one_worker
     log = stack.log("asv_learner", 50000)
     assert "worker /worker_1 lost" in log and "runs again on another worker" in log
 
-    # the same run on worker_0 alone: the reference, from the same theta_0 (the learner starts
-    # from the controller's theta, which holds the faulted run's theta_after now)
-    watcher.set_theta("/worker_0", THETA_0, wait_until)
+    # the same run on worker_0 alone: the reference, from the same theta_0 (the learner's own,
+    # although the controller still holds the faulted run's theta_after)
     reference = tmp_path / "reference.json"
     stack.start("asv_learner", **params, workers=WORKERS[:1], checkpoint_path=str(reference))
     assert finish(stack) == 0, stack.log("asv_learner")

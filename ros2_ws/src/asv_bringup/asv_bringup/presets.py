@@ -17,7 +17,10 @@ nodes' defaults; ``resolve`` turns it into the complete parameter set of a run:
 - the run-specific values (recorder run folder, learner checkpoint, exit when done);
 - the workers: ``asv_mission.workers`` (W; 0 = the machine's core count, written resolved) is
   the one place W is stated; the learner's, the recorder's and the bridge's ``workers``
-  (namespaces) are derived from it (``asv_common.workers.mission_namespaces``).
+  (namespaces) are derived from it (``asv_common.workers.mission_namespaces``);
+- theta: the learner owns it. theta_0 is stated on ``asv_learner`` (``theta_l`` ...
+  ``theta_g``), the controllers' theta is derived from it, and the learner's ``vessel_file``
+  (theta's normalised coordinates) is the controller's unless stated (then they must match).
 
 Every node of ``NODES`` has its section, also one that this run does not start (the live
 view's bridge without ``asv_mission.live``), so a run's ``config.yaml`` reruns with the live
@@ -51,6 +54,7 @@ from asv_common.config_io import (
 PACKAGE_DIR = Path(__file__).resolve().parent
 PRESETS_DIR = PACKAGE_DIR / "config" / "presets"
 MISSION_NODE = "asv_mission"
+LEARNER, CONTROLLER = "asv_learner", "asv_mpc_controller"
 # the managed nodes' ``autostart`` (asv_common.lifecycle.AUTOSTART; not imported: this module
 # stays free of rclpy). The runner and the launch file set it false for their nodes, never
 # config.yaml: a worker started by hand with a run's config.yaml configures itself
@@ -264,7 +268,8 @@ def _check_learner_names(names: Iterable[str]) -> None:
 
 
 def _theta_parameters() -> dict[str, Any]:
-    """The controller's theta parameters (declared outside its config dataclass)."""
+    """theta's parameters, declared outside the config dataclass: the learner's theta_0 (the
+    run's start: the learner owns theta) and the controller's standalone theta."""
     from asv_mpc_controller.theta import THETA, THETA_0
 
     return THETA.to_parameters(THETA_0)
@@ -339,7 +344,13 @@ NODE_PARAMETERS: dict[str, NodeParameters] = {
         _check_theta,
         files={**_MODEL_FILES, "mpc_file": _shipped_mpc},
     ),
-    "asv_learner": NodeParameters(_learner_config, check_names=_check_learner_names),
+    "asv_learner": NodeParameters(
+        _learner_config,
+        _theta_parameters,
+        _check_theta,
+        files={"vessel_file": _shipped_vessel},
+        check_names=_check_learner_names,
+    ),
 }
 
 
@@ -530,7 +541,16 @@ def resolve(
     params: dict[str, dict[str, Any]] = {MISSION_NODE: to_mapping(mission)}
     configs: dict[str, Any] = {}
     inputs: dict[str, str] = {}
+    given = _learner_vessel(given)
     derived = _derived_from_mission(mission)
+    from_learner = _derived_from_learner(
+        {**given.get(LEARNER, {}), **run_specific.get(LEARNER, {})}
+    )
+    for name, value in from_learner.items():
+        derived.setdefault(CONTROLLER, {})[name] = (
+            value,
+            f"{LEARNER}.{name} (theta_0: the learner owns theta)",
+        )
     for spec in NODES:
         node = NODE_PARAMETERS[spec.name]
         declared = node.declared()
@@ -545,15 +565,15 @@ def resolve(
             raise ConfigError(
                 f"{spec.name}: unknown parameter(s) {typos} (declared: {sorted(declared)})"
             )
-        for name, value in derived.get(spec.name, {}).items():
-            if name in stated and list(stated[name]) != list(value):
+        fixed = derived.get(spec.name, {})
+        for name, (value, source) in fixed.items():
+            if name in stated and _differ(stated[name], value):
                 raise ConfigError(
-                    f"{spec.name}.{name}: derived from {MISSION_NODE}.workers "
-                    f"(W = {mission.workers}: {list(value)}), got {stated[name]!r}; set "
-                    f"{MISSION_NODE}.workers (--workers) instead"
+                    f"{spec.name}.{name}: derived from {source}: {list(value)}, got "
+                    f"{stated[name]!r}; set {source.split(' ')[0]} instead"
                 )
         values.update(stated)
-        values.update(derived.get(spec.name, {}))
+        values.update({name: value for name, (value, _) in fixed.items()})
         for name, shipped in node.files.items():
             try:
                 source = _resolve_file(values[name], shipped(), base)
@@ -570,7 +590,43 @@ def resolve(
         params[spec.name] = {
             k: _as_declared_type(v, declared.get(k)) for k, v in values.items() if v != []
         }
+    if params[LEARNER]["vessel_file"] != params[CONTROLLER]["vessel_file"]:
+        raise ConfigError(
+            f"{LEARNER}.vessel_file {params[LEARNER]['vessel_file']} is not "
+            f"{CONTROLLER}.vessel_file {params[CONTROLLER]['vessel_file']}: theta's normalised "
+            "coordinates are the vessel's; state the vessel on the controller (the learner "
+            "takes it) or the same file on both"
+        )
     return ResolvedConfig(mission, params, inputs, configs)
+
+
+def _differ(stated: Any, value: Any) -> bool:
+    """A stated list differs from a derived one (numbers compared as numbers: 1 is 1.0)."""
+    try:
+        return [float(v) for v in stated] != [float(v) for v in value]
+    except (TypeError, ValueError):
+        return list(stated) != list(value) if isinstance(stated, list | tuple) else True
+
+
+def _learner_vessel(given: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
+    """``given`` with the learner's vessel_file taken from the controller's when only the
+    controller states one: theta's coordinates are the run's vessel's."""
+    out = {node: dict(values) for node, values in given.items()}
+    controller, learner = out.get(CONTROLLER, {}), out.setdefault(LEARNER, {})
+    if "vessel_file" in controller and "vessel_file" not in learner:
+        learner["vessel_file"] = controller["vessel_file"]
+    return out
+
+
+def _derived_from_learner(learner: Mapping[str, Any]) -> dict[str, Any]:
+    """The controllers' theta in a run: the learner's theta_0 (its stated parts, THETA_0 for
+    the rest), so every controller starts with the theta the learner starts from."""
+    theta_0 = {name: learner.get(name, default) for name, default in _theta_parameters().items()}
+    try:
+        _check_theta(theta_0)
+    except ConfigError as exc:
+        raise ConfigError(f"{LEARNER}: {exc}") from exc
+    return {name: list(value) for name, value in theta_0.items()}
 
 
 def _as_declared_type(value: Any, default: Any) -> Any:
@@ -594,14 +650,15 @@ def _as_declared_type(value: Any, default: Any) -> Any:
     return value
 
 
-def _derived_from_mission(mission: MissionConfig) -> dict[str, dict[str, Any]]:
-    """What the runner's settings fix in the nodes' parameters: the workers' namespaces the
-    learner dispatches to, the recorder records and the bridge forwards."""
+def _derived_from_mission(mission: MissionConfig) -> dict[str, dict[str, tuple[Any, str]]]:
+    """What the runner's settings fix in the nodes' parameters, with where it comes from: the
+    workers' namespaces the learner dispatches to, the recorder records and the bridge
+    forwards."""
     namespaces = list(mission.namespaces)
+    source = f"{MISSION_NODE}.workers (--workers; W = {mission.workers})"
     return {
-        "asv_learner": {"workers": namespaces},
-        "asv_recorder": {"workers": namespaces},
-        "asv_foxglove_bridge": {"workers": namespaces},
+        node: {"workers": (namespaces, source)}
+        for node in (LEARNER, "asv_recorder", "asv_foxglove_bridge")
     }
 
 

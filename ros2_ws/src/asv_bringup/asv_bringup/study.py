@@ -5,7 +5,7 @@
 A preset (``asv_bringup/config/presets/<name>.yaml``, what ``./asv mission --preset`` runs) is
 resolved by the mission's own resolver (``asv_bringup.presets.resolve``): the learner's
 settings (estimator, updates, step rule, evaluation seeds, base seed), the simulator's and
-controller's files and the controller's theta_0 become the study's. asv_learner may not import
+controller's files and the learner's theta_0 become the study's. asv_learner may not import
 asv_bringup, hence this thin command here; every other option is asv_learner.study's.
 
     ./asv run asv_bringup.study --preset paper --replicates 5 --out runs/study/paper
@@ -53,8 +53,7 @@ def main(argv: list[str] | None = None) -> None:
     setup = RolloutSetup(
         vessel_file=sim.vessel_file, scenario_file=sim.scenario_file, mpc_file=ctl.mpc_file
     )
-    controller = res.params["asv_mpc_controller"]
-    theta_0 = THETA.from_parameters(controller).tolist()
+    theta_0 = THETA.from_parameters(res.params["asv_learner"]).tolist()  # the learner's
     print(f"preset {args.preset} ({path}): {res.learner}", flush=True)
     study_main(
         rest,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pytest
@@ -93,8 +94,9 @@ def test_resolve__fills_every_declared_parameter_with_its_default():
         (("asv_learner", "learning.gamma", 1.5), "asv_learner: learning: gamma: must be in (0, 1]"),
         (("asv_learner", "updates", 0), "asv_learner"),
         (("asv_simulator", "substeps", "four"), "asv_simulator: substeps"),
-        (("asv_mpc_controller", "theta_g", [3.5]), "theta_g = 3.5 outside"),
-        (("asv_mpc_controller", "theta_l", [1.0]), "theta"),
+        (("asv_learner", "theta_g", [3.5]), "asv_learner: theta: theta_g = 3.5 outside"),
+        (("asv_learner", "theta_l", [1.0]), "asv_learner: theta"),
+        (("asv_mpc_controller", "theta_g", [0.9]), "derived from asv_learner.theta_g"),
         (("asv_simulator", "scenario_file", "no_such.yaml"), "asv_simulator.scenario_file"),
         (("asv_nobody", "x", 1), "unknown node"),
         ((MISSION_NODE, "stall_timeout", -1.0), "stall_timeout"),
@@ -225,6 +227,30 @@ def test_prepare_run__run_specific_values_and_copied_inputs(tmp_path):
     assert res.inputs[str(copied)] == str(scenario.resolve())
 
 
+def test_resolve__the_learner_owns_theta_0_and_the_controllers_start_from_it():
+    """theta_0 is stated on the learner; the controllers' theta is derived from it (a run's
+    config.yaml, which lists both, resolves again); a different controller theta is refused."""
+    params = resolved("quick", [("asv_learner", "theta_g", [0.9])]).params
+    assert params["asv_learner"]["theta_g"] == params["asv_mpc_controller"]["theta_g"] == [0.9]
+    assert params["asv_learner"]["theta_d"] == [float(THETA_0[-2])]  # the rest: THETA_0
+    again = resolved(
+        "quick", [(node, "theta_g", [0.9]) for node in params if "theta_g" in params[node]]
+    )
+    assert again.params == params
+    with pytest.raises(ConfigError, match=r"asv_mpc_controller.theta_g: derived from asv_learner"):
+        resolved("quick", [("asv_mpc_controller", "theta_g", [0.9])])
+
+
+def test_resolve__the_learner_takes_the_controllers_vessel_and_refuses_another(tmp_path):
+    vessel = tmp_path / "my_vessel.yaml"
+    shutil.copyfile(Path(resolved("quick").params["asv_mpc_controller"]["vessel_file"]), vessel)
+    params = resolved("quick", [("asv_mpc_controller", "vessel_file", str(vessel))]).params
+    assert params["asv_learner"]["vessel_file"] == params["asv_mpc_controller"]["vessel_file"]
+    assert params["asv_learner"]["vessel_file"] == str(vessel.resolve())
+    with pytest.raises(ConfigError, match="asv_learner.vessel_file .* is not asv_mpc_controller"):
+        resolved("quick", [("asv_learner", "vessel_file", str(vessel))])
+
+
 def test_prepare_run__bad_config_creates_no_folder(tmp_path):
     runs = tmp_path / "runs"
     with pytest.raises(ConfigError):
@@ -310,14 +336,15 @@ def test_resolve__whole_numbers_for_doubles_are_written_as_doubles(tmp_path, ros
         "quick",
         [
             ("asv_simulator", "diagnostics_period", 0),
-            ("asv_mpc_controller", "theta_g", [1]),
+            ("asv_learner", "theta_g", [1]),
             ("asv_learner", "updates", 3),  # an int parameter stays an int
         ],
     ).params
     assert params["asv_simulator"]["diagnostics_period"] == 0.0
     assert isinstance(params["asv_simulator"]["diagnostics_period"], float)
-    assert params["asv_mpc_controller"]["theta_g"] == [1.0]
-    assert isinstance(params["asv_mpc_controller"]["theta_g"][0], float)
+    for node in ("asv_learner", "asv_mpc_controller"):  # theta_0, and the controllers' theta
+        assert params[node]["theta_g"] == [1.0]
+        assert isinstance(params[node]["theta_g"][0], float)
     assert params["asv_learner"]["updates"] == 3 and isinstance(
         params["asv_learner"]["updates"], int
     )

@@ -169,7 +169,7 @@ class ExperimentConfig:
     worse_z: float = 1.0
     step: StepRule = StepRule()
     # theta's normalised coordinates (per vessel: theta_a is a force); the learner node takes
-    # the controller's theta_scale
+    # its vessel_file's (each worker's controller's theta_scale is checked to agree)
     coordinates: ThetaCoordinates = DEFAULT_COORDINATES
 
     def __post_init__(self) -> None:

@@ -11,9 +11,13 @@ transitions are joined by (worker, episode, step). A learning thread (the execut
 elsewhere, so service futures complete) drives the run:
 
 1. wait for every configured worker's controller parameter services and ``reset_episode``;
-2. theta: from the checkpoint if there is one (then pushed to every worker's controller first,
-   so a restarted learner resumes with the same theta and update index), else the first
-   worker's controller's;
+2. theta: the learner owns it. From the checkpoint if there is one (then pushed to every
+   worker's controller first, so a restarted learner resumes with the same theta and update
+   index), else theta_0, this node's ``theta_l`` ... ``theta_g`` parameters (read-only; default
+   ``THETA_0``); theta's normalised coordinates from this node's ``vessel_file`` (as the offline
+   update computes them). Each worker's controller is checked once, before its first episode,
+   to share them (its read-only ``theta_scale``: the same vessel); every theta an episode runs
+   with is pushed to its controller, which validates it;
 3. per update: the estimator's episode specs handed to idle workers
    (:func:`~asv_learner.dispatch.dispatch`, one thread per worker; the spec's theta and
    exploration set on the worker before its episode, results in spec order), the update
@@ -88,7 +92,9 @@ from asv_learner.learning_update_msg import learning_update_message
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_learner.worker_client import LearnerError, WorkerClient, episode_key
 from asv_learner.worker_client import Stopped as _Stopped
-from asv_mpc_controller.theta import THETA, ThetaCoordinates
+from asv_model.vessel import load_vessel
+from asv_mpc_controller.theta import THETA, coordinates_for_vessel
+from asv_mpc_controller.theta_parameters import declare_theta_parameters, theta_from_node
 from asv_msgs.msg import LearnerStatus, LearningUpdate
 
 DISCOVERY_PERIOD = 0.5  # s between two looks at the graph for workers that joined
@@ -118,8 +124,15 @@ class LearnerNode(Node):
         )
         check_renamed(getattr(self, "_parameter_overrides", {}), f"{node_name}: ")
         self._params = ConfigParameters(self, LearnerNodeConfig)
+        declare_theta_parameters(self, "theta_0, the run's start", read_only=True)
         reject_unknown_overrides(self)
         cfg = self.config
+        try:
+            self.theta_0 = theta_from_node(self)
+        except ValueError as exc:  # a params file's theta_0: wrong length, NaN, out of bounds
+            raise ConfigError(f"theta_0: {exc}") from None
+        # the run's normalised coordinates of theta: its vessel's (ConfigError if it does not load)
+        self.coordinates = coordinates_for_vessel(load_vessel(cfg.vessel_file or None))
         self.learner_config = cfg.learning
         self._group = ReentrantCallbackGroup()
         self._stop = threading.Event()
@@ -145,7 +158,6 @@ class LearnerNode(Node):
         self.theta: np.ndarray | None = None
         self.update_index = 0
         self.history: list[dict[str, Any]] = []
-        self.coordinates: ThetaCoordinates | None = None  # the run's (its vessel's), at start
         self.evaluation: dict[str, Any] | None = None
         self.initial_evaluation: dict[str, Any] | None = None
         self._current_update = 0
@@ -248,7 +260,7 @@ class LearnerNode(Node):
             self,
             cfg.make_estimator(),
             theta,
-            dataclasses.replace(cfg.experiment_config(), coordinates=self.run_coordinates()),
+            dataclasses.replace(cfg.experiment_config(), coordinates=self.coordinates),
             updated,
             first_update=self.update_index + 1,
             previous_gradient=self._previous_gradient(),
@@ -450,7 +462,7 @@ class LearnerNode(Node):
         """Run episode specs over ROS (:class:`~asv_learner.experiment.EpisodeRunner`) on the
         workers: each idle worker takes the next spec; results and records in spec order."""
         attempts: dict[int, list[EpisodeRecord]] = {i: [] for i in range(len(specs))}
-        scale = self.run_coordinates().scale
+        scale = self.coordinates.scale
 
         def execute(namespace: str, index: int, spec: EpisodeSpec) -> EpisodeOutcome:
             self._episode_started(spec, namespace)
@@ -575,34 +587,23 @@ class LearnerNode(Node):
             )
         self._sleep(cfg.discovery_settle)
 
-    def run_coordinates(self) -> ThetaCoordinates:
-        """The run's normalised coordinates of theta: the first configured worker's controller's
-        theta_scale (its vessel's), read once."""
-        if self.coordinates is None:
-            first = self.workers[self.configured_workers[0]]
-            self.coordinates = ThetaCoordinates(first.read_theta_scale())
-        return self.coordinates
-
     def _initial_theta(self) -> np.ndarray:
-        """theta to start from (the checkpoint's, else the first worker's controller's) and the
-        run's normalised coordinates (the first worker's controller's theta_scale: its vessel)."""
+        """theta to start from: the checkpoint's (taken in this run's coordinates), else
+        theta_0 (this node's parameters)."""
         path = Path(self.config.checkpoint_path)
-        first = self.workers[self.configured_workers[0]]
-        coordinates = self.run_coordinates()
+        coordinates = self.coordinates
         if not path.exists():
-            theta = first.read_theta()
-            self.get_logger().info(
-                f"no checkpoint at {path}: theta from the controller {first.controller} {theta}"
-            )
+            theta = self.theta_0.copy()
+            self.get_logger().info(f"no checkpoint at {path}: theta_0 {theta.tolist()}")
             self.theta = theta
             return theta
         ckpt = load_checkpoint(path, expected_theta_size=THETA.size)
         saved_scale = ckpt.metadata.get(names.THETA_SCALE_PARAMETER)
         if saved_scale is not None and not np.array_equal(saved_scale, coordinates.scale):
             raise LearnerError(
-                f"checkpoint {path} was taken with theta_scale {saved_scale}, controller "
-                f"{first.controller} has {coordinates.scale.tolist()} (another vessel): "
-                "move the checkpoint away to start afresh"
+                f"checkpoint {path} was taken with theta_scale {saved_scale} (another vessel); "
+                f"this run's vessel (vessel_file {self.config.vessel_file!r}) gives "
+                f"{coordinates.scale.tolist()}: move the checkpoint away to start afresh"
             )
         theta = np.array(ckpt.theta, dtype=float)
         self.update_index, self.history = ckpt.update_index, list(ckpt.history)
@@ -638,9 +639,7 @@ class LearnerNode(Node):
     def _save(self, theta: np.ndarray) -> None:
         metadata = {
             "config": to_mapping(self.config),
-            names.THETA_SCALE_PARAMETER: (
-                None if self.coordinates is None else self.coordinates.scale.tolist()
-            ),
+            names.THETA_SCALE_PARAMETER: self.coordinates.scale.tolist(),
             "messages": self.counters,
             "initial_evaluation": self.initial_evaluation,
             "final_evaluation": self.evaluation,

@@ -183,6 +183,14 @@ class LearnerNodeConfig:
         metadata=_meta("JSON checkpoint (theta, update index, history); resumed if present"),
     )
     # --- run -----------------------------------------------------------------------------------
+    vessel_file: str = field(
+        default="",
+        metadata=_meta(
+            "vessel YAML of the run ('' = shipped default): theta's normalised coordinates, "
+            "which every worker's controller must share (its theta_scale, checked before its "
+            "first episode). theta_0 itself is this node's theta_l ... theta_g parameters"
+        ),
+    )
     seed: int = field(
         default=0,
         metadata=_meta(
@@ -343,6 +351,7 @@ class LearnerNodeConfig:
             exploration=self.exploration(),
             config=self.learning,
             decay=self.learning.exploration_decay,
+            vessel_file=self.vessel_file or None,
         )
 
     def experiment_config(self) -> ExperimentConfig:

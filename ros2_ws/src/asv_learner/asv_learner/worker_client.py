@@ -214,7 +214,8 @@ class WorkerClient:
 
     def check_theta_scale(self, expected: np.ndarray) -> None:
         """Before this worker's first episode: its controller's theta_scale must be the run's
-        (the same vessel); otherwise the worker is not used (:class:`WorkerLost`)."""
+        (the learner's vessel_file: the same vessel); otherwise the worker is not used
+        (:class:`WorkerLost`)."""
         if self._theta_scale_checked:
             return
         try:
@@ -224,7 +225,8 @@ class WorkerClient:
         if not np.array_equal(held, expected):
             raise WorkerLost(
                 f"controller {self.controller}'s {THETA_SCALE_PARAMETER} {held.tolist()} "
-                f"is not the run's {np.asarray(expected).tolist()} (another vessel)"
+                f"is not the run's {np.asarray(expected).tolist()} (another vessel: the learner's "
+                "vessel_file must be the workers')"
             )
         self._theta_scale_checked = True
 
@@ -241,8 +243,9 @@ class WorkerClient:
             )
 
     def push_theta(self, theta: np.ndarray) -> None:
-        """theta to the controller, atomically; read back to confirm. A rejection raises (the
-        caller keeps its theta and the checkpoint is not advanced)."""
+        """theta to the controller, atomically; the controller validates it (length,
+        finiteness, bounds) and accepts it whole or not at all. A rejection raises (the caller
+        keeps its theta and the checkpoint is not advanced)."""
         values = {
             name: Parameter(name, Parameter.Type.DOUBLE_ARRAY, part)
             for name, part in THETA.to_parameters(theta).items()
@@ -258,12 +261,7 @@ class WorkerClient:
             raise LearnerError(
                 f"controller {self.controller} rejected theta {theta.tolist()}: {res.result.reason}"
             )
-        back = self.read_theta()
-        if not np.array_equal(back, theta):
-            raise LearnerError(
-                f"controller {self.controller} holds theta {back.tolist()} after the update"
-            )
-        self.controller_theta = back
+        self.controller_theta = np.array(theta, dtype=float)
 
     def ensure_theta(self, theta: np.ndarray, force: bool = False) -> None:
         """Before an episode: the controller must hold theta. Pushed when it differs from the

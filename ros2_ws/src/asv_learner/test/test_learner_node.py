@@ -16,6 +16,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from asv_common import names
+from asv_common.config_io import ConfigError
 from asv_learner.checkpoint import load_checkpoint, save_checkpoint
 from asv_learner.experiment import run_experiment
 from asv_learner.learner_node import LearnerNode
@@ -202,6 +203,34 @@ def test_learner__two_updates_change_theta_through_the_parameter_service(
     )
 
 
+def test_learner__owns_theta_0__pushes_it_over_the_controllers_own_theta(
+    ros_context, spin, wait_until, scenario_file, tmp_path
+):
+    """theta_0 is the learner's parameter: a controller that holds another theta runs the
+    learner's from the first episode on; a theta_0 out of bounds stops the node at start."""
+    sim, ctrl = stack(ros_context, scenario_file)
+    g = THETA.slices()["theta_g"]
+    ctrl.set_parameters([Parameter("theta_g", Parameter.Type.DOUBLE_ARRAY, [0.9])])
+    listener = Listener(ros_context)
+    spin(sim, ctrl, listener)
+    with pytest.raises(ConfigError, match="theta_0: theta_g = 3.5 outside"):
+        learner(ros_context, tmp_path / "bad.json", theta_g=[3.5])
+    node = learner(
+        ros_context, tmp_path / "ckpt.json", updates=1, final_evaluation=False, theta_g=[0.7]
+    )
+    spin(node)
+    assert wait_until(node.finished.is_set, timeout=RUN_TIMEOUT), node.status
+    assert node.exit_code == 0, node.error
+    theta_0 = THETA_0.copy()
+    theta_0[g] = 0.7
+    np.testing.assert_array_equal(node.theta_0, theta_0)
+    assert wait_until(lambda: len(listener.updates) == 1, timeout=5.0)
+    np.testing.assert_array_equal(listener.updates[0].theta_before, theta_0)
+    first = next(iter(_policies_by_episode(listener).values()))
+    np.testing.assert_array_equal(first[0].theta, theta_0)  # the initial evaluation's
+    np.testing.assert_array_equal(controller_theta(ctrl), listener.updates[0].theta_after)
+
+
 def test_learner__lstd_dpg_explores_and_updates(
     ros_context, spin, wait_until, scenario_file, tmp_path
 ):
@@ -304,7 +333,7 @@ def test_learner__restart_resumes_from_the_checkpoint_with_the_same_theta(
     assert done.history[0] == saved.history[0]
     np.testing.assert_array_equal(done.theta, resumed.theta_after)
     np.testing.assert_array_equal(controller_theta(ctrl), resumed.theta_after)
-    # the checkpoint holds the run's normalised coordinates (the controller's vessel's) ...
+    # the checkpoint holds the run's normalised coordinates (its vessel's, the controller's too) ...
     scale = list(ctrl.get_parameter(names.THETA_SCALE_PARAMETER).value)
     assert done.metadata[names.THETA_SCALE_PARAMETER] == scale
     # ... and one taken with another vessel's is refused: no episode, theta kept

@@ -45,7 +45,6 @@ from asv_common.qos import reliable_qos
 from asv_common.repeats import same_message
 from asv_common.ros_params import (
     ConfigParameters,
-    declare_checked,
     reject_unknown_overrides,
 )
 from asv_model.scenario import Scenario, load_scenario_config
@@ -54,14 +53,8 @@ from asv_mpc_controller.controller_config import ControllerConfig
 from asv_mpc_controller.mpc_config import load_mpc_config
 from asv_mpc_controller.policy import CommandSource, MpcPolicy, PolicyOutput, SolveStatus
 from asv_mpc_controller.standard_topics import ControllerStandardTopics, controller_diagnostic
-from asv_mpc_controller.theta import (
-    THETA,
-    THETA_0,
-    THETA_LOWER,
-    THETA_UPPER,
-    coordinates_for_vessel,
-    validate_theta,
-)
+from asv_mpc_controller.theta import THETA, coordinates_for_vessel
+from asv_mpc_controller.theta_parameters import declare_theta_parameters, theta_from_node
 from asv_msgs.msg import PolicySensitivity, ThrusterCommand, VesselState
 
 
@@ -194,18 +187,7 @@ class MpcControllerNode(ManagedNode):
 
     # --- theta parameters --------------------------------------------------------------------
     def _declare_theta(self) -> None:
-        defaults = THETA.to_parameters(THETA_0)
-        for name, sl in THETA.slices().items():
-            desc = ParameterDescriptor(
-                name=name,
-                type=Parameter.Type.DOUBLE_ARRAY.value,
-                description=f"MPC parameter {name} ({sl.stop - sl.start} values)",
-                additional_constraints=(
-                    f"{sl.stop - sl.start} finite values in [{THETA_LOWER[sl][0]}, "
-                    f"{THETA_UPPER[sl][0]}]"
-                ),
-            )
-            declare_checked(self, name, defaults[name], desc)
+        declare_theta_parameters(self, "MPC parameter")
         self.add_on_set_parameters_callback(self._validate_theta)
         self.add_post_set_parameters_callback(self._apply_theta)
 
@@ -235,8 +217,7 @@ class MpcControllerNode(ManagedNode):
 
     def _theta_from_parameters(self, proposed: dict[str, Any]) -> np.ndarray:
         """theta from the proposed parts, the held ones for the rest (ValueError if invalid)."""
-        held = {name: self.get_parameter(name).value for name in THETA.names}
-        return validate_theta(THETA.from_parameters({**held, **proposed}))
+        return theta_from_node(self, proposed)
 
     def _validate_theta(self, parameters: list[Parameter]) -> SetParametersResult:
         proposed = {p.name: p.value for p in parameters if p.name in THETA.slices()}
