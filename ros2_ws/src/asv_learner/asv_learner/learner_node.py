@@ -4,7 +4,8 @@ The episodes run on workers: simulator + controller pairs, each in a namespace o
 (``workers``: ``""`` = this node's namespace, the single stack of a W = 1 run; a mission with
 W > 1 lists ``/worker_0`` ...), and with ``discover_workers`` on any other namespace that offers
 a ``reset_episode`` service (a worker started by hand on another host), from its next episode
-on. Each worker has a :class:`~asv_learner.worker_client.WorkerClient`: its subscriptions
+on (:class:`~asv_learner.worker_pool.WorkerPool`: adoption, loss, return). Each worker has a
+:class:`~asv_learner.worker_client.WorkerClient`: its subscriptions
 (reliable, depth >= 1000) to ``<ns>/vessel_state`` and ``<ns>/policy_sensitivity`` feed an
 :class:`~asv_learner.learning_loop.EpisodeCollector` of its own, keyed by (episode, step), so
 transitions are joined by (worker, episode, step). A learning thread (the executor spins
@@ -38,7 +39,6 @@ sequence; the checkpoint is only ever replaced atomically.
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 import threading
 import time
@@ -61,7 +61,7 @@ from asv_common.executors import make_executor
 from asv_common.node_signals import sigint_stops_through_rclpy
 from asv_common.qos import reliable_qos
 from asv_common.ros_params import ConfigParameters, reject_unknown_overrides
-from asv_common.workers import find_workers, join_name, normalize_namespace, split_name
+from asv_common.workers import normalize_namespace
 from asv_learner.checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
 from asv_learner.dispatch import (
     DispatchReport,
@@ -92,19 +92,11 @@ from asv_learner.learning_update_msg import learning_update_message
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_learner.worker_client import LearnerError, WorkerClient, episode_key
 from asv_learner.worker_client import Stopped as _Stopped
+from asv_learner.worker_pool import WorkerPool
 from asv_model.vessel import load_vessel
 from asv_mpc_controller.theta import THETA, coordinates_for_vessel
 from asv_mpc_controller.theta_parameters import declare_theta_parameters, theta_from_node
 from asv_msgs.msg import LearnerStatus, LearningUpdate
-
-DISCOVERY_PERIOD = 0.5  # s between two looks at the graph for workers that joined
-
-
-def _delivered(client: WorkerClient) -> int:
-    """States and policy outputs the learner has received from a worker (a lost worker that
-    delivers again is reachable again)."""
-    counts = client.collector.messages
-    return int(counts["states"] + counts["policy_outputs"])
 
 
 class LearnerNode(Node):
@@ -139,16 +131,9 @@ class LearnerNode(Node):
         self._lock = threading.RLock()  # status, records and workers: several threads
         base = self.get_namespace()
         self.configured_workers = tuple(normalize_namespace(ns, base) for ns in cfg.workers)
-        self.workers: dict[str, WorkerClient] = {}  # namespace -> client, in adoption order
-        self.lost_workers: dict[str, dict[str, Any]] = {}  # namespace -> why, when, which spec
-        self._lost_gids: dict[str, set[bytes]] = {}
-        self._lost_delivered: dict[str, int] = {}  # messages a lost worker had delivered
-        self._lost_left: set[str] = set()  # lost workers whose publishers left the graph
-        self._losses: list[dict[str, Any]] = []  # every loss of the run, also of rejoined ones
-        self._candidates: dict[str, float] = {}  # discovered, not yet usable -> first seen
-        self._last_discovery = -math.inf
-        for ns in self.configured_workers:
-            self._add_worker(ns)
+        self.pool = WorkerPool(
+            self, cfg, self.configured_workers, self._stopping, self._group, self._lock
+        )
         self._update_pub = self.create_publisher(
             LearningUpdate, cfg.update_topic, reliable_qos(100, latched=True)
         )
@@ -287,21 +272,6 @@ class LearnerNode(Node):
                 f"({lost['reason']}); its episode ran again elsewhere"
             )
 
-    def worker_summary(self) -> dict[str, dict[str, Any]]:
-        """Per worker: episodes used, their steps and wall time (per step), lost or not."""
-        with self._lock:
-            workers = dict(self.workers)
-        return {
-            ns: {
-                "episodes": w.episodes_run,
-                "steps": w.steps_run,
-                "busy_s": round(w.busy_time, 3),
-                "s_per_step": w.busy_time / w.steps_run if w.steps_run else None,
-                "lost": ns in self.lost_workers,
-            }
-            for ns, w in workers.items()
-        }
-
     def _previous_gradient(self) -> np.ndarray | None:
         """The last update's gradient (momentum across a restart)."""
         if not self.history or "gradient_z" not in self.history[-1]:
@@ -318,133 +288,33 @@ class LearnerNode(Node):
             out.append(out[-1] if not ev else ev["J_mean"])
         return out
 
-    # --- workers --------------------------------------------------------------------------------
-    def _add_worker(self, namespace: str) -> WorkerClient:
-        client = WorkerClient(self, namespace, self.config, self._stopping, self._group)
-        with self._lock:
-            self.workers[namespace] = client
-        return client
-
+    # --- workers (asv_learner.worker_pool) ----------------------------------------------------
     def _stopping(self) -> bool:
         return self._stop.is_set() or not self.context.ok()
 
     @property
+    def workers(self) -> dict[str, WorkerClient]:
+        return self.pool.workers
+
+    @property
+    def lost_workers(self) -> dict[str, dict[str, Any]]:
+        return self.pool.lost
+
+    @property
     def collector(self) -> EpisodeCollector:
-        """The first configured worker's collector (the only one of a W = 1 run)."""
-        return self.workers[self.configured_workers[0]].collector
+        return self.pool.collector
 
     @property
     def counters(self) -> dict[str, int]:
-        """The collectors' counts (gaps, duplicates, ..., messages) summed over the workers."""
-        total: dict[str, int] = {}
-        with self._lock:
-            workers = list(self.workers.values())
-        for w in workers:
-            for key, value in w.collector.counters.items():
-                total[key] = total.get(key, 0) + value
-        return total
+        return self.pool.counters
 
     def usable_workers(self) -> list[str]:
-        """The workers episodes may go to now (discovering new ones first)."""
-        self._discover()
-        with self._lock:
-            unusable = {*self.lost_workers, *self._candidates}
-            return [ns for ns in self.workers if ns not in unusable]
-
-    def _discover(self) -> None:
-        """Adopt workers that joined (``discover_workers``) and lost ones that restarted."""
-        now = time.monotonic()
-        if now - self._last_discovery < DISCOVERY_PERIOD:
-            return
-        self._last_discovery = now
-        with self._lock:
-            for ns, gids in list(self._lost_gids.items()):
-                client = self.workers[ns]
-                if client.missing():
-                    continue
-                now_gids = client.state_publisher_gids()
-                if not now_gids:  # gone from the graph (its DDS lease ran out): may come back
-                    self._lost_left.add(ns)
-                    continue
-                recovering = ns in self._lost_delivered
-                if now_gids - gids:
-                    why = "restarted (a new simulator)"
-                elif recovering and _delivered(client) > self._lost_delivered[ns]:
-                    why = "delivers messages again (its link or its processes came back)"
-                elif recovering and ns in self._lost_left:
-                    why = "is back in the graph (its link came back after its DDS lease ran out)"
-                else:
-                    continue
-                self._lost_left.discard(ns)
-                self.get_logger().info(f"worker {ns} {why}: using it from the next batch on")
-                del self._lost_gids[ns]
-                self._lost_delivered.pop(ns, None)
-                entry = self.lost_workers.pop(ns, None)
-                if entry is not None:
-                    entry["rejoined"] = why
-            if not self.config.discover_workers:
-                return
-            for ns in find_workers(self.get_service_names_and_types(), self.config.reset_service):
-                if ns in self.workers and ns not in self._candidates:
-                    continue
-                client = self.workers.get(ns) or self._add_worker(ns)
-                first = self._candidates.setdefault(ns, now)
-                missing = client.missing() + self._unobserved(client)
-                waited = now - first
-                if missing and waited < self.config.startup_timeout:
-                    continue
-                if missing:
-                    self.get_logger().warning(
-                        f"worker {ns}: still missing {missing} after {waited:.0f} s; using it"
-                    )
-                del self._candidates[ns]
-                self.get_logger().info(f"worker {ns} joined: used from its next episode on")
-
-    def _unobserved(self, client: WorkerClient) -> list[str]:
-        """Observers of another worker's topics (recorder, monitor: every subscriber but that
-        worker's own controller) that do not subscribe to ``client``'s yet: a joining worker
-        is used once what records the others records it too (or after startup_timeout)."""
-        others = [w for ns, w in self.workers.items() if ns not in self.lost_workers]
-        reference = next((w for w in others if w is not client), None)
-        if reference is None:
-            return []
-        controller = split_name(reference.controller, self.config.controller_node.strip("/"))
-        missing = []
-        for mine, theirs in (
-            (client.state_topic, reference.state_topic),
-            (client.sensitivity_topic, reference.sensitivity_topic),
-        ):
-            infos = self.get_subscriptions_info_by_topic(theirs)
-            observers = {(i.node_namespace, i.node_name) for i in infos} - {controller}
-            infos = self.get_subscriptions_info_by_topic(mine)
-            have = {(i.node_namespace, i.node_name) for i in infos}
-            missing += [f"{join_name(ns, name)} on {mine}" for ns, name in observers - have]
-        return missing
+        return self.pool.usable()
 
     def _lose(
         self, namespace: str, reason: str, spec: EpisodeSpec | None, permanent: bool = False
     ) -> None:
-        """Mark a worker lost. Unless ``permanent`` (another vessel), it is used again once it
-        delivers messages again or its simulator restarted (``_discover``)."""
-        client = self.workers[namespace]
-        with self._lock:
-            entry = {
-                "worker": namespace,
-                "reason": reason,
-                "update": self._current_update,
-                "spec": None if spec is None else spec.tag,
-                "episodes_run": client.episodes_run,
-                "rejoined": None,
-            }
-            self.lost_workers[namespace] = entry
-            self._losses.append(entry)
-            self._lost_gids[namespace] = client.state_publisher_gids()
-            if not permanent:
-                self._lost_delivered[namespace] = _delivered(client)
-        self.get_logger().warning(
-            f"worker {namespace} lost ({reason})"
-            + ("" if spec is None else f": {spec.tag} runs again on another worker")
-        )
+        self.pool.lose(namespace, reason, spec, self._current_update, permanent)
 
     # --- episodes as the experiment's runner ----------------------------------------------------
     def _begin_update(self, update: int, phase: LearnerPhase, of: int | None = None) -> None:
@@ -548,32 +418,7 @@ class LearnerNode(Node):
     # --- start-up -----------------------------------------------------------------------------
     def _wait_for_peers(self) -> None:
         cfg = self.config
-        deadline = time.monotonic() + cfg.startup_timeout
-        for ns in self.configured_workers:
-            worker = self.workers[ns]
-            for client, who in (
-                (worker._set_params, f"controller node {worker.controller!r}"),
-                (worker._get_params, f"controller node {worker.controller!r}"),
-                (worker._reset, "simulator"),
-            ):
-                while not client.service_is_ready():
-                    self._check_stop()
-                    if time.monotonic() > deadline:
-                        raise LearnerError(
-                            f"service {client.srv_name} not available after "
-                            f"{cfg.startup_timeout} s: is the {who} running (same "
-                            "ROS_DOMAIN_ID, parameters controller_node and workers)?"
-                        )
-                    time.sleep(0.05)
-            for sub in worker.inputs:  # matched with a publisher, not only seen in the graph
-                while sub.get_publisher_count() < 1:
-                    self._check_stop()
-                    if time.monotonic() > deadline:
-                        raise LearnerError(
-                            f"no publisher of {sub.topic_name} matched after "
-                            f"{cfg.startup_timeout} s"
-                        )
-                    time.sleep(0.05)
+        self.pool.wait_until_ready(time.monotonic() + cfg.startup_timeout, self._check_stop)
         # the updates and the status are volatile for the recorder: it must be matched before
         # the first one is published (the nodes started before this one may discover it late)
         match_deadline = time.monotonic() + cfg.output_match_timeout
@@ -643,8 +488,8 @@ class LearnerNode(Node):
             "messages": self.counters,
             "initial_evaluation": self.initial_evaluation,
             "final_evaluation": self.evaluation,
-            "workers": self.worker_summary(),
-            "workers_lost": list(self._losses),  # "rejoined": why, if used again
+            "workers": self.pool.summary(),
+            "workers_lost": list(self.pool.losses),  # "rejoined": why, if used again
         }
         ckpt = Checkpoint(
             theta=tuple(theta),
@@ -658,7 +503,7 @@ class LearnerNode(Node):
         record = history_record(rec, self._update_records, self.config.learning_rate)
         record["messages"] = self.counters
         record["seeds"] = self._update_seeds
-        record["workers_lost"] = [w for w in self._losses if w["update"] == update]
+        record["workers_lost"] = [w for w in self.pool.losses if w["update"] == update]
         self.history.append(record)
         self.update_index = update
         self.theta = theta
