@@ -12,6 +12,7 @@
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>asv_msgs</exec_depend>
   <exec_depend>asv_common</exec_depend>
   <exec_depend>asv_model</exec_depend>

@@ -29,6 +29,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "bring_up = asv_bringup.bring_up:main",
             "mission = asv_bringup.mission:main",
             "replay = asv_bringup.replay:main",
             "report = asv_bringup.report:main",
