@@ -16,8 +16,10 @@ on timers:
    the learner.
 
 ``BringUp.step()`` never blocks: the runner's supervision loop calls it, so interrupts, dying
-nodes and the start-up timeout are watched meanwhile. ``order`` lists the transitions in the
-order their outcomes arrived (the tests check configure-all-then-activate from it).
+nodes and the start-up timeout are watched meanwhile. The launch file runs the same bring-up
+through the executable ``asv_bringup.bring_up`` (its own loop, the reasons from /rosout).
+``order`` lists the transitions in the order their outcomes arrived (the tests check
+configure-all-then-activate from it).
 """
 
 from __future__ import annotations

@@ -13,37 +13,40 @@ order are the runner's own list, ``asv_bringup.presets.NODES`` (``start_order``)
 (default: the config's ``asv_mission.live``) also starts the live view's Foxglove bridge
 (``asv_foxglove_bridge``, ws://127.0.0.1:8765 by default).
 
-Managed bring-up, on events only (no timer), in the runner's order (``asv_bringup.managed``):
-the simulators and controllers are ``LifecycleNode`` actions started with
-``autostart: false``; each is asked to configure when its process has started; once every one
-reached ``inactive`` every one is asked to activate; once every one is ``active``, the ROS
-graph is watched (``asv_bringup.mission_graph.graph_missing``, the runner's own condition, through
-launch_ros's node: the recorder subscribed to every topic it records, each controller to its
-state, each simulator's reset service offered) and the learner starts once nothing is
+Managed bring-up, on events only (no timer), by the runner's own code: the simulators and
+controllers are started with ``autostart: false`` (they wait unconfigured) and beside them
+the bring-up executable ``bring_up`` of this package (``asv_bringup.bring_up``: the runner's
+``asv_bringup.managed.BringUp``, with its recovery of a lost lifecycle answer or event),
+given their names and ``asv_mission.startup_timeout``. It configures every one, then
+activates every one, and exits. Its exit is the event: 0, every one is ``active``, and the
+ROS graph is watched (``asv_bringup.mission_graph.graph_missing``, the runner's own condition,
+through launch_ros's node: the recorder subscribed to every topic it records, each controller
+to its state, each simulator's reset service offered) and the learner starts once nothing is
 missing -- no log line is waited for, so any ``RCUTILS_CONSOLE_OUTPUT_FORMAT`` works. Still
-missing after ``asv_mission.startup_timeout`` s: the launch shuts down naming what. A node
-whose configure (or activate) fails shuts the launch down with its name and reason (the
-``configure failed: <reason>`` its output holds, whatever the format around it; without one,
-"the reason is in its log above"). A node that exits before the learner started shuts the
-launch down with its name and exit code (the runner's "a node died"); later, the recorder or
-a node of the single stack (W = 1) shuts it down too, a worker's node with W > 1 only loses
-that worker (the learner runs its episodes elsewhere), the bridge only the live view. When
-the learner exits, the launch shuts down. There is no progress bar, stall watch
-or report here: afterwards, ``python -m asv_bringup.report <run>`` writes summary.json and the
-figures.
+missing after ``asv_mission.startup_timeout`` s: the launch shuts down naming what. Non-zero,
+the launch shuts down with the reason the executable printed, as the runner words it: a node
+whose configure (or activate) failed, with its name and the ``configure failed: <reason>`` it
+logged (``bring-up stopped: /asv_mpc_controller failed to configure: ...``; the executable
+reads it from ``/rosout``, whatever the console format; without one, "no reason given (see
+its log)"), or what it still waited for after the timeout (``startup: still waiting for
+...``). A node that exits before the learner started shuts the launch down with its name and
+exit code (the runner's "a node died"); later, the recorder or a node of the single stack
+(W = 1) shuts it down too, a worker's node with W > 1 only loses that worker (the learner runs
+its episodes elsewhere), the bridge only the live view. When the learner exits, the launch
+shuts down. There is no progress bar, stall watch or report here: afterwards,
+``python -m asv_bringup.report <run>`` writes summary.json and the figures.
 """
 
 from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from typing import Any
 
 from launch import LaunchDescription
 from launch.actions import (
     DeclareLaunchArgument,
-    EmitEvent,
     LogInfo,
     OpaqueCoroutine,
     OpaqueFunction,
@@ -51,13 +54,9 @@ from launch.actions import (
     SetEnvironmentVariable,
     Shutdown,
 )
-from launch.event_handlers import OnExecutionComplete, OnProcessExit, OnProcessIO, OnProcessStart
-from launch.events import matches_action
-from launch_ros.actions import LifecycleNode, Node
-from launch_ros.event_handlers import OnStateTransition
-from launch_ros.events.lifecycle import ChangeState
+from launch.event_handlers import OnExecutionComplete, OnProcessExit, OnProcessIO
+from launch_ros.actions import Node
 from launch_ros.ros_adapters import get_ros_node
-from lifecycle_msgs.msg import Transition
 
 from asv_bringup.mission_graph import graph_missing
 from asv_bringup.mission_prepare import DEFAULT_PRESET
@@ -65,36 +64,8 @@ from asv_bringup.presets import preset_names
 
 #: s between two looks at the ROS graph while waiting for the nodes' endpoints
 GRAPH_POLL = 0.2
-
-
-class Barrier:
-    """The actions to run once every one of ``names`` has arrived (each counted once)."""
-
-    def __init__(self, names: Iterable[str], then: list[Any]) -> None:
-        self.waiting, self.then = set(names), then
-
-    def arrive(self, name: str) -> list[Any]:
-        if name not in self.waiting:
-            return []
-        self.waiting.discard(name)
-        return [] if self.waiting else self.then
-
-
-def _change_state(node: Any, transition_id: int) -> Any:
-    return EmitEvent(
-        event=ChangeState(lifecycle_node_matcher=matches_action(node), transition_id=transition_id)
-    )
-
-
-def _failure_line(text: bytes | str) -> str | None:
-    """The reason in a ``<transition> failed: <reason>`` log line of a managed node."""
-    text = text.decode(errors="replace") if isinstance(text, bytes) else text
-    for line in text.splitlines():
-        for transition in ("configure", "activate"):
-            _, marker, reason = line.partition(f"{transition} failed: ")
-            if marker:
-                return reason.strip()
-    return None
+#: the bring-up executable of this package (console script of ``asv_bringup.bring_up``)
+BRING_UP_EXECUTABLE = "bring_up"
 
 
 def _nodes(context: Any) -> list[Any]:
@@ -127,25 +98,24 @@ def _nodes(context: Any) -> list[Any]:
     print(f"[mission.launch.py] run folder {folder.path}, workers {list(namespaces)}")
 
     def node(spec: Any, namespace: str = "/", **extra: Any) -> Any:
-        common = {
-            "package": spec.package,
-            "executable": spec.executable,
-            "name": spec.name,
-            "output": "screen",
-            **extra,
-        }
-        if spec.managed:  # waits unconfigured for the transitions below
-            return LifecycleNode(
-                namespace=namespace, parameters=[*params, {AUTOSTART_PARAMETER: False}], **common
-            )
         where = {} if namespace == "/" else {"namespace": namespace}
-        return Node(parameters=params, **where, **common)
+        # a managed node waits unconfigured for the bring-up executable's transitions
+        waits = [{AUTOSTART_PARAMETER: False}] if spec.managed else []
+        return Node(
+            package=spec.package,
+            executable=spec.executable,
+            name=spec.name,
+            output="screen",
+            parameters=[*params, *waits],
+            **where,
+            **extra,
+        )
 
     # the runner's node list (asv_bringup.presets.NODES) in its start order: per-worker nodes
     # once per worker in its namespace, switched-off ones left out, the learner last (started
-    # by the bring-up below)
+    # once the bring-up below is done)
     started: list[Any] = []
-    managed: dict[str, Any] = {}  # fully qualified name -> LifecycleNode action
+    managed: dict[str, Any] = {}  # fully qualified name -> Node action
     unmanaged: dict[str, tuple[str, Any]] = {}  # name -> (role, Node action): recorder, bridge
     learner = None
     for spec, namespace in start_order(resolved.mission):
@@ -163,15 +133,22 @@ def _nodes(context: Any) -> list[Any]:
         print(
             f"[mission.launch.py] live view: open {live_url(resolved)} in Foxglove, layout {layout}"
         )
+    timeout = resolved.mission.startup_timeout
+    bring_up = Node(
+        package="asv_bringup",
+        executable=BRING_UP_EXECUTABLE,
+        arguments=[*managed, "--timeout", str(timeout)],
+        output="screen",
+    )
 
     def missing(node: Any) -> list[str]:
         return graph_missing(node, resolved, namespaces, live=resolved.mission.live)
 
     # the handlers first: registered before any process can start or print
     run = Run()
-    handlers = _bring_up(managed, learner, missing, resolved.mission.startup_timeout, run)
+    handlers = _bring_up(bring_up, learner, missing, timeout, run)
     handlers += _on_exits(managed, unmanaged, len(namespaces), run)
-    return handlers + started
+    return [*handlers, *started, bring_up]
 
 
 class Run:
@@ -201,22 +178,31 @@ def _wait_for_graph(
 
 
 def _bring_up(
-    managed: dict[str, Any],
+    bring_up: Any,
     learner: Any,
     missing: Callable[[Any], list[str]],
     timeout: float,
     run: Run,
 ) -> list[Any]:
-    """The event handlers of the managed bring-up (module docstring)."""
-    activate = [_change_state(n, Transition.TRANSITION_ACTIVATE) for n in managed.values()]
-    configured = Barrier(
-        managed, [LogInfo(msg="[mission.launch.py] every managed node configured"), *activate]
-    )
+    """The event handlers of the managed bring-up (module docstring): the bring-up
+    executable's exit, then the graph wait's completion."""
+    from asv_bringup.bring_up import NAME, failure_in_output
+
     outcome: dict[str, list[str]] = {}
     graph = _wait_for_graph(missing, timeout, outcome)
-    up = Barrier(
-        managed, [LogInfo(msg="[mission.launch.py] every managed node active: the graph"), graph]
-    )
+    errors: list[bytes] = []  # the bring-up's stderr: its failure line is read at its exit
+
+    def on_stderr(event: Any) -> None:
+        errors.append(event.text)
+
+    def exited(event: Any, context: Any) -> list[Any] | None:
+        if getattr(context, "is_shutdown", False):  # stopped by the shutdown itself
+            return None
+        code = getattr(event, "returncode", None)
+        if code == 0:
+            return [LogInfo(msg="[mission.launch.py] every managed node active: the graph"), graph]
+        why = failure_in_output(b"".join(errors))
+        return [Shutdown(reason=why or f"bring-up stopped: {NAME} exited with code {code}")]
 
     def graph_checked(event: Any, context: Any) -> list[Any] | None:
         if "missing" not in outcome:  # cancelled (the launch is shutting down)
@@ -227,58 +213,11 @@ def _bring_up(
         run.learner_started = True
         return [LogInfo(msg="[mission.launch.py] every node up: the learner starts"), learner]
 
-    reasons: dict[str, str] = {}
-
-    def keep_reason(name: str) -> Any:
-        def on_output(event: Any) -> None:
-            reason = _failure_line(event.text)
-            if reason is not None:
-                reasons[name] = reason
-
-        return on_output
-
-    def failed(name: str, transition: str) -> Any:
-        def shutdown(context: Any) -> list[Any]:
-            why = reasons.get(name, "the reason is in its log above")
-            return [Shutdown(reason=f"bring-up stopped: {name} failed to {transition}: {why}")]
-
-        return OpaqueFunction(function=shutdown)
-
-    handlers: list[Any] = []
-    for name, action in managed.items():
-        handlers += [
-            OnProcessStart(
-                target_action=action,
-                on_start=[_change_state(action, Transition.TRANSITION_CONFIGURE)],
-            ),
-            OnProcessIO(target_action=action, on_stderr=keep_reason(name)),
-            OnStateTransition(
-                target_lifecycle_node=action,
-                start_state="configuring",
-                goal_state="inactive",
-                entities=[OpaqueFunction(function=lambda context, n=name: configured.arrive(n))],
-            ),
-            OnStateTransition(
-                target_lifecycle_node=action,
-                start_state="configuring",
-                goal_state="unconfigured",
-                entities=[failed(name, "configure")],
-            ),
-            OnStateTransition(
-                target_lifecycle_node=action,
-                start_state="activating",
-                goal_state="active",
-                entities=[OpaqueFunction(function=lambda context, n=name: up.arrive(n))],
-            ),
-            OnStateTransition(
-                target_lifecycle_node=action,
-                start_state="activating",
-                goal_state="inactive",
-                entities=[failed(name, "activate")],
-            ),
-        ]
-
-    handlers.append(OnExecutionComplete(target_action=graph, on_completion=graph_checked))
+    handlers = [
+        OnProcessIO(target_action=bring_up, on_stderr=on_stderr),
+        OnProcessExit(target_action=bring_up, on_exit=exited),
+        OnExecutionComplete(target_action=graph, on_completion=graph_checked),
+    ]
     return [RegisterEventHandler(h) for h in handlers]
 
 

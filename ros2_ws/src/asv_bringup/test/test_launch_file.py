@@ -1,10 +1,13 @@
 """launch/mission.launch.py starts the runner's nodes (``presets.NODES``) with its parameter file,
-and brings the managed ones up on events in the runner's order.
+and brings the managed ones up with the runner's bring-up: the bring-up executable
+(``asv_bringup.bring_up``, tested against real nodes in test_bring_up.py) started beside them,
+and what follows on its exit; no OnStateTransition / ChangeState chain.
 
 launch / launch_ros are not installable here: the file is run against stand-in ``launch``
-modules that record what it asks for; the bring-up is played through by calling its event
-handlers as launch would, with the events a real run emits, and its wait for the ROS graph
-is run (its coroutine) against a stand-in graph."""
+modules that record what it asks for (importing anything else fails); the bring-up is played
+through by calling its event handlers as launch would, with the events a real run emits (the
+bring-up's output and exit), and its wait for the ROS graph is run (its coroutine) against a
+stand-in graph."""
 
 from __future__ import annotations
 
@@ -18,10 +21,15 @@ from pathlib import Path
 
 import pytest
 import yaml
-from lifecycle_msgs.msg import Transition
 
-from asv_bringup import mission, mission_prepare
-from asv_bringup.presets import COMPOSED_WORKER, NODES, preset_names, read_params_file
+from asv_bringup import bring_up, mission, mission_prepare
+from asv_bringup.presets import (
+    COMPOSED_WORKER,
+    MANAGED_NODES,
+    NODES,
+    preset_names,
+    read_params_file,
+)
 from asv_common.workers import join_name
 
 DEFAULT_NODES = [n for n in NODES if n.switch is None]  # the live view's bridge only with live
@@ -44,24 +52,21 @@ class Recorder:
         self.args, self.kwargs = args, kwargs
 
 
-STUBS = {  # module -> the names the launch file may import from it (no TimerAction)
+STUBS = {  # module -> the names the launch file may import from it (no TimerAction, no
+    # lifecycle events: launch_ros.event_handlers.OnStateTransition, EmitEvent(ChangeState))
     "launch": ["LaunchDescription"],
     "launch.actions": [
-        "DeclareLaunchArgument", "EmitEvent", "LogInfo", "OpaqueCoroutine", "OpaqueFunction",
+        "DeclareLaunchArgument", "LogInfo", "OpaqueCoroutine", "OpaqueFunction",
         "RegisterEventHandler", "SetEnvironmentVariable", "Shutdown",
     ],
-    "launch.event_handlers": [
-        "OnExecutionComplete", "OnProcessExit", "OnProcessIO", "OnProcessStart",
-    ],
-    "launch.events": ["matches_action"],
+    "launch.event_handlers": ["OnExecutionComplete", "OnProcessExit", "OnProcessIO"],
     "launch_ros": [],
-    "launch_ros.actions": ["LifecycleNode", "Node"],
-    "launch_ros.event_handlers": ["OnStateTransition"],
-    "launch_ros.events": [],
-    "launch_ros.events.lifecycle": ["ChangeState"],
+    "launch_ros.actions": ["Node"],
     "launch_ros.ros_adapters": [],  # get_ros_node: the test context's graph (below)
 }  # fmt: skip
-NODE_ACTIONS = ("Node", "LifecycleNode")
+NODE_ACTIONS = ("Node",)
+#: the bring-up executable's console script (asv_bringup.bring_up)
+BRING_UP = ("asv_bringup", "bring_up")
 
 
 @pytest.fixture
@@ -115,31 +120,30 @@ class Graph:
 class Launch:
     """What the OpaqueFunction asks for, and the bring-up played through its handlers."""
 
-    CONTEXT = types.SimpleNamespace(launch_configurations={}, is_shutdown=False)
-
     def __init__(self, actions: list) -> None:
         self.actions = actions
-        self.nodes = [a for a in actions if type(a).__name__ in NODE_ACTIONS]
+        processes = [a for a in actions if type(a).__name__ in NODE_ACTIONS]
+        (self.bring_up_action,) = [a for a in processes if executable(a) == BRING_UP]
+        self.nodes = [a for a in processes if a is not self.bring_up_action]
         self.handlers = [a.args[0] for a in actions if type(a).__name__ == "RegisterEventHandler"]
         self.managed = {
-            f"{n.kwargs['namespace'].rstrip('/')}/{n.kwargs['name']}": n
+            f"{n.kwargs.get('namespace', '').rstrip('/')}/{n.kwargs['name']}": n
             for n in self.nodes
-            if type(n).__name__ == "LifecycleNode"
+            if {"autostart": False} in n.kwargs["parameters"]
         }
         self.recorder = next(n for n in self.nodes if n.kwargs["name"] == "asv_recorder")
-        namespaces = sorted({n.kwargs["namespace"] for n in self.managed.values()})
+        namespaces = sorted({n.kwargs.get("namespace", "/") for n in self.managed.values()})
         self.graph = Graph(namespaces)
 
     def of(self, kind: str, target) -> list:
-        key = "target_lifecycle_node" if kind == "OnStateTransition" else "target_action"
-        return [h for h in self.handlers if type(h).__name__ == kind and h.kwargs[key] is target]
-
-    def process_started(self, node) -> list:
-        (handler,) = self.of("OnProcessStart", node)
-        return handler.kwargs["on_start"]
+        return [
+            h
+            for h in self.handlers
+            if type(h).__name__ == kind and h.kwargs["target_action"] is target
+        ]
 
     def output(self, node, text: bytes) -> list:
-        """The node printed ``text`` on stderr: what its handlers ask for."""
+        """The process printed ``text`` on stderr: what its handlers ask for."""
         out = []
         for handler in self.of("OnProcessIO", node):
             out += handler.kwargs["on_stderr"](types.SimpleNamespace(text=text)) or []
@@ -161,36 +165,17 @@ class Launch:
         (handler,) = self.of("OnExecutionComplete", wait)
         return handler.kwargs["on_completion"](types.SimpleNamespace(action=wait), context) or []
 
-    def transition(self, node, start: str, goal: str) -> list:
-        """The node published a transition event (start -> goal): what its handlers ask for."""
-        out = []
-        for handler in self.of("OnStateTransition", node):
-            if (handler.kwargs["start_state"], handler.kwargs["goal_state"]) == (start, goal):
-                for entity in handler.kwargs["entities"]:
-                    out += entity.kwargs["function"](self.CONTEXT) or []
-        return out
-
     def bring_up(self) -> list:
-        """Every event of a good start, in a plausible order; the learner's action."""
-        for node in self.managed.values():
-            assert self.process_started(node)
-        for node in self.managed.values():
-            self.transition(node, "unconfigured", "configuring")
-        started = []
-        for node in self.managed.values():
-            started += self.transition(node, "configuring", "inactive")
-        for node in self.managed.values():
-            started += self.transition(node, "activating", "active")
+        """Every event of a good start: the bring-up executable prints its phases and exits
+        0, the graph is there; the learner's action."""
+        assert self.output(self.bring_up_action, b"configured /a in 1.0 s\n") == []
+        started = self.exited(self.bring_up_action, returncode=0)
         started += self.graph_wait(started)
         return [a for a in started if type(a).__name__ in NODE_ACTIONS]
 
 
-def change_state(action) -> tuple:
-    """(transition id, the action its matcher names) of an EmitEvent(ChangeState)."""
-    assert type(action).__name__ == "EmitEvent"
-    event = action.kwargs["event"]
-    assert type(event).__name__ == "ChangeState"
-    return event.kwargs["transition_id"], event.kwargs["lifecycle_node_matcher"].args[0]
+def executable(action) -> tuple[str, str]:
+    return action.kwargs["package"], action.kwargs["executable"]
 
 
 def launched(opaque, configurations: dict) -> list:
@@ -303,7 +288,7 @@ def test_launch_file__runs_the_nodes_with_the_runners_config_yaml(stub_launch, t
     (run,) = list((tmp_path / "runs").iterdir())
     config = run / "config.yaml"
     for node in nodes:
-        managed = type(node).__name__ == "LifecycleNode"
+        managed = node.kwargs["name"] in {spec.name for spec in MANAGED_NODES}
         expected = [str(config), {"autostart": False}] if managed else [str(config)]
         assert node.kwargs["parameters"] == expected, node.kwargs["name"]
     params = read_params_file(config)
@@ -314,34 +299,35 @@ def test_launch_file__runs_the_nodes_with_the_runners_config_yaml(stub_launch, t
     assert type(learner.kwargs["on_exit"]).__name__ == "Shutdown"
 
 
-def test_launch_file__managed_bring_up__on_events_in_the_runners_order(stub_launch, tmp_path):
-    """Configure on each managed node's process start; activate every one once every one is
-    inactive; the learner once every one is active and the recorder records. No timer."""
-    assert "TimerAction" not in LAUNCH_FILE.read_text()
+def test_launch_file__managed_bring_up__the_runners_bring_up_executable(stub_launch, tmp_path):
+    """The managed nodes start unconfigured beside the bring-up executable, which is given
+    their names and the start-up timeout; the learner once it exited 0 and the recorder
+    records. No timer, no lifecycle event handler, no ChangeState."""
+    text = LAUNCH_FILE.read_text()
+    for gone in ("TimerAction", "OnStateTransition", "ChangeState", "EmitEvent", "LifecycleNode"):
+        assert gone not in text, gone
     launch = launch_of(stub_launch, tmp_path / "runs", "2")
+    assert {type(h).__name__ for h in launch.handlers} == {
+        "OnProcessIO", "OnProcessExit", "OnExecutionComplete",
+    }  # fmt: skip
     assert sorted(launch.managed) == sorted(
         f"/worker_{i}/{n}" for i in range(2) for n in ("asv_simulator", "asv_mpc_controller")
     )
     assert [n.kwargs["name"] for n in launch.nodes if n not in launch.managed.values()] == [
         "asv_recorder"
     ]  # the learner is not started with the others
-    for node in launch.managed.values():
-        assert [change_state(a) for a in launch.process_started(node)] == [
-            (Transition.TRANSITION_CONFIGURE, node)
-        ]
-    names = list(launch.managed)
-    for name in names[:-1]:  # configured one by one: nothing else happens yet
-        assert launch.transition(launch.managed[name], "configuring", "inactive") == []
-    last = launch.transition(launch.managed[names[-1]], "configuring", "inactive")
-    requests = [change_state(a) for a in last if type(a).__name__ == "EmitEvent"]
-    assert sorted(id(n) for _, n in requests) == sorted(id(n) for n in launch.managed.values())
-    assert {t for t, _ in requests} == {Transition.TRANSITION_ACTIVATE}
-    # a repeated event changes nothing (each node counts once)
-    assert launch.transition(launch.managed[names[-1]], "configuring", "inactive") == []
-    for name in names[:-1]:
-        assert launch.transition(launch.managed[name], "activating", "active") == []
-    up = launch.transition(launch.managed[names[-1]], "activating", "active")
-    assert [a for a in up if type(a).__name__ in NODE_ACTIONS] == []  # the graph first
+    # the bring-up: this package's console script of asv_bringup.bring_up, started after the
+    # nodes it brings up, with their names and the config's startup_timeout
+    action = launch.bring_up_action
+    assert console_scripts("asv_bringup")[BRING_UP[1]] == bring_up.__name__
+    assert launch.actions.index(action) > max(launch.actions.index(n) for n in launch.nodes)
+    args = bring_up.parse_args(action.kwargs["arguments"])  # what the executable reads
+    assert args.nodes == list(launch.managed)
+    (run,) = list((tmp_path / "runs").iterdir())
+    assert args.timeout == read_params_file(run / "config.yaml")["asv_mission"]["startup_timeout"]
+    # its progress and a clean exit: the graph first, then the learner
+    up = launch.exited(action, returncode=0)
+    assert [a for a in up if type(a).__name__ in NODE_ACTIONS] == []
     launch.graph.ready_after = 3  # the recorder subscribes a little later
     started = launch.graph_wait(up)
     assert launch.graph.looks == 4  # waited for it, looking at the graph
@@ -350,19 +336,24 @@ def test_launch_file__managed_bring_up__on_events_in_the_runners_order(stub_laun
 
 
 def test_launch_file__a_configure_failure_shuts_down_with_the_nodes_reason(stub_launch, tmp_path):
+    """The reason is the one the bring-up executable printed (its failure line, read back with
+    ``bring_up.failure_in_output``, also when it arrives in pieces): the runner's wording."""
     launch = launch_of(stub_launch, tmp_path / "runs", "1")
-    simulator, controller = launch.managed["/asv_simulator"], launch.managed["/asv_mpc_controller"]
-    assert launch.transition(simulator, "configuring", "inactive") == []
-    line = b"[ERROR] [1] [asv_mpc_controller]: configure failed: bad.yaml: radius missing\n"
-    assert launch.output(controller, b"[INFO] [1] [asv_mpc_controller]: unconfigured\n") == []
-    assert launch.output(controller, line) == []
-    (shutdown,) = launch.transition(controller, "configuring", "unconfigured")
+    action = launch.bring_up_action
+    reason = "bring-up stopped: /asv_mpc_controller failed to configure: bad.yaml: radius missing"
+    line = (bring_up.failure_line(reason) + "\n").encode()
+    log = b"[WARN] [1.0] [asv_bring_up]: /asv_mpc_controller: no outcome of configure after 3 s\n"
+    assert launch.output(action, b"configured /asv_simulator in 0.4 s\n" + log) == []
+    assert launch.output(action, line[:20]) == [] and launch.output(action, line[20:]) == []
+    (shutdown,) = launch.exited(action, returncode=1)
     assert type(shutdown).__name__ == "Shutdown"
-    assert shutdown.kwargs["reason"] == (
-        "bring-up stopped: /asv_mpc_controller failed to configure: bad.yaml: radius missing"
-    )
-    # nothing was activated, and nothing will be: the controller never reaches inactive
-    assert launch.transition(simulator, "activating", "active") == []
+    assert shutdown.kwargs["reason"] == reason
+    # without a failure line (killed): its exit code
+    other = launch_of(stub_launch, tmp_path / "other", "1")
+    (shutdown,) = other.exited(other.bring_up_action, returncode=-9)
+    assert shutdown.kwargs["reason"] == "bring-up stopped: asv_bring_up exited with code -9"
+    # stopped by the launch's own shutdown: nothing more asked for
+    assert launch.exited(action, returncode=130, shutting_down=True) == []
 
 
 # --- issue 26, item 6: the graph, not a log line; a node that exits ends it; every preset ---
@@ -391,11 +382,7 @@ def test_launch_file__no_log_line_is_waited_for__the_graph_is(stub_launch, tmp_p
     io_targets = {
         id(h.kwargs["target_action"]) for h in launch.handlers if type(h).__name__ == "OnProcessIO"
     }
-    assert io_targets == {id(n) for n in launch.managed.values()}  # only the failure reasons
-    # a failure reason is found in a line of any format around it
-    assert stub_launch._failure_line(b"1797 asv_mpc_controller E configure failed: bad.yaml\n") == (
-        "bad.yaml"
-    )
+    assert io_targets == {id(launch.bring_up_action)}  # only the bring-up's failure line
 
 
 def test_launch_file__the_graph_never_ready__shuts_down_naming_what_is_missing(
@@ -406,11 +393,8 @@ def test_launch_file__the_graph_never_ready__shuts_down_naming_what_is_missing(
         yaml.safe_dump({"asv_mission": {"ros__parameters": {"startup_timeout": 0.3}}})
     )
     launch = launch_of(stub_launch, tmp_path / "runs", "1", config=str(config))
-    up = []
-    for node in launch.managed.values():
-        up += launch.transition(node, "configuring", "inactive")
-    for node in launch.managed.values():
-        up += launch.transition(node, "activating", "active")
+    assert bring_up.parse_args(launch.bring_up_action.kwargs["arguments"]).timeout == 0.3
+    up = launch.exited(launch.bring_up_action, returncode=0)
     launch.graph.ready_after = 10**6  # the recorder never subscribes
     (shutdown,) = launch.graph_wait(up)
     assert type(shutdown).__name__ == "Shutdown"
@@ -422,7 +406,6 @@ def test_launch_file__the_graph_never_ready__shuts_down_naming_what_is_missing(
 def test_launch_file__a_node_that_exits_in_bring_up_ends_the_launch(stub_launch, tmp_path):
     launch = launch_of(stub_launch, tmp_path / "runs", "2")
     simulator = launch.managed["/worker_1/asv_simulator"]
-    assert launch.transition(simulator, "configuring", "inactive") == []
     (shutdown,) = launch.exited(simulator, returncode=-11)
     assert type(shutdown).__name__ == "Shutdown"
     assert shutdown.kwargs["reason"] == (
@@ -433,6 +416,7 @@ def test_launch_file__a_node_that_exits_in_bring_up_ends_the_launch(stub_launch,
     # stopped by the launch's own shutdown: nothing more asked for
     assert launch.exited(simulator, returncode=0, shutting_down=True) == []
     assert all(launch.of("OnProcessExit", n) for n in launch.nodes)  # every node watched
+    assert launch.of("OnProcessExit", launch.bring_up_action)  # and the bring-up
 
 
 @pytest.mark.parametrize("workers", ["1", "2"])
