@@ -5,8 +5,8 @@ The workspace is built into a temporary build/install base with the venv as the 
 looks (install/<pkg>/lib/<pkg>/), the ament index and package.xml are installed, asv_msgs'
 generated python module is in its install space, asv_model's vessel and scenario YAML files
 are installed with its python package (where its loaders look) and in share/asv_model/config,
-and after ``source install/setup.bash`` the installed ``mission`` script runs (importing
-asv_msgs from the install space).
+and after ``source install/setup.bash`` the installed ``simulator_node`` runs (importing
+asv_msgs from the install space), and so does the installed ``bring_up``.
 """
 
 from __future__ import annotations
@@ -31,7 +31,16 @@ EXECUTABLES = {
     "asv_learner": ["learner_node", "evaluate", "gradient_truth", "offline"],
     "asv_recording": ["recorder_node"],
     "asv_live": ["foxglove_bridge"],
-    "asv_bringup": ["mission", "replay", "report", "results", "scene_figure", "study", "worker"],
+    "asv_bringup": [
+        "bring_up",
+        "mission",
+        "replay",
+        "report",
+        "results",
+        "scene_figure",
+        "study",
+        "worker",
+    ],
 }
 
 
@@ -139,6 +148,9 @@ status=0
 timeout --preserve-status -s INT 8 "{colcon_install}/asv_sim/lib/asv_sim/simulator_node" \
     --ros-args -p auto_start:=true || status=$?
 echo "simulator_node exit status $status"
+status=0
+"{colcon_install}/asv_bringup/lib/asv_bringup/bring_up" --timeout 1 /nobody || status=$?
+echo "bring_up exit status $status"
 """
     result = subprocess.run(
         ["bash", "-c", script],
@@ -154,3 +166,6 @@ echo "simulator_node exit status $status"
     # the installed node ran: it started an episode (publishing asv_msgs/VesselState)
     assert "episode 1 started" in output
     assert "simulator_node exit status 0" in output
+    # the installed bring-up (what the launch file runs) ran: it waited, then failed naming why
+    assert "asv_bring_up: startup: still waiting for /nobody's lifecycle services" in output
+    assert "bring_up exit status 1" in output
