@@ -61,14 +61,10 @@ from asv_bringup.mission_supervisor import (
     spin_in_thread,
     total_episodes,
 )
-from asv_bringup.presets import (
-    MISSION_NODE,
-    NODE_BY_ROLE,
-    ResolvedConfig,
-    parse_override,
-    preset_names,
-)
+from asv_bringup.params_file import parse_override
+from asv_bringup.presets import MISSION_NODE, NODE_BY_ROLE, preset_names
 from asv_bringup.process_group import DISCOVERY_RANGES, claim_domain_id
+from asv_bringup.resolution import ResolvedConfig
 from asv_bringup.run_folder import RunFolder, utc_now
 from asv_common.config_io import ConfigError
 

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from asv_bringup.presets import MANAGED_NODES, NODE_BY_ROLE, NodeSpec, ResolvedConfig
+from asv_bringup.presets import MANAGED_NODES, NODE_BY_ROLE, NodeSpec
+from asv_bringup.resolution import ResolvedConfig
 from asv_bringup.run_folder import RunFolder
 from asv_common.workers import ROOT, join_name, worker_label
 

@@ -7,14 +7,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from asv_bringup.presets import (
-    MISSION_NODE,
-    ResolvedConfig,
-    given_values,
-    preset_path,
-    resolve,
-    write_params_file,
-)
+from asv_bringup.params_file import given_values, write_params_file
+from asv_bringup.presets import MISSION_NODE, preset_path
+from asv_bringup.resolution import ResolvedConfig, resolve
 from asv_bringup.run_folder import RunFolder, create_run_folder
 from asv_common.config_io import ConfigError
 

@@ -25,14 +25,9 @@ from asv_bringup.mission_supervisor import (
     bring_up_failed,
     learner_outcome,
 )
-from asv_bringup.presets import (
-    COMPOSED_WORKER,
-    NODE_BY_ROLE,
-    WORKER_NODES,
-    ResolvedConfig,
-    start_order,
-)
+from asv_bringup.presets import COMPOSED_WORKER, NODE_BY_ROLE, WORKER_NODES, start_order
 from asv_bringup.process_group import ProcessGroup, log_tail, ros_environment
+from asv_bringup.resolution import ResolvedConfig
 from asv_bringup.run_folder import RunFolder
 from asv_common.lifecycle import failure_in_log
 

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from asv_bringup.presets import read_params_file
+from asv_bringup.params_file import read_params_file
 from asv_bringup.run_folder import RunFolder
 from asv_common import names
 

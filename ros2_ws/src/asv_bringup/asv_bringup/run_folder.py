@@ -80,7 +80,7 @@ class RunFolder:
     def check(self) -> None:
         """Raise NotARunFolder unless this is a run folder: it exists and holds the
         ``config.yaml`` the runner (and the launch file) write before any node starts."""
-        from asv_bringup.presets import read_params_file
+        from asv_bringup.params_file import read_params_file
         from asv_common.config_io import ConfigError
 
         if not self.path.is_dir():

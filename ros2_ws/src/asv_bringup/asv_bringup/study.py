@@ -3,7 +3,7 @@
 ``./asv run asv_bringup.study`` (console script ``study``: ``ros2 run asv_bringup study``).
 
 A preset (``asv_bringup/config/presets/<name>.yaml``, what ``./asv mission --preset`` runs) is
-resolved by the mission's own resolver (``asv_bringup.presets.resolve``): the learner's
+resolved by the mission's own resolver (``asv_bringup.resolution.resolve``): the learner's
 settings (estimator, updates, step rule, evaluation seeds, base seed), the simulator's and
 controller's files and the learner's theta_0 become the study's. asv_learner may not import
 asv_bringup, hence this thin command here; every other option is asv_learner.study's.
@@ -19,7 +19,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from asv_bringup.presets import preset_names, preset_path, read_params_file, resolve
+from asv_bringup.params_file import read_params_file
+from asv_bringup.presets import preset_names, preset_path
+from asv_bringup.resolution import resolve
 from asv_common.config_io import ConfigError
 from asv_learner.rollout import RolloutSetup
 from asv_learner.study import main as study_main

@@ -23,13 +23,8 @@ import pytest
 import yaml
 
 from asv_bringup import bring_up, mission, mission_prepare
-from asv_bringup.presets import (
-    COMPOSED_WORKER,
-    MANAGED_NODES,
-    NODES,
-    preset_names,
-    read_params_file,
-)
+from asv_bringup.params_file import read_params_file
+from asv_bringup.presets import COMPOSED_WORKER, MANAGED_NODES, NODES, preset_names
 from asv_common.workers import join_name
 
 DEFAULT_NODES = [n for n in NODES if n.switch is None]  # the live view's bridge only with live

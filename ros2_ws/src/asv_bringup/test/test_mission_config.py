@@ -9,21 +9,23 @@ import pytest
 import yaml
 
 from asv_bringup import mission, mission_prepare
+from asv_bringup.params_file import (
+    flatten,
+    given_values,
+    nest,
+    parse_override,
+    read_params_file,
+    write_params_file,
+)
 from asv_bringup.presets import (
     MISSION_NODE,
     NODE_PARAMETERS,
     NODES,
     MissionConfig,
-    flatten,
-    given_values,
-    nest,
-    parse_override,
     preset_path,
-    read_params_file,
-    resolve,
     start_order,
-    write_params_file,
 )
+from asv_bringup.resolution import resolve
 from asv_bringup.run_folder import create_run_folder
 from asv_common.config_io import ConfigError
 from asv_learner.learner_node_config import LearnerNodeConfig

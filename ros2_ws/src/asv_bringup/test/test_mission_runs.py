@@ -22,7 +22,7 @@ from rosbags.highlevel import AnyReader
 
 from asv_bringup import mission, mission_prepare, report
 from asv_bringup.figures import FILES
-from asv_bringup.presets import read_params_file
+from asv_bringup.params_file import read_params_file
 from asv_bringup.run_folder import RunFolder
 from asv_common.qos import reliable_qos
 from asv_msgs.msg import VesselState
@@ -185,7 +185,7 @@ def test_mission__config_yaml__is_the_exact_rerunnable_config(in_process_run, tm
         ("asv_recorder", "run_dir"),
         ("asv_learner", "checkpoint_path"),
         *((n, f) for n in ("asv_simulator", "asv_mpc_controller") for f in ("scenario_file",)),
-        *((n, "vessel_file") for n in ("asv_simulator", "asv_mpc_controller")),
+        *((n, "vessel_file") for n in ("asv_simulator", "asv_mpc_controller", "asv_learner")),
         ("asv_mpc_controller", "mpc_file"),
     }
     for node, values in params.items():

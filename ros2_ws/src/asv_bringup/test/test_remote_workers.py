@@ -10,7 +10,9 @@ from pathlib import Path
 import pytest
 
 from asv_bringup import mission, mission_graph
-from asv_bringup.presets import MissionConfig, given_values, preset_path, resolve, start_order
+from asv_bringup.params_file import given_values
+from asv_bringup.presets import MissionConfig, preset_path, start_order
+from asv_bringup.resolution import resolve
 from asv_bringup.run_folder import RunFolder
 from asv_common.config_io import ConfigError
 
