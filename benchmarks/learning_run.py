@@ -42,6 +42,12 @@ def main() -> None:
     ap.add_argument("--heldout", type=int, default=8, help="held-out seeds (0: skip)")
     ap.add_argument("--learning-rate", type=float, default=0.01)
     ap.add_argument("--trust-region", type=float, default=0.15)
+    ap.add_argument(
+        "--step-rule",
+        default="trust_region",
+        choices=("trust_region", "paper"),
+        help="experiment.StepRule: the trust region in z, or the paper's step in theta's units",
+    )
     ap.add_argument("--momentum", type=float, default=0.0)
     ap.add_argument("--backtracks", type=int, default=2)
     ap.add_argument("--no-safety", action="store_true")
@@ -67,7 +73,13 @@ def main() -> None:
         base_seed=args.base_seed,
         evaluation_episodes=args.evaluation_episodes,
         safety_check=not args.no_safety,
-        step=StepRule(args.learning_rate, args.trust_region, args.momentum, args.backtracks),
+        step=StepRule(
+            learning_rate=args.learning_rate,
+            trust_region=args.trust_region,
+            momentum=args.momentum,
+            backtracks=args.backtracks,
+            rule=args.step_rule,
+        ),
         coordinates=setup.coordinates(),
     )
     print(f"{estimator}\n{config}")

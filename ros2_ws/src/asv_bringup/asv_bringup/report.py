@@ -221,6 +221,7 @@ def _config_summary(inputs: RunInputs) -> dict[str, Any]:
         "episodes_per_update",
         "evaluation_episodes",
         "updates",
+        "step_rule",
         "learning_rate",
         "trust_region",
         "safe_updates",

@@ -23,38 +23,65 @@ from asv_common.config_io import parameter_meta as _meta
 from asv_learner.compatible_dpg import CriticTarget, DpgForm
 from asv_learner.lstd import Averaging
 from asv_mpc_controller.exploration import ExplorationConfig
-from asv_mpc_controller.theta import THETA, THETA_LOWER, THETA_UPPER
-
-INF = math.inf
-
-#: Order of theta (docs/design.md §4, PolicySensitivity.msg), as the controller labels it.
-THETA_NAMES: tuple[str, ...] = tuple(THETA.labels())
-
-#: The controller's admissible theta box (its set-parameters callback rejects anything
-#: outside): the learner's default projection bounds, and the limit of any configured ones.
-CONTROLLER_THETA_LOWER: tuple[float, ...] = tuple(float(v) for v in THETA_LOWER)
-CONTROLLER_THETA_UPPER: tuple[float, ...] = tuple(float(v) for v in THETA_UPPER)
 
 #: State order of the vessel (VesselState.msg): [x, y, psi, u, v, r].
 STATE_NAMES: tuple[str, ...] = ("x", "y", "psi", "u", "v", "r")
 
 _DOCK_HEADING = math.remainder(8.4, 2.0 * math.pi)  # 8.4 rad wrapped: 2.1168 (docs/design.md §2)
 
+#: Fields of earlier versions -> what replaces them; a mapping that still sets one is refused
+#: with this message (never ignored). They were the step of a test-only update: the step is
+#: the step rule's (``experiment.StepRule``, the learner parameters), the paper's literal one
+#: its option ``step_rule: paper``.
+REMOVED_FIELDS: dict[str, str] = {
+    "learning_rate": "the learner parameter learning_rate (experiment.StepRule: alpha of eq. "
+    "update theta, in theta's units with step_rule paper)",
+    "trust_region": "the learner parameters step_rule (trust_region or paper, the paper's "
+    "literal step without a radius) and trust_region (experiment.StepRule)",
+    "max_relative_change": "the learner parameter trust_region (no per-entry cap: the trust "
+    "region bounds the whole step)",
+    "relative_change_floor": "the learner parameter trust_region (no per-entry cap: the trust "
+    "region bounds the whole step)",
+    "theta_lower": "the controller's box asv_mpc_controller.theta.THETA_LOWER (every step is "
+    "projected onto it: ThetaCoordinates.moved)",
+    "theta_upper": "the controller's box asv_mpc_controller.theta.THETA_UPPER (every step is "
+    "projected onto it: ThetaCoordinates.moved)",
+    "allow_mixed_theta_versions": "nothing: an episode seen with several theta versions is "
+    "excluded by the screening (asv_learner.screening) and a batch is planned at one theta",
+}
 
-#: metadata of a field that is no ROS parameter of the learner node: the paper's literal step
-#: of ``dpg.dpg_update`` (ROS-free; the node steps with ``experiment.StepRule``)
-_PAPER_STEP = {"ros": False}
+#: Removed ``dpg_step`` values -> what replaces them (refused with this message).
+REMOVED_DPG_STEPS: dict[str, str] = {
+    "trust_region": "the learner parameter step_rule (trust_region, the default); dpg_step is "
+    "the direction only: paper or natural",
+}
+
+
+def check_removed(data: Mapping[str, Any], where: str = "") -> None:
+    """Raise ConfigError for a removed field or ``dpg_step`` value in ``data`` (a mapping of
+    LearnerConfig fields; ``where``: their prefix, e.g. ``learning.``), naming what replaces
+    it."""
+    if not isinstance(data, Mapping):
+        return  # the loader says what it expected
+    gone = [name for name in REMOVED_FIELDS if name in data]
+    if gone:
+        name = gone[0]
+        raise ConfigError(f"{where}{name}: no longer a field; use {REMOVED_FIELDS[name]}")
+    step = data.get("dpg_step")
+    if isinstance(step, str) and step in REMOVED_DPG_STEPS:
+        raise ConfigError(
+            f"{where}dpg_step: {step!r} is no longer a value; use {REMOVED_DPG_STEPS[step]}"
+        )
 
 
 @dataclass(frozen=True)
 class LearnerConfig:
     """Configuration of the MPC-LSTD-based DPG learner (paper Algorithm 1, docs/design.md §5):
-    the objective's discount, the LSTD critic, lstd_dpg's exploration and the paper's literal
-    step. The learner node holds it as its nested ``learning`` parameters (``learning.gamma``,
-    ...); the step fields are ROS-free only (``ros=False``)."""
+    the objective's discount, the LSTD critic, lstd_dpg's exploration and the direction it
+    estimates. The learner node holds it as its nested ``learning`` parameters
+    (``learning.gamma``, ...); the step (alpha, the trust region, theta's box) is the step
+    rule's, ``experiment.StepRule``, whose fields are the node's own parameters."""
 
-    # alpha of eq. new_theta; the paper gives no value: a conservative default
-    learning_rate: float = field(default=1e-3, metadata=_PAPER_STEP)
     gamma: float = field(
         default=1.0, metadata=_meta("discount of J and of the LSTD critic (paper Table 1: 1)")
     )
@@ -65,15 +92,6 @@ class LearnerConfig:
         default=Averaging.POOLED,
         metadata=_meta("E_m: pooled LSTD sums (default) or the paper's per-episode average"),
     )
-    # cap on ||delta theta||_2 per update; None: no cap (paper)
-    trust_region: float | None = field(default=None, metadata=_PAPER_STEP)
-    # cap on |delta theta_i| / max(|theta_i|, relative_change_floor); None: no cap (paper)
-    max_relative_change: float | None = field(default=None, metadata=_PAPER_STEP)
-    relative_change_floor: float = field(default=1.0, metadata=_PAPER_STEP)
-    # box bounds of theta (order THETA_NAMES): weights >= 0, theta_d > 0, theta_g >= 0;
-    # default: the controller's own box, which configured bounds may only narrow
-    theta_lower: tuple[float, ...] = field(default=CONTROLLER_THETA_LOWER, metadata=_PAPER_STEP)
-    theta_upper: tuple[float, ...] = field(default=CONTROLLER_THETA_UPPER, metadata=_PAPER_STEP)
     # lstd_dpg's exploration on the controller: one ExplorationConfig, the controller's own
     exploration: ExplorationConfig = field(
         default_factory=ExplorationConfig,
@@ -84,7 +102,7 @@ class LearnerConfig:
             "per episode"
         ),
     )
-    # issue 24: the compatible features and metric, the advantage target, the step direction
+    # issue 24: the compatible features and metric, the advantage target, the direction
     dpg_form: DpgForm = field(
         default=DpgForm.PAPER,
         metadata=_meta(
@@ -96,11 +114,13 @@ class LearnerConfig:
         default=CriticTarget.LSTD,
         metadata=_meta("lstd_dpg: lstd (paper eq. lstdq_1, TD with V_v) or monte_carlo"),
     )
-    dpg_step: Literal["paper", "trust_region", "natural"] = field(
+    # the step's direction: the gradient of eq. new_theta or w (the natural gradient); the
+    # step itself (the paper's or the trust region's) is the learner parameter step_rule
+    dpg_step: Literal["paper", "natural"] = field(
         default="paper",
         metadata=_meta(
-            "lstd_dpg: step along the gradient (paper: alpha, caps optional; trust_region: "
-            "the cap required) or along w (natural)"
+            "lstd_dpg: the step's direction: paper (the gradient, eq. new_theta) or natural "
+            "(w, the natural gradient); the step itself is step_rule's"
         ),
     )
     exploration_decay: float = field(
@@ -127,9 +147,6 @@ class LearnerConfig:
     angle_states: tuple[int, ...] = field(
         default=(2,), metadata=_meta("lstd_dpg critic: indices of wrapped angle states")
     )
-    allow_mixed_theta_versions: bool = field(
-        default=False, metadata=_meta("accept a batch collected with several theta versions")
-    )
 
     def __post_init__(self) -> None:
         # accept lists for tuple fields and the averaging mode by name, as a YAML would give
@@ -154,7 +171,8 @@ class LearnerConfig:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> LearnerConfig:
         """Build from a mapping (e.g. parsed YAML); unknown keys and ill-typed values are a
-        :class:`ConfigError` naming the field."""
+        :class:`ConfigError` naming the field, a removed one names what replaces it."""
+        check_removed(data)
         return from_mapping(cls, data)
 
     @classmethod
@@ -182,29 +200,12 @@ def _fail(name: str, message: str, value: Any) -> None:
 
 
 def _validate(c: LearnerConfig) -> None:
-    if not (isinstance(c.learning_rate, int | float) and math.isfinite(c.learning_rate)) or (
-        c.learning_rate <= 0
-    ):
-        _fail("learning_rate", "must be a finite number > 0", c.learning_rate)
     if not (isinstance(c.gamma, int | float) and 0.0 < c.gamma <= 1.0):
         _fail("gamma", "must be in (0, 1]", c.gamma)
     if not (isinstance(c.ridge, int | float) and math.isfinite(c.ridge) and c.ridge >= 0.0):
         _fail("ridge", "must be a finite number >= 0", c.ridge)
     if not isinstance(c.averaging, Averaging):
         _fail("averaging", f"must be one of {[a.value for a in Averaging]}", c.averaging)
-    for name in ("trust_region", "max_relative_change"):
-        value = getattr(c, name)
-        if value is not None and not (
-            isinstance(value, int | float) and math.isfinite(value) and value >= 0.0
-        ):
-            _fail(name, "must be None or a finite number >= 0", value)
-    if not (
-        isinstance(c.relative_change_floor, int | float)
-        and math.isfinite(c.relative_change_floor)
-        and c.relative_change_floor > 0.0
-    ):
-        _fail("relative_change_floor", "must be a finite number > 0", c.relative_change_floor)
-    _validate_bounds(c)
     if not isinstance(c.exploration, ExplorationConfig):
         _fail("exploration", "must be an ExplorationConfig", c.exploration)
     for name in ("enabled", "seed", "derive_seed"):  # the learner sets them per episode
@@ -228,10 +229,10 @@ def _validate(c: LearnerConfig) -> None:
         _fail("dpg_form", f"must be one of {[a.value for a in DpgForm]}", c.dpg_form)
     if not isinstance(c.critic_target, CriticTarget):
         _fail("critic_target", f"must be one of {[a.value for a in CriticTarget]}", c.critic_target)
-    if c.dpg_step not in ("paper", "trust_region", "natural"):
-        _fail("dpg_step", "must be paper, trust_region or natural", c.dpg_step)
-    if c.dpg_step == "trust_region" and c.trust_region is None:
-        _fail("trust_region", "dpg_step trust_region needs a radius", c.trust_region)
+    if c.dpg_step in REMOVED_DPG_STEPS:
+        _fail("dpg_step", f"no longer a value; use {REMOVED_DPG_STEPS[c.dpg_step]}", c.dpg_step)
+    if c.dpg_step not in ("paper", "natural"):
+        _fail("dpg_step", "must be paper or natural", c.dpg_step)
     if c.dpg_form is DpgForm.WHITENED:
         if c.exploration.space != "gaussian":
             _fail(
@@ -262,40 +263,8 @@ def _validate(c: LearnerConfig) -> None:
         _fail(
             "angle_states", f"must be state indices in [0, {len(c.state_offset)})", c.angle_states
         )
-    for name in ("bootstrap_truncated", "allow_mixed_theta_versions"):
-        if not isinstance(getattr(c, name), bool):
-            _fail(name, "must be true or false", getattr(c, name))
-
-
-def _validate_bounds(c: LearnerConfig) -> None:
-    lower, upper = c.theta_lower, c.theta_upper
-    if len(lower) != len(THETA_NAMES):
-        _fail("theta_lower", f"must have {len(THETA_NAMES)} entries (order {THETA_NAMES})", lower)
-    if len(upper) != len(THETA_NAMES):
-        _fail("theta_upper", f"must have {len(THETA_NAMES)} entries (order {THETA_NAMES})", upper)
-    for i, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
-        if math.isnan(lo) or lo == INF:
-            _fail(f"theta_lower[{i}]", "must be a number < inf", lo)
-        if math.isnan(hi) or hi == -INF:
-            _fail(f"theta_upper[{i}]", "must be a number > -inf", hi)
-        if lo > hi:
-            _fail(f"theta_upper[{i}]", f"must be >= theta_lower[{i}] = {lo}", hi)
-    for i, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
-        if lo < CONTROLLER_THETA_LOWER[i]:
-            _fail(
-                f"theta_lower[{i}]",
-                f"{THETA_NAMES[i]} below the controller's bound {CONTROLLER_THETA_LOWER[i]}",
-                lo,
-            )
-        if hi > CONTROLLER_THETA_UPPER[i]:
-            _fail(
-                f"theta_upper[{i}]",
-                f"{THETA_NAMES[i]} above the controller's bound {CONTROLLER_THETA_UPPER[i]}",
-                hi,
-            )
-    d = THETA_NAMES.index("theta_d")
-    if not lower[d] > 0.0:
-        _fail(f"theta_lower[{d}]", "theta_d must stay > 0: its lower bound must be > 0", lower[d])
+    if not isinstance(c.bootstrap_truncated, bool):
+        _fail("bootstrap_truncated", "must be true or false", c.bootstrap_truncated)
 
 
 def default_config() -> LearnerConfig:
@@ -304,11 +273,10 @@ def default_config() -> LearnerConfig:
 
 
 __all__ = [
-    "CONTROLLER_THETA_LOWER",
-    "CONTROLLER_THETA_UPPER",
+    "REMOVED_FIELDS",
     "STATE_NAMES",
-    "THETA_NAMES",
     "ConfigError",
     "LearnerConfig",
+    "check_removed",
     "default_config",
 ]

@@ -10,7 +10,8 @@ measured in.
   and advantage weights w, gradient E_m sum_k grad_theta pi grad_theta pi^T w. Issue 24's
   options (``LearnerConfig.dpg_form``, ``critic_target``, ``dpg_step``): the whitened form
   with the exploration's own Sigma_k (space "gaussian"), the Monte-Carlo target, and w
-  itself (the natural gradient) as the direction (:mod:`asv_learner.compatible_dpg`).
+  itself (the natural gradient) as the direction (:mod:`asv_learner.compatible_dpg`; the
+  estimate says so, ``GradientEstimate.natural``, for the step rule).
 - :class:`FiniteDifferenceEstimator`: central differences along theta's entries with the
   pairs shared out by each entry's seed-to-seed spread (stratified, Neyman allocation).
 - :class:`ParameterSpaceEstimator`: theta perturbed per episode, no action noise.
@@ -49,11 +50,14 @@ FloatArray = NDArray[np.float64]
 class GradientEstimate:
     """dJ/dz with its standard error where the estimator has one, and what it used."""
 
-    gradient: FloatArray  # dJ/dz (normalised coordinates)
+    gradient: FloatArray  # dJ/dz (normalised coordinates); w_z if natural
     standard_error: FloatArray | None
     batch_cost: float  # mean J of the batch's episodes (with their perturbation/exploration)
     details: dict[str, Any] = field(default_factory=dict)
     coordinates: ThetaCoordinates = DEFAULT_COORDINATES  # the z the gradient is in
+    # the gradient is w_z, the natural gradient in z (LearnerConfig.dpg_step natural): a
+    # direction, scale * w_z in theta's units, not dJ/dz (experiment.StepRule reads it)
+    natural: bool = False
 
     @property
     def gradient_theta(self) -> FloatArray:
@@ -444,10 +448,12 @@ class LstdDpgEstimator:
             covariances=covs,
             scale=coordinates.scale,
         )
-        direction = res.natural_gradient if cfg.dpg_step == "natural" else res.gradient
+        natural = cfg.dpg_step == "natural"
+        direction = res.natural_gradient if natural else res.gradient
         return GradientEstimate(
             coordinates=coordinates,
             gradient=np.array(direction),
+            natural=natural,
             standard_error=None,
             batch_cost=float(np.mean([o.cost for o in outcomes])),
             details={

@@ -3,15 +3,17 @@
 One update at theta (1-based index u):
 
 1. the estimator plans its batch (:mod:`asv_learner.estimators`); the runner runs it;
-2. the gradient estimate dJ/dz in normalised coordinates; the step rule
-   dz = -learning_rate * g (optionally averaged with the previous updates' estimates,
-   ``momentum``), its norm capped at ``trust_region``;
-3. safe update: the candidate theta + scale * dz (``ExperimentConfig.coordinates``: the
-   vessel's scale) is evaluated without exploration on the fixed
-   evaluation seeds; it is taken only if every one of those episodes docks, never comes
-   within r_n + r0 of an obstacle and never leaves S while docking. Otherwise the step is
-   halved (``backtracks`` times) and then rejected (theta kept); the record says which.
-   With ``ExperimentConfig.refuse_worse`` a safe candidate is also refused (and the step
+2. the gradient estimate g = dJ/dz in normalised coordinates (optionally averaged with the
+   previous updates' estimates, ``momentum``); the step rule (:class:`StepRule`):
+   ``trust_region`` (default) dz = -learning_rate * g, its norm capped at ``trust_region``, or
+   ``paper``, the paper's literal theta <- theta - learning_rate * grad_theta J in theta's own
+   units (eq. update theta), no cap;
+3. safe update: the candidate theta + scale * dz, projected onto theta's box
+   (``ExperimentConfig.coordinates``: the vessel's scale), is evaluated without exploration
+   on the fixed evaluation seeds; it is taken only if every one of those episodes docks,
+   never comes within r_n + r0 of an obstacle and never leaves S while docking. Otherwise
+   the step is halved (``backtracks`` times) and then rejected (theta kept); the record says
+   which. With ``ExperimentConfig.refuse_worse`` a safe candidate is also refused (and the step
    halved) when its evaluation J rises by more than the evaluation's own noise: on the
    evaluation seeds, the paired differences d_s = J_candidate(s) - J_current(s) (the same
    seeds: the seed-to-seed spread of J cancels) have a mean above ``worse_z`` times their
@@ -33,7 +35,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,14 +53,32 @@ class EpisodeRunner(Protocol):
     def run_many(self, specs: Sequence[EpisodeSpec]) -> list[EpisodeOutcome]: ...
 
 
+#: the step rules (:class:`StepRule`)
+StepRuleName = Literal["trust_region", "paper"]
+
+
 @dataclass(frozen=True)
 class StepRule:
-    """dz = -learning_rate * g (normalised coordinates), ||dz|| <= trust_region."""
+    """The step from the gradient estimate g = dJ/dz, by ``rule``:
 
-    learning_rate: float = 0.01
-    trust_region: float = 0.2
+    - ``trust_region`` (the default): dz = -learning_rate * g in theta's normalised
+      coordinates z = (theta - theta_0) / scale, shortened to ||dz||_2 <= trust_region;
+    - ``paper``: the paper's step as it states it, theta <- theta - learning_rate *
+      grad_theta J (eq. update theta) in theta's own units, grad_theta J = g / scale, no
+      trust region (``trust_region`` is unused): dz = -learning_rate * g / scale^2.
+
+    Either is projected onto theta's box when taken (``ThetaCoordinates.moved``, the
+    controller's box); momentum and the safety evaluation's halvings apply to both.
+    learning_rate's default 0.01 is the trust-region rule's, per unit of z (docs/design.md
+    §5); the paper states no alpha (its Table 1 has none), so with ``paper`` it is to be
+    chosen in theta's units.
+    """
+
+    learning_rate: float = 0.01  # alpha (eq. update theta), per unit of z or theta by the rule
+    trust_region: float = 0.2  # the trust_region rule's cap on ||dz||_2
     momentum: float = 0.0  # g used = momentum * previous + (1 - momentum) * estimate
     backtracks: int = 2  # halvings of a step whose candidate fails the safety evaluation
+    rule: StepRuleName = "trust_region"  # or "paper": eq. update theta as the paper states it
 
     def __post_init__(self) -> None:
         if not self.learning_rate > 0:
@@ -69,10 +89,25 @@ class StepRule:
             raise ValueError("momentum: must be in [0, 1)")
         if self.backtracks < 0:
             raise ValueError("backtracks: must be >= 0")
+        if self.rule not in ("trust_region", "paper"):
+            raise ValueError(f"rule: must be trust_region or paper, got {self.rule!r}")
 
-    def step(self, gradient_z: FloatArray) -> tuple[FloatArray, bool]:
-        """The step in z and whether the trust region shortened it."""
-        dz = -self.learning_rate * np.asarray(gradient_z, dtype=float)
+    def step(
+        self, gradient_z: FloatArray, coordinates: ThetaCoordinates, *, natural: bool = False
+    ) -> tuple[FloatArray, bool]:
+        """The step in z and whether the trust region shortened it. ``natural``: g is w_z,
+        the natural gradient in z (``GradientEstimate.natural``), a direction rather than
+        dJ/dz; in theta's units it is scale * w_z (the paper rule steps along that)."""
+        g = np.asarray(gradient_z, dtype=float)
+        scale = coordinates.scale
+        if g.shape != scale.shape:
+            raise ValueError(f"gradient: {g.size} entries, theta {scale.size}")
+        if not np.all(np.isfinite(g)):
+            raise ValueError("gradient: contains NaN or inf; no step")
+        if self.rule == "paper":
+            direction = g * scale if natural else g / scale  # in theta's units
+            return -self.learning_rate * direction / scale, False  # eq. update theta, in z
+        dz = -self.learning_rate * g
         norm = float(np.linalg.norm(dz))
         if norm > self.trust_region:
             return dz * (self.trust_region / norm), True
@@ -339,7 +374,7 @@ def run_update(
     g = est.gradient
     if previous_gradient is not None and config.step.momentum > 0:
         g = config.step.momentum * previous_gradient + (1 - config.step.momentum) * g
-    dz, clipped = config.step.step(g)
+    dz, clipped = config.step.step(g, coordinates, natural=est.natural)
     tag = f"u{update_index}"
     refused_unsafe = refused_worse = 0
     if config.safety_check:

@@ -1,15 +1,16 @@
 """Learner node settings: the single source of the learner node's ROS parameters and defaults.
 
 The core learning config (:class:`asv_learner.config.LearnerConfig`: the discount, lstd_dpg's
-critic and exploration) is the nested field ``learning`` (ROS parameters ``learning.gamma``,
-``learning.ridge``, ...; its paper-literal step fields are ROS-free only). The estimators'
-and the step rule's fields take their defaults from the core objects that read them
-(``ParameterSpaceEstimator``, ``FiniteDifferenceEstimator``, ``LstdDpgEstimator``,
-``StepRule``, ``ExperimentConfig``); theta's projection box is always the controller's
+critic, exploration and direction) is the nested field ``learning`` (ROS parameters
+``learning.gamma``, ``learning.ridge``, ...). The estimators' and the step rule's fields take
+their defaults from the core objects that read them (``ParameterSpaceEstimator``,
+``FiniteDifferenceEstimator``, ``LstdDpgEstimator``, ``StepRule``, ``ExperimentConfig``);
+theta's projection box is always the controller's
 (``asv_mpc_controller.theta.THETA_LOWER/THETA_UPPER``), so it is not a parameter here. Field
 ``metadata`` becomes the ROS parameter descriptor (``asv_common.ros_params``); the
 ``__post_init__`` checks are what the set-parameters callback runs. Parameters renamed when
-``learning`` was nested are refused naming their new name (:data:`RENAMED_PARAMETERS`)."""
+``learning`` was nested are refused naming their new name (:data:`RENAMED_PARAMETERS`), the
+removed ``learning.*`` fields naming what replaces them (``config.REMOVED_FIELDS``)."""
 
 from __future__ import annotations
 
@@ -30,15 +31,14 @@ from asv_common.config_io import (
 )
 from asv_common.config_io import parameter_meta as _meta
 from asv_common.workers import check_namespaces
-from asv_learner.config import LearnerConfig
+from asv_learner.config import REMOVED_FIELDS, LearnerConfig, check_removed
 from asv_learner.estimators import (
     FiniteDifferenceEstimator,
     LstdDpgEstimator,
     ParameterSpaceEstimator,
 )
-from asv_learner.experiment import ExperimentConfig, StepRule
+from asv_learner.experiment import ExperimentConfig, StepRule, StepRuleName
 from asv_mpc_controller.exploration import ExplorationConfig
-from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 
 NODE_NAME = "asv_learner"
 
@@ -56,7 +56,6 @@ RENAMED_PARAMETERS: dict[str, str] = {
             "averaging",
             "exploration_decay",
             "bootstrap_truncated",
-            "allow_mixed_theta_versions",
             "state_offset",
             "state_scale",
             "angle_states",
@@ -70,25 +69,37 @@ RENAMED_PARAMETERS: dict[str, str] = {
 }
 
 
-def _dotted(names: Iterable[str] | Mapping[str, Any], prefix: str = "") -> list[str]:
-    """Parameter names, dotted: a nested mapping (a params file's ``learning: {...}``) is
-    walked; an iterable of names is taken as it is."""
+def _dotted(names: Iterable[str] | Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Parameter names, dotted, with their values: a nested mapping (a params file's
+    ``learning: {...}``) is walked, a value with a ``value`` (an rclpy Parameter) gives it; an
+    iterable of names has no values (None)."""
     if not isinstance(names, Mapping):
-        return [f"{prefix}{n}" for n in names]
-    out: list[str] = []
+        return {f"{prefix}{n}": None for n in names}
+    out: dict[str, Any] = {}
     for key, value in names.items():
-        out.append(f"{prefix}{key}")
+        out[f"{prefix}{key}"] = getattr(value, "value", value)
         if isinstance(value, Mapping):
-            out += _dotted(value, f"{prefix}{key}.")
+            out.update(_dotted(value, f"{prefix}{key}."))
     return out
 
 
 def check_renamed(names: Iterable[str] | Mapping[str, Any], where: str = "") -> None:
-    """Raise ConfigError for a parameter name that was renamed, saying its new name."""
-    old = sorted(n for n in _dotted(names) if n in RENAMED_PARAMETERS)
+    """Raise ConfigError for a parameter name that was renamed, saying its new name, and for
+    a removed ``learning.*`` field or value (or its flat name of before the nesting, if not a
+    parameter of the node), saying what replaces it."""
+    dotted = _dotted(names)
+    old = sorted(n for n in dotted if n in RENAMED_PARAMETERS)
     if old:
         moved = ", ".join(f"{n} -> {RENAMED_PARAMETERS[n]}" for n in old)
         raise ConfigError(f"{where}renamed parameter(s): {moved} (the core learning config)")
+    prefix = "learning."
+    learning = {n[len(prefix) :]: v for n, v in dotted.items() if n.startswith(prefix)}
+    flat = {n: v for n, v in dotted.items() if n in REMOVED_FIELDS and n not in _NODE_FIELDS}
+    try:
+        check_removed(learning, prefix)
+        check_removed(flat)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}{exc}") from None
 
 
 @dataclass(frozen=True)
@@ -131,14 +142,25 @@ class LearnerNodeConfig:
         default=ExperimentConfig.updates,
         metadata=_meta("number of updates (paper: 13)", range=(1, 100000)),
     )
-    # --- learning: the step rule (normalised coordinates z = (theta - theta_0) / scale) --------
+    # --- learning: the step rule (experiment.StepRule) ---------------------------------------
+    step_rule: StepRuleName = field(
+        default=StepRule.rule,
+        metadata=_meta(
+            "trust_region: dz = -learning_rate * dJ/dz in normalised coordinates z, ||dz||_2 "
+            "<= trust_region; paper: the paper's step theta <- theta - learning_rate * "
+            "dJ/dtheta in theta's units (eq. update theta), no trust region; both projected "
+            "onto theta's box"
+        ),
+    )
     learning_rate: float = field(
         default=StepRule.learning_rate,
-        metadata=_meta("dz = -learning_rate * dJ/dz (normalised coordinates)"),
+        metadata=_meta(
+            "alpha: per unit of z (step_rule trust_region) or of theta (step_rule paper)"
+        ),
     )
     trust_region: float = field(
         default=StepRule.trust_region,
-        metadata=_meta("cap on ||dz||_2 per update (normalised coordinates)"),
+        metadata=_meta("step_rule trust_region: cap on ||dz||_2 per update (z)"),
     )
     momentum: float = field(
         default=StepRule.momentum,
@@ -313,16 +335,15 @@ class LearnerNodeConfig:
         require(self.updates >= 1, "updates", "must be >= 1")
         require(bool(self.checkpoint_path.strip()), "checkpoint_path", "must be a non-empty path")
         require(self.trust_region > 0.0, "trust_region", "must be > 0")
+        require(
+            self.step_rule in ("trust_region", "paper"),
+            "step_rule",
+            "must be trust_region or paper",
+        )
         require(0.0 <= self.momentum < 1.0, "momentum", "must be in [0, 1)")
         require(self.perturbation_sigma > 0.0, "perturbation_sigma", "must be > 0")
         if not isinstance(self.learning, LearnerConfig):  # pragma: no cover - typed
             raise ConfigError(f"learning: expected a LearnerConfig, got {self.learning!r}")
-        bounds = (tuple(float(v) for v in THETA_LOWER), tuple(float(v) for v in THETA_UPPER))
-        require(
-            (self.learning.theta_lower, self.learning.theta_upper) == bounds,
-            "learning.theta_lower",
-            "theta's box is the controller's (asv_mpc_controller.theta): not a node setting",
-        )
 
     def exploration(self) -> ExplorationConfig:
         """lstd_dpg's exploration on the controller (``learning.exploration``, switched on; its
@@ -351,7 +372,13 @@ class LearnerNodeConfig:
             base_seed=self.seed,
             evaluation_episodes=self.evaluation_episodes,
             safety_check=self.safe_updates,
-            step=StepRule(self.learning_rate, self.trust_region, self.momentum, self.backtracks),
+            step=StepRule(
+                learning_rate=self.learning_rate,
+                trust_region=self.trust_region,
+                momentum=self.momentum,
+                backtracks=self.backtracks,
+                rule=self.step_rule,
+            ),
             refuse_worse=self.refuse_worse,
             worse_z=self.worse_z,
         )
@@ -363,6 +390,9 @@ class LearnerNodeConfig:
         if self.estimator == "finite_difference":
             return 2 * self.difference_pairs
         return self.episodes_per_update
+
+
+_NODE_FIELDS = frozenset(f.name for f in dataclasses.fields(LearnerNodeConfig))
 
 
 def _ros_parameters(data: Mapping[str, Any]) -> Mapping[str, Any]:

@@ -160,7 +160,7 @@ def offline_update(
         before = validate_theta(outcomes[0].spec.theta)
     specs = [o.spec for o in outcomes]
     est = estimator.estimate(before, specs, outcomes, coordinates)
-    dz, clipped = cfg.experiment_config().step.step(est.gradient)
+    dz, clipped = cfg.experiment_config().step.step(est.gradient, coordinates, natural=est.natural)
     after = coordinates.moved(before, dz)
     gradient = est.gradient_theta
     record = {

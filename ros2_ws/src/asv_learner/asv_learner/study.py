@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from asv_common.config_io import to_mapping
+from asv_learner.config import REMOVED_FIELDS
 from asv_learner.experiment import (
     EpisodeRunner,
     Evaluation,
@@ -160,10 +161,25 @@ class StudyConfig:
         config["learner"] = {k: v for k, v in learner.items() if k in LEARNING_FIELDS}
         if learner.get("refuse_worse"):  # the node's filter, when on (off: the identity before it)
             config["learner"].update(refuse_worse=True, worse_z=learner["worse_z"])
+        if learner.get("step_rule") == "paper":  # the paper's step (the default: as before it)
+            config["learner"].update(step_rule="paper")
         return {
             "config": config,
             "setup": None if setup is None else to_mapping(setup),
         }
+
+
+def _as_written_now(definition: Any) -> Any:
+    """A saved definition without the LearnerConfig fields removed since it was written
+    (``config.REMOVED_FIELDS``, the former test-only step): they decided nothing, so a study
+    written with them still resumes."""
+    config = definition.get("config") if isinstance(definition, dict) else None
+    learner = config.get("learner") if isinstance(config, dict) else None
+    learning = learner.get("learning") if isinstance(learner, dict) else None
+    if isinstance(learning, dict):
+        for name in REMOVED_FIELDS:
+            learning.pop(name, None)
+    return definition
 
 
 class BudgetExceeded(RuntimeError):
@@ -450,7 +466,7 @@ def run_study(
         if not path.is_file():
             continue
         saved = json.loads(path.read_text(encoding="utf-8"))
-        if saved.get("definition") != json.loads(json.dumps(definition)):
+        if _as_written_now(saved.get("definition")) != json.loads(json.dumps(definition)):
             raise ValueError(
                 f"{path} belongs to another study (its definition differs): use another --out"
             )

@@ -73,8 +73,8 @@ def test_config__whitened_needs_gaussian_white_noise_and_options_round_trip() ->
             dpg_form="whitened",
             exploration=ExplorationConfig(space="gaussian", correlation_time=2.0),
         )
-    with pytest.raises(ConfigError, match="^trust_region"):
-        LearnerConfig(dpg_step="trust_region")
+    with pytest.raises(ConfigError, match="^dpg_step: no longer a value; use .*step_rule"):
+        LearnerConfig(dpg_step="trust_region")  # the trust region is the step rule's
     with pytest.raises(ConfigError, match="^critic_target"):
         LearnerConfig.from_dict({"critic_target": "td0"})
     with pytest.raises(ConfigError, match=r"exploration\.margin"):

@@ -8,27 +8,16 @@ from pathlib import Path
 import pytest
 import yaml
 
-from asv_learner.config import THETA_NAMES, ConfigError, LearnerConfig
+from asv_learner.config import REMOVED_FIELDS, ConfigError, LearnerConfig
 from asv_learner.lstd import Averaging
-from asv_mpc_controller.theta import THETA, THETA_LOWER, THETA_UPPER
 
 
-def test_defaults__paper_values_and_spec_bounds() -> None:
+def test_defaults__paper_values() -> None:
     c = LearnerConfig()
     assert c.gamma == 1.0
     assert c.ridge == 1e-6 and c.exploration.std_fraction == 0.05
     assert c.averaging is Averaging.POOLED
-    assert len(c.theta_lower) == len(c.theta_upper) == len(THETA_NAMES) == 14
-    d = THETA_NAMES.index("theta_d")
-    assert c.theta_lower[d] > 0.0
-    for i, name in enumerate(THETA_NAMES):
-        if name.startswith("theta_a"):
-            assert c.theta_lower[i] < 0.0 < c.theta_upper[i]  # a model force: either sign
-        else:
-            assert c.theta_lower[i] >= 0.0  # weights, theta_g
-    # the defaults are the controller's admissible box: every projected theta is accepted
-    assert c.theta_lower == tuple(THETA_LOWER) and c.theta_upper == tuple(THETA_UPPER)
-    assert THETA_NAMES == tuple(THETA.labels())
+    assert c.dpg_step == "paper"
     assert c.state_offset[2] == pytest.approx(8.4 - 2 * math.pi)
     assert len(c.state_offset) == len(c.state_scale) == 6
 
@@ -36,18 +25,13 @@ def test_defaults__paper_values_and_spec_bounds() -> None:
 @pytest.mark.parametrize(
     "field, value",
     [
-        ("learning_rate", 0.0),
-        ("learning_rate", -1e-3),
         ("gamma", 0.0),
         ("gamma", 1.01),
         ("ridge", -1e-9),
-        ("trust_region", -1.0),
-        ("max_relative_change", -0.1),
         ("exploration_decay", 1.5),
         ("exploration_decay", 0.0),
         ("state_scale", (1.0, 1.0, 1.0, 1.0, 1.0, 0.0)),
         ("state_scale", (1.0,) * 5),
-        ("relative_change_floor", 0.0),
         ("angle_states", (6,)),
     ],
 )
@@ -58,26 +42,38 @@ def test_validation__bad_value__error_names_the_field(field: str, value: object)
         LearnerConfig.from_dict({field: list(value) if isinstance(value, tuple) else value})
 
 
-def test_validation__bounds() -> None:
-    d = THETA_NAMES.index("theta_d")
-    lower = list(LearnerConfig().theta_lower)
-    lower[d] = 0.0
-    with pytest.raises(ConfigError, match=rf"^theta_lower\[{d}\].*theta_d"):
-        LearnerConfig(theta_lower=tuple(lower))
-    with pytest.raises(ConfigError, match=r"^theta_lower: must have 14"):
-        LearnerConfig(theta_lower=(0.0,) * 13)
-    upper = list(LearnerConfig().theta_upper)
-    upper[0] = -1.0
-    with pytest.raises(ConfigError, match=r"^theta_upper\[0\]"):
-        LearnerConfig(theta_upper=tuple(upper))
-    g = THETA_NAMES.index("theta_g")
-    upper = list(LearnerConfig().theta_upper)
-    upper[g] = math.inf  # wider than the controller accepts
-    with pytest.raises(ConfigError, match=rf"^theta_upper\[{g}\].*controller"):
-        LearnerConfig(theta_upper=tuple(upper))
-    narrow = list(LearnerConfig().theta_upper)
-    narrow[g] = 0.8
-    assert LearnerConfig(theta_upper=tuple(narrow)).theta_upper[g] == 0.8
+@pytest.mark.parametrize("field", sorted(REMOVED_FIELDS))
+def test_removed_field__refused_naming_its_replacement(field: str, tmp_path: Path) -> None:
+    """The step of the former test-only update is the step rule's (experiment.StepRule)."""
+    value = [0.0] * 14 if field.startswith("theta_") else 0.1
+    replacement = {
+        "learning_rate": "learner parameter learning_rate",
+        "trust_region": "learner parameters step_rule",
+        "max_relative_change": "learner parameter trust_region",
+        "relative_change_floor": "learner parameter trust_region",
+        "theta_lower": "THETA_LOWER",
+        "theta_upper": "THETA_UPPER",
+        "allow_mixed_theta_versions": "screening",
+    }[field]
+    with pytest.raises(ConfigError, match=rf"^{field}: no longer a field; use .*{replacement}"):
+        LearnerConfig.from_dict({"ridge": 1e-4, field: value})
+    path = tmp_path / "learner.yaml"
+    path.write_text(yaml.safe_dump({field: value}))
+    with pytest.raises(ConfigError, match=rf"^{field}: no longer a field.*learner.yaml"):
+        LearnerConfig.from_yaml(path)
+    with pytest.raises(TypeError):  # no such argument
+        LearnerConfig(**{field: value})  # type: ignore[arg-type]
+
+
+def test_dpg_step__the_direction_only__trust_region_refused_naming_step_rule() -> None:
+    assert LearnerConfig(dpg_step="natural").dpg_step == "natural"
+    message = r"^dpg_step: 'trust_region' is no longer a value; use the learner parameter step_rule"
+    with pytest.raises(ConfigError, match=message):
+        LearnerConfig.from_dict({"dpg_step": "trust_region"})
+    with pytest.raises(ConfigError, match=r"^dpg_step: no longer a value; use .*step_rule"):
+        LearnerConfig(dpg_step="trust_region")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match=r"^dpg_step: must be one of \['paper', 'natural'\]"):
+        LearnerConfig.from_dict({"dpg_step": "newton"})
 
 
 def test_from_dict__types_unknown_keys_and_non_numbers() -> None:
@@ -93,14 +89,13 @@ def test_from_dict__types_unknown_keys_and_non_numbers() -> None:
         LearnerConfig.from_dict({"averaging": "mean"})
     with pytest.raises(ConfigError, match="^bootstrap_truncated"):
         LearnerConfig.from_dict({"bootstrap_truncated": "yes"})
-    c = LearnerConfig.from_dict({"ridge": 1e-4, "averaging": "per_episode", "trust_region": None})
+    c = LearnerConfig.from_dict({"ridge": 1e-4, "averaging": "per_episode"})
     assert c.ridge == 1e-4 and c.averaging is Averaging.PER_EPISODE
-    assert c.trust_region is None
-    # the stack's loader: a string is no number, and an infinite bound no finite one
-    with pytest.raises(ConfigError, match=r"^theta_lower\[0\]: expected a number"):
-        LearnerConfig.from_dict({"theta_lower": ["-inf"] * 14})
-    with pytest.raises(ConfigError, match=r"^theta_lower\[0\]: must be finite"):
-        LearnerConfig.from_dict({"theta_lower": [-math.inf] * 14})
+    # the stack's loader: a string is no number, and an infinite offset no finite one
+    with pytest.raises(ConfigError, match=r"^state_offset\[0\]: expected a number"):
+        LearnerConfig.from_dict({"state_offset": ["-inf"] * 6})
+    with pytest.raises(ConfigError, match=r"^state_offset\[0\]: must be finite"):
+        LearnerConfig.from_dict({"state_offset": [-math.inf] * 6})
 
 
 @pytest.mark.parametrize("field", ["episodes_per_update", "updates", "checkpoint_path"])
@@ -118,18 +113,18 @@ def test_direct_construction__accepts_lists_and_mode_names() -> None:
 
 
 def test_round_trip__to_dict_from_dict() -> None:
-    c = LearnerConfig(learning_rate=0.05, trust_region=0.3, averaging=Averaging.PER_EPISODE)
+    c = LearnerConfig(gamma=0.95, dpg_step="natural", averaging=Averaging.PER_EPISODE)
     assert LearnerConfig.from_dict(c.to_dict()) == c
 
 
 def test_from_yaml__fields_over_the_defaults_and_errors(tmp_path: Path) -> None:
     good = tmp_path / "learner.yaml"
-    upper = [float(v) for v in THETA_UPPER[:-1]] + [0.9]
-    good.write_text(yaml.safe_dump({"learning_rate": 0.02, "theta_upper": upper}))
+    scale = [25.0, 25.0, 3.0, 0.5, 0.5, 0.9]
+    good.write_text(yaml.safe_dump({"gamma": 0.98, "state_scale": scale}))
     c = LearnerConfig.from_yaml(good)
-    assert c.learning_rate == 0.02
+    assert c.gamma == 0.98
     assert c.ridge == LearnerConfig().ridge
-    assert c.theta_upper[-1] == 0.9
+    assert c.state_scale[-1] == 0.9
     bad = tmp_path / "bad.yaml"
     bad.write_text("gamma: 2.0\n")
     with pytest.raises(ConfigError, match=r"^gamma: must be in \(0, 1\].*bad.yaml"):
@@ -145,6 +140,6 @@ def test_from_yaml__fields_over_the_defaults_and_errors(tmp_path: Path) -> None:
 def test_from_yaml__a_preset_key_is_refused_with_where_presets_live(tmp_path: Path) -> None:
     # one preset system (the mission runner's YAML presets); the core has none of its own
     path = tmp_path / "learner.yaml"
-    path.write_text(yaml.safe_dump({"preset": "quick", "learning_rate": 0.02}))
+    path.write_text(yaml.safe_dump({"preset": "quick", "gamma": 0.98}))
     with pytest.raises(ConfigError, match=r"^preset: .*--preset NAME.*learner.yaml"):
         LearnerConfig.from_yaml(path)

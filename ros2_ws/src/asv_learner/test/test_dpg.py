@@ -1,131 +1,27 @@
-"""Compatible DPG gradient, the projected/limited update and the full learning update."""
+"""The paper's compatible DPG gradient (eq. new_theta) and the lstd_dpg estimate built from
+it (LSTD critic and compatible weights, Algorithm 1), on synthetic vessel-shaped episodes."""
 
 from __future__ import annotations
-
-import json
 
 import numpy as np
 import pytest
 
-from asv_learner.config import THETA_NAMES, LearnerConfig
-from asv_learner.dpg import (
-    DpgError,
-    compatible_dpg_gradient,
-    dpg_step,
-    dpg_update,
-    limit_step,
-    project_onto_box,
-)
+from asv_learner.compatible_dpg import compatible_dpg
+from asv_learner.config import LearnerConfig
+from asv_learner.dpg import DpgError, compatible_dpg_gradient, feature_map_from_config
+from asv_learner.estimators import LstdDpgEstimator
+from asv_learner.experiment import StepRule
+from asv_learner.lstd import lstd_advantage, lstd_critic
+from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_learner.transitions import Episode, Transition
-
-THETA0 = np.array([0.55, 0.55, 3, 3, 3, 3, 3, 3, 1e-7, 1e-7, 1e-7, 60, 35, 0.5], dtype=float)
-
-
-def random_bounds(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
-    lo = rng.normal(size=n) - rng.exponential(size=n)
-    hi = lo + rng.exponential(size=n)
-    lo[rng.random(n) < 0.2] = -np.inf
-    hi[rng.random(n) < 0.2] = np.inf
-    return lo, hi
-
-
-def test_project_onto_box__never_leaves_bounds_and_is_the_nearest_point() -> None:
-    rng = np.random.default_rng(0)
-    for _ in range(500):
-        n = int(rng.integers(1, 20))
-        lo, hi = random_bounds(rng, n)
-        theta = rng.normal(scale=5.0, size=n)
-        proj = project_onto_box(theta, lo, hi)
-        assert np.all(proj >= lo) and np.all(proj <= hi)
-        inside = (theta >= lo) & (theta <= hi)
-        np.testing.assert_array_equal(proj[inside], theta[inside])
-        # nearest point: no random feasible point is closer
-        feasible = np.clip(proj + rng.normal(size=(20, n)), lo, hi)
-        assert np.all(
-            np.linalg.norm(feasible - theta, axis=1) >= np.linalg.norm(proj - theta) - 1e-12
-        )
-    with pytest.raises(DpgError):
-        project_onto_box([0.0], [1.0], [0.0])
-
-
-def test_dpg_step__random_steps__bounds_trust_region_and_relative_cap_hold() -> None:
-    rng = np.random.default_rng(1)
-    for _ in range(500):
-        n = int(rng.integers(1, 16))
-        lo, hi = random_bounds(rng, n)
-        theta = np.clip(rng.normal(size=n), lo, hi)
-        gradient = rng.normal(scale=10.0 ** rng.uniform(-3, 3), size=n)
-        radius = float(rng.exponential()) if rng.random() < 0.7 else None
-        rho = float(rng.uniform(0.0, 0.5)) if rng.random() < 0.5 else None
-        floor = float(rng.uniform(0.1, 2.0))
-        res = dpg_step(
-            theta,
-            gradient,
-            learning_rate=float(10.0 ** rng.uniform(-3, 0)),
-            lower=lo,
-            upper=hi,
-            trust_region=radius,
-            max_relative_change=rho,
-            relative_change_floor=floor,
-        )
-        after = res.theta_after
-        assert np.all(after >= lo) and np.all(after <= hi)
-        np.testing.assert_allclose(res.step, after - theta)
-        if radius is not None:
-            assert np.linalg.norm(res.step) <= radius * (1 + 1e-12)
-        if rho is not None:
-            assert np.all(np.abs(res.step) <= rho * np.maximum(np.abs(theta), floor) + 1e-12)
-        # a descent direction (or no move)
-        assert float(res.step @ gradient) <= 1e-12
-
-
-def test_dpg_step__unconstrained__is_minus_alpha_gradient() -> None:
-    res = dpg_step(
-        [1.0, 2.0], [0.5, -1.0], learning_rate=0.1, lower=[-np.inf] * 2, upper=[np.inf] * 2
-    )
-    np.testing.assert_allclose(res.theta_after, [0.95, 2.1])
-    assert not res.trust_region_active and res.projected == () and res.relative_limited == ()
-
-
-def test_limit_step__trust_region_scales_keeping_direction() -> None:
-    d, active, clipped = limit_step([3.0, 4.0], [0.0, 0.0], trust_region=1.0)
-    np.testing.assert_allclose(d, [0.6, 0.8])
-    assert active and clipped == ()
-    d, active, _ = limit_step([0.3, 0.4], [0.0, 0.0], trust_region=1.0)
-    np.testing.assert_allclose(d, [0.3, 0.4])
-    assert not active
-
-
-def test_limit_step__relative_cap_uses_floor_for_small_parameters() -> None:
-    d, _, clipped = limit_step(
-        [10.0, -10.0, 0.01], [35.0, 1e-7, 1.0], max_relative_change=0.2, relative_change_floor=1.0
-    )
-    np.testing.assert_allclose(d, [7.0, -0.2, 0.01])
-    assert clipped == (0, 1)
-
-
-def test_dpg_step__projection_reported_and_theta_d_stays_positive() -> None:
-    cfg = LearnerConfig()
-    d = THETA_NAMES.index("theta_d")
-    gradient = np.zeros(14)
-    gradient[d] = 1e6  # a huge push towards theta_d -> -inf
-    res = dpg_step(
-        THETA0, gradient, learning_rate=1.0, lower=cfg.theta_lower, upper=cfg.theta_upper
-    )
-    assert res.theta_after[d] == cfg.theta_lower[d] > 0.0
-    assert res.projected == (d,)
-
-
-def test_dpg_step__refuses_bad_input() -> None:
-    lo, hi = [0.0, 0.0], [1.0, 1.0]
-    with pytest.raises(DpgError, match="gradient"):
-        dpg_step([0.5, 0.5], [np.nan, 0.0], learning_rate=0.1, lower=lo, upper=hi)
-    with pytest.raises(DpgError, match="outside"):
-        dpg_step([1.5, 0.5], [0.0, 0.0], learning_rate=0.1, lower=lo, upper=hi)
-    with pytest.raises(DpgError, match="learning_rate"):
-        dpg_step([0.5, 0.5], [0.0, 0.0], learning_rate=0.0, lower=lo, upper=hi)
-    with pytest.raises(DpgError, match="entries"):
-        dpg_step([0.5, 0.5], [0.0], learning_rate=0.1, lower=lo, upper=hi)
+from asv_mpc_controller.theta import (
+    DEFAULT_COORDINATES,
+    THETA_0,
+    THETA_LOWER,
+    THETA_UPPER,
+    ThetaCoordinates,
+    theta_scale,
+)
 
 
 def sens_episode(e: int, sens: list[np.ndarray], version: int | None = None) -> Episode:
@@ -200,28 +96,85 @@ def vessel_batch(rng: np.random.Generator, m: int, version: int = 1) -> list[Epi
     return eps
 
 
-def test_dpg_update__vessel_shapes__consistent_result_and_json_history() -> None:
+def outcomes_of(episodes: list[Episode]) -> tuple[list[EpisodeSpec], list[EpisodeOutcome]]:
+    """What the runner returns for an lstd_dpg batch at theta_0 with these episodes."""
+    specs = [EpisodeSpec(tuple(THETA_0), i, transitions=True) for i in range(len(episodes))]
+    outcomes = [
+        EpisodeOutcome(
+            spec=spec,
+            cost=float(sum(ep.stage_costs)),
+            steps=len(ep.transitions),
+            docked=True,
+            truncated=False,
+            min_clearance=1.2,
+            docking_steps_outside_s=0,
+            solver_failures=0,
+            cost_terms={},
+            docking_steps=0,
+            wall_time=0.0,
+            episode=ep,
+        )
+        for spec, ep in zip(specs, episodes, strict=True)
+    ]
+    return specs, outcomes
+
+
+@pytest.mark.parametrize(
+    "coordinates", [DEFAULT_COORDINATES, ThetaCoordinates(theta_scale(2.0, 0.5))]
+)
+def test_lstd_dpg__vessel_shapes__the_compatible_gradient_of_the_lstd_weights(
+    coordinates: ThetaCoordinates,
+) -> None:
     rng = np.random.default_rng(3)
     eps = vessel_batch(rng, 4)
-    cfg = LearnerConfig(learning_rate=1e-2, trust_region=0.5)
-    res = dpg_update(eps, THETA0, cfg)
-    assert res.gradient.shape == (14,)
-    assert res.gradient_norm == pytest.approx(np.linalg.norm(res.gradient))
-    np.testing.assert_allclose(res.gradient, compatible_dpg_gradient(eps, res.advantage.solution))
-    assert res.critic.solution.shape == (28,)
-    assert np.linalg.norm(res.theta_after - res.theta_before) <= 0.5 + 1e-12
-    assert np.all(res.theta_after >= np.array(cfg.theta_lower))
-    assert (res.n_episodes, res.n_transitions, res.n_excluded) == (4, 120, 0)
-    assert res.theta_versions == (1,)
-    entry = json.loads(json.dumps(res.to_dict()))
-    assert entry["theta_after"] == res.theta_after.tolist()
-    assert np.isfinite(entry["critic_condition"]) and np.isfinite(entry["advantage_condition"])
+    cfg = LearnerConfig()
+    specs, outcomes = outcomes_of(eps)
+    est = LstdDpgEstimator(episodes=4, config=cfg).estimate(THETA_0, specs, outcomes, coordinates)
+    # Algorithm 1 on the same episodes: v (eq. lstdq_1), w (eq. lstdq_2), eq. new_theta
+    phi = feature_map_from_config(cfg)
+    critic = lstd_critic(eps, phi, gamma=cfg.gamma, ridge=cfg.ridge, averaging=cfg.averaging)
+    advantage = lstd_advantage(
+        eps, critic, phi, gamma=cfg.gamma, ridge=cfg.ridge, averaging=cfg.averaging
+    )
+    assert critic.solution.shape == (28,) and advantage.solution.shape == (14,)
+    assert (critic.n_episodes, critic.n_transitions) == (4, 120)
+    grad_theta = compatible_dpg_gradient(eps, advantage.solution)
+    assert est.gradient.shape == (14,) and not est.natural
+    np.testing.assert_allclose(est.gradient, grad_theta * coordinates.scale, rtol=1e-12)
+    np.testing.assert_allclose(est.gradient_theta, grad_theta, rtol=1e-12)
+    assert est.details["critic_condition"] == critic.condition_number
+    assert est.details["advantage_condition"] == advantage.condition_number
+    assert est.batch_cost == pytest.approx(np.mean([o.cost for o in outcomes]))
+    # the loop's step from it: within the trust region and theta's box
+    dz, _ = StepRule().step(est.gradient, coordinates)
+    after = coordinates.moved(THETA_0, dz)
+    assert np.linalg.norm(dz) <= StepRule().trust_region + 1e-12
+    assert np.all(after >= THETA_LOWER) and np.all(after <= THETA_UPPER)
 
 
-def test_dpg_update__mixed_theta_versions__refused_unless_allowed() -> None:
+def test_lstd_dpg__natural__the_estimate_is_w_and_says_so() -> None:
     rng = np.random.default_rng(4)
-    eps = vessel_batch(rng, 1, version=1) + vessel_batch(rng, 1, version=2)
-    with pytest.raises(DpgError, match="theta versions"):
-        dpg_update(eps, THETA0, LearnerConfig())
-    res = dpg_update(eps, THETA0, LearnerConfig(allow_mixed_theta_versions=True))
-    assert res.theta_versions == (1, 2)
+    eps = vessel_batch(rng, 3)
+    cfg = LearnerConfig(dpg_step="natural")
+    specs, outcomes = outcomes_of(eps)
+    est = LstdDpgEstimator(episodes=3, config=cfg).estimate(THETA_0, specs, outcomes)
+    res = compatible_dpg(
+        eps,
+        feature_map_from_config(cfg),
+        form="paper",
+        ridge=1e-9,
+        critic_ridge=cfg.ridge,
+        scale=DEFAULT_COORDINATES.scale,
+    )
+    assert est.natural and est.details["dpg_step"] == "natural"
+    np.testing.assert_array_equal(est.gradient, res.natural_gradient)
+    np.testing.assert_array_equal(est.details["gradient"], res.gradient)
+
+
+def test_compatible_dpg_gradient__refuses_no_transitions_and_a_wrong_w() -> None:
+    empty = Episode(episode=0, transitions=(), stage_costs=[1.0], terminated=True)
+    with pytest.raises(DpgError, match="no transitions"):
+        compatible_dpg_gradient([empty], np.zeros(14))
+    eps = vessel_batch(np.random.default_rng(5), 1)
+    with pytest.raises(DpgError, match="w has 3 entries"):
+        compatible_dpg_gradient(eps, np.zeros(3))

@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from asv_learner.estimators import ParameterSpaceEstimator
+from asv_learner.estimators import GradientEstimate, ParameterSpaceEstimator
 from asv_learner.experiment import (
     ExperimentConfig,
     StepRule,
@@ -84,6 +84,49 @@ def test_experiment__descends_and_the_curve_is_the_evaluation() -> None:
     assert np.linalg.norm(rec["proposed_step_z"]) <= 0.2 + 1e-12
 
 
+def test_experiment__paper_step_rule__steps_minus_alpha_grad_theta_in_thetas_units() -> None:
+    """step_rule paper in the loop: theta_after - theta_before = -alpha dJ/dtheta (eq. update
+    theta, theta's units), no trust region, and it descends."""
+    target = np.zeros(N)
+    target[:2] = 1.0  # theta_l (scale 0.55): dz = -alpha 100 (z - 1) / 0.55^2 per update
+    config = _config(learning_rate=1e-3, rule="paper")
+    res = run_experiment(
+        BowlRunner(target), ParameterSpaceEstimator(pairs=N, sigma=0.2), THETA_0, config
+    )
+    assert res.curve()[-1] < res.curve()[0] - 40
+    for u in res.updates:
+        assert u.accepted and not u.trust_region_active
+        grad_theta = u.gradient_z / u.coordinates.scale
+        expected = u.step_scale * -1e-3 * grad_theta
+        np.testing.assert_allclose(u.theta_after - u.theta_before, expected, atol=1e-12)
+    assert max(np.linalg.norm(u.proposed_step_z) for u in res.updates) > 0.2  # no radius
+
+
+class NaturalEstimator:
+    """A fixed natural gradient w_z (GradientEstimate.natural), one evaluation-free batch."""
+
+    name = "natural_stub"
+
+    def __init__(self, w_z: np.ndarray) -> None:
+        self.w_z = w_z
+
+    def plan(self, theta, update_index, base_seed, coordinates=None) -> list[EpisodeSpec]:
+        return [EpisodeSpec(tuple(float(v) for v in theta), 1, tag=f"u{update_index} batch")]
+
+    def estimate(self, theta, specs, outcomes, coordinates=None) -> GradientEstimate:
+        return GradientEstimate(self.w_z.copy(), None, outcomes[0].cost, natural=True)
+
+
+def test_experiment__a_natural_estimate_steps_along_scale_w_with_the_paper_rule() -> None:
+    w_z = np.linspace(-1.0, 1.0, N)
+    rule = StepRule(learning_rate=0.01, rule="paper")
+    config = ExperimentConfig(updates=1, evaluation_episodes=1, step=rule)
+    res = run_experiment(BowlRunner(np.zeros(N)), NaturalEstimator(w_z), THETA_0, config)
+    u = res.updates[0]
+    assert u.accepted  # w in theta's units is scale * w_z, so the step in z is -alpha w_z
+    np.testing.assert_allclose(u.proposed_step_z, -0.01 * w_z, rtol=1e-12, atol=1e-18)
+
+
 def test_experiment__an_unsafe_candidate_is_shortened_then_rejected() -> None:
     target = np.zeros(N)
     target[G] = 3.0  # downhill is towards the unsafe side
@@ -147,9 +190,9 @@ def test_experiment__resumed_run_equals_the_uninterrupted_one_and_hooks_come_in_
 
 def test_step_rule__trust_region_and_validation() -> None:
     rule = StepRule(learning_rate=1.0, trust_region=0.1)
-    dz, clipped = rule.step(np.full(N, 5.0))
+    dz, clipped = rule.step(np.full(N, 5.0), ThetaCoordinates())
     assert clipped and np.linalg.norm(dz) == pytest.approx(0.1) and np.all(dz < 0)
-    dz, clipped = rule.step(np.full(N, 1e-4))
+    dz, clipped = rule.step(np.full(N, 1e-4), ThetaCoordinates())
     assert not clipped and np.allclose(dz, -1e-4)
     for bad in (
         {"learning_rate": 0.0},

@@ -1,5 +1,6 @@
 """LearnerNodeConfig: one source of defaults, the core learning config nested (``learning.*``),
-ROS parameters declared from it, renamed parameters refused naming their new name."""
+ROS parameters declared from it, renamed parameters refused naming their new name, removed
+ones naming what replaces them."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from rclpy.parameter import Parameter
 
 from asv_common.config_io import ConfigError, from_mapping
 from asv_common.ros_params import ConfigParameters
-from asv_learner.config import LearnerConfig
+from asv_learner.config import REMOVED_FIELDS, LearnerConfig
 from asv_learner.estimators import (
     FiniteDifferenceEstimator,
     LstdDpgEstimator,
@@ -21,7 +22,6 @@ from asv_learner.estimators import (
 from asv_learner.experiment import StepRule
 from asv_learner.learner_node_config import LearnerNodeConfig, check_renamed, load_node_config
 from asv_mpc_controller.exploration import ExplorationConfig
-from asv_mpc_controller.theta import THETA_LOWER, THETA_UPPER
 
 
 def test_defaults__the_core_config_is_nested_and_the_estimators_are_built() -> None:
@@ -35,17 +35,17 @@ def test_defaults__the_core_config_is_nested_and_the_estimators_are_built() -> N
         ParameterSpaceEstimator.sigma,
     )
     step = StepRule()
-    assert (cfg.learning_rate, cfg.trust_region, cfg.momentum, cfg.backtracks) == (
+    assert (cfg.learning_rate, cfg.trust_region, cfg.momentum, cfg.backtracks, cfg.step_rule) == (
         step.learning_rate,
         step.trust_region,
         step.momentum,
         step.backtracks,
+        step.rule,
     )
     assert (cfg.updates, cfg.episodes_per_update) == (13, 10)  # the paper's
     for field, value in (("updates", 0), ("episodes_per_update", 0), ("checkpoint_path", " ")):
         with pytest.raises(ConfigError, match=rf"^{field}: must"):
             dataclasses.replace(cfg, **{field: value})
-    assert node.theta_lower == tuple(THETA_LOWER) and node.theta_upper == tuple(THETA_UPPER)
     est = cfg.make_estimator()
     assert isinstance(est, ParameterSpaceEstimator)
     assert (est.pairs, est.sigma) == (cfg.perturbation_pairs, cfg.perturbation_sigma)
@@ -62,7 +62,7 @@ def test_defaults__the_core_config_is_nested_and_the_estimators_are_built() -> N
     assert isinstance(est, FiniteDifferenceEstimator) and (est.pairs, est.step) == (20, 0.2)
     assert fd.batch_episodes() == 40
     exp = cfg.experiment_config()
-    assert exp.step.learning_rate == cfg.learning_rate and exp.step.trust_region == cfg.trust_region
+    assert exp.step == StepRule()  # every field of the step rule from the node's
     assert exp.safety_check and exp.evaluation_episodes == cfg.evaluation_episodes
 
 
@@ -74,6 +74,7 @@ def test_defaults__the_core_config_is_nested_and_the_estimators_are_built() -> N
         ("difference_pairs", 13),
         ("estimator", "finite_differences"),
         ("trust_region", 0.0),
+        ("step_rule", "newton"),
         ("momentum", 1.0),
         ("perturbation_sigma", 0.0),
         ("estimator", "spsa"),
@@ -135,11 +136,42 @@ def test_refuse_worse__reaches_the_experiment_and_needs_safe_updates() -> None:
         LearnerNodeConfig(refuse_worse=True, safe_updates=False)
 
 
-def test_learning_theta_box__is_the_controllers_not_a_node_setting() -> None:
-    narrow = list(THETA_UPPER)
-    narrow[-1] = 0.8
-    with pytest.raises(ConfigError, match="learning.theta_lower: theta's box"):
-        LearnerNodeConfig(learning=LearnerConfig(theta_upper=tuple(narrow)))
+def test_step_rule__the_papers_step_reaches_the_experiment() -> None:
+    cfg = LearnerNodeConfig(step_rule="paper", learning_rate=1e-3, momentum=0.5, backtracks=1)
+    step = cfg.experiment_config().step
+    assert step == StepRule(learning_rate=1e-3, momentum=0.5, backtracks=1, rule="paper")
+
+
+@pytest.mark.parametrize("field", sorted(REMOVED_FIELDS))
+def test_removed_learning_field__refused_naming_its_replacement(field: str, tmp_path) -> None:
+    """The step fields of the former test-only update (and the theta box) are the step
+    rule's: a params file or override that sets one as ``learning.*`` is told where they went."""
+    value = [0.0] * 14 if field.startswith("theta_") else 0.1
+    message = rf"learning\.{field}: no longer a field; use "
+    with pytest.raises(ConfigError, match=message):
+        check_renamed({"learning": {field: value}})
+    with pytest.raises(ConfigError, match=message):
+        check_renamed([f"learning.{field}"])  # names only (a mission preset's)
+    path = tmp_path / "params.yaml"
+    params = {"learning": {"ridge": 1e-3, field: value}}
+    path.write_text(yaml.safe_dump({"asv_learner": {"ros__parameters": params}}))
+    with pytest.raises(ConfigError, match=rf"params\.yaml: {message}"):
+        load_node_config(path)
+    if field not in ("learning_rate", "trust_region"):  # the node's own step parameters
+        with pytest.raises(ConfigError, match=rf"^{field}: no longer a field; use "):
+            check_renamed([field])  # the flat name of before the nesting
+
+
+def test_removed_dpg_step_value__refused_naming_step_rule(tmp_path) -> None:
+    with pytest.raises(ConfigError, match=r"learning\.dpg_step: 'trust_region' .* step_rule"):
+        check_renamed({"learning": {"dpg_step": "trust_region"}})
+    with pytest.raises(ConfigError, match=r"learning\.dpg_step: 'trust_region' .* step_rule"):
+        check_renamed({"learning.dpg_step": Parameter("learning.dpg_step", value="trust_region")})
+    check_renamed({"learning": {"dpg_step": "natural"}})  # a direction passes
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump({"step_rule": "paper", "learning": {"dpg_step": "natural"}}))
+    cfg = load_node_config(path)
+    assert (cfg.step_rule, cfg.learning.dpg_step) == ("paper", "natural")
 
 
 def test_ros_parameters__declared_from_the_dataclass_and_validated(ros_context) -> None:
@@ -158,13 +190,12 @@ def test_ros_parameters__declared_from_the_dataclass_and_validated(ros_context) 
         assert params.config.learning.averaging == "per_episode"
         assert params.config.learning.state_scale == (1.0,) * 6
         flat = {f.name for f in dataclasses.fields(LearnerNodeConfig)} - {"learning"}
-        ros_free = {"learning_rate", "trust_region", "max_relative_change"}
-        ros_free |= {"relative_change_floor", "theta_lower", "theta_upper"}
         nested = {f"learning.{f.name}" for f in dataclasses.fields(LearnerConfig)}
         nested -= {"learning.exploration"}  # a nested config: its fields are the parameters
         nested |= {f"learning.exploration.{f.name}" for f in dataclasses.fields(ExplorationConfig)}
-        assert set(params.names) == flat | nested - {f"learning.{n}" for n in ros_free}
+        assert set(params.names) == flat | nested  # every field is a parameter
         assert node.get_parameter("learning_rate").value == LearnerNodeConfig().learning_rate
+        assert node.get_parameter("step_rule").value == "trust_region"
         assert node.get_parameter("learning.gamma").value == 1.0
         assert node.describe_parameter("updates").read_only
         assert "one of" in node.describe_parameter("learning.averaging").additional_constraints
@@ -201,5 +232,18 @@ def test_learner_node__a_renamed_parameter_is_refused_with_its_new_name(ros_cont
         LearnerNode(
             context=ros_context,
             parameter_overrides=[Parameter("bootstrap_truncated", value=True)],
+            autostart=False,
+        )
+
+
+def test_learner_node__a_removed_learning_parameter_is_refused_naming_its_replacement(
+    ros_context,
+) -> None:
+    from asv_learner.learner_node import LearnerNode
+
+    with pytest.raises(ConfigError, match=r"learning\.learning_rate: no longer a field; use "):
+        LearnerNode(
+            context=ros_context,
+            parameter_overrides=[Parameter("learning.learning_rate", value=1e-3)],
             autostart=False,
         )

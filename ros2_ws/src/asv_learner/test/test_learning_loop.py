@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from asv_learner.config import LearnerConfig
-from asv_learner.dpg import dpg_update
+from asv_learner.dpg import compatible_dpg_gradient, feature_map_from_config
 from asv_learner.estimators import LstdDpgEstimator
 from asv_learner.learning_loop import (
     EpisodeCollector,
@@ -20,6 +20,7 @@ from asv_learner.learning_loop import (
     episode_seed,
     outcome_from_episode,
 )
+from asv_learner.lstd import lstd_advantage, lstd_critic
 from asv_learner.rollout import EpisodeSpec
 from asv_learner.screening import USABLE, EpisodeExclusion, screen_episode
 from asv_learner.transitions import EpisodeBuilder, Transition
@@ -150,8 +151,12 @@ def test_lstd_dpg__estimate_from_messages_equals_the_core_on_independent_episode
             )
         )
     built = [b.build(terminated=False, truncated=True) for _, b in sorted(builders.items())]
-    core = dpg_update(built, THETA_0, cfg)
-    np.testing.assert_allclose(est.gradient, core.gradient * THETA_SCALE, rtol=1e-12, atol=0)
+    phi = feature_map_from_config(cfg)
+    kw = {"gamma": cfg.gamma, "ridge": cfg.ridge, "averaging": cfg.averaging}
+    critic = lstd_critic(built, phi, **kw)
+    w = lstd_advantage(built, critic, phi, **kw).solution
+    core = compatible_dpg_gradient(built, w)  # eq. new_theta (Algorithm 1: v, w, gradient)
+    np.testing.assert_allclose(est.gradient, core * THETA_SCALE, rtol=1e-12, atol=0)
     assert np.linalg.norm(est.gradient) > 0
     assert est.details["critic_condition"] >= 1.0 and est.details["advantage_condition"] >= 1.0
     # w solved in normalised coordinates is the same gradient (a change of variables) when

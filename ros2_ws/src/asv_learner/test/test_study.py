@@ -27,7 +27,7 @@ from asv_learner.study import (
     replicate_path,
     run_study,
 )
-from asv_mpc_controller.theta import THETA, THETA_0, ThetaCoordinates
+from asv_mpc_controller.theta import THETA, THETA_0, THETA_LOWER, THETA_UPPER, ThetaCoordinates
 
 N = THETA.size
 G = THETA.labels().index("theta_g")
@@ -195,6 +195,44 @@ def test_study__resume_after_a_kill_between_replicates(tmp_path: Path) -> None:
     assert _results(resumed) == _results(whole)
 
 
+def test_study__one_written_before_the_step_fields_were_removed_resumes(tmp_path: Path) -> None:
+    study = _study(replicates=2)
+    out = tmp_path / "before"
+
+    def stop_after_first(i: int) -> None:
+        if i == 0:
+            raise Stop("killed after replicate 0")
+
+    with pytest.raises(Stop):
+        run_study(
+            study,
+            out,
+            AnalyticRunner(),
+            COORDS,
+            progress=False,
+            after_replicate=stop_after_first,
+            log=lambda _: None,
+        )
+    # the replicate as the version before wrote it: LearnerConfig with its test-only step
+    path = replicate_path(out, 0)
+    saved = json.loads(path.read_text(encoding="utf-8"))
+    saved["definition"]["config"]["learner"]["learning"].update(
+        learning_rate=0.001,
+        trust_region=None,
+        max_relative_change=None,
+        relative_change_floor=1.0,
+        theta_lower=[float(v) for v in THETA_LOWER],
+        theta_upper=[float(v) for v in THETA_UPPER],
+        allow_mixed_theta_versions=False,
+    )
+    path.write_text(json.dumps(saved), encoding="utf-8")
+    logged: list[str] = []
+    resumed = run_study(study, out, AnalyticRunner(), COORDS, progress=False, log=logged.append)
+    assert "resuming: replicate(s) [0] finished earlier, skipped" in logged
+    assert resumed["run"]["resumed_replicates"] == [0]
+    assert "learning_rate" not in resumed["definition"]["config"]["learner"]["learning"]
+
+
 def test_study__a_replicate_killed_mid_run_runs_again(tmp_path: Path) -> None:
     study = _study()
     whole = run_study(
@@ -241,6 +279,10 @@ def test_study_definition__the_nodes_filter_only_when_on() -> None:
     assert (filtered["refuse_worse"], filtered["worse_z"]) == (True, 2.0)
     exp = StudyConfig(learner=on).experiment_config(0, COORDS)
     assert (exp.refuse_worse, exp.worse_z) == (True, 2.0)
+    assert "step_rule" not in off  # the trust region: the identity of the studies before it
+    paper = dataclasses.replace(learner, step_rule="paper")
+    assert StudyConfig(learner=paper).definition(None)["config"]["learner"]["step_rule"] == "paper"
+    assert StudyConfig(learner=paper).experiment_config(0, COORDS).step.rule == "paper"
 
 
 def test_study_config__validation() -> None:
