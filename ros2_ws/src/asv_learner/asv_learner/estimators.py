@@ -36,9 +36,9 @@ from numpy.typing import NDArray
 from asv_learner.compatible_dpg import CriticTarget, DpgForm, compatible_dpg
 from asv_learner.config import LearnerConfig
 from asv_learner.dpg import compatible_dpg_gradient, feature_map_from_config
-from asv_learner.learning_loop import episode_seed
 from asv_learner.lstd import lstd_advantage, lstd_critic
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
+from asv_learner.seeds import episode_seed
 from asv_model.vessel import load_vessel
 from asv_mpc_controller.exploration import ExplorationConfig, exploration_covariance
 from asv_mpc_controller.theta import DEFAULT_COORDINATES, THETA, ThetaCoordinates

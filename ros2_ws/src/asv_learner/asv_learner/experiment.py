@@ -40,10 +40,11 @@ from typing import Any, Literal, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from asv_learner.episode_record import EpisodeRecord
 from asv_learner.estimators import GradientEstimator
 from asv_learner.learner_phase import LearnerPhase
-from asv_learner.learning_loop import EpisodeRecord, episode_seed
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
+from asv_learner.seeds import episode_seed
 from asv_mpc_controller.theta import DEFAULT_COORDINATES, ThetaCoordinates, validate_theta
 
 FloatArray = NDArray[np.float64]

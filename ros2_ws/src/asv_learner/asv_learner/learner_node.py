@@ -7,7 +7,7 @@ a ``reset_episode`` service (a worker started by hand on another host), from its
 on (:class:`~asv_learner.worker_pool.WorkerPool`: adoption, loss, return). Each worker has a
 :class:`~asv_learner.worker_client.WorkerClient`: its subscriptions
 (reliable, depth >= 1000) to ``<ns>/vessel_state`` and ``<ns>/policy_sensitivity`` feed an
-:class:`~asv_learner.learning_loop.EpisodeCollector` of its own, keyed by (episode, step), so
+:class:`~asv_learner.episode_collector.EpisodeCollector` of its own, keyed by (episode, step), so
 transitions are joined by (worker, episode, step). A learning thread (the executor spins
 elsewhere, so service futures complete) drives the run:
 
@@ -22,7 +22,7 @@ elsewhere, so service futures complete) drives the run:
 3. per update: the estimator's episode specs handed to idle workers
    (:func:`~asv_learner.dispatch.dispatch`, one thread per worker; the spec's theta and
    exploration set on the worker before its episode, results in spec order), the update
-   (learning_loop), the push of theta_after to every worker with
+   (asv_learner.experiment), the push of theta_after to every worker with
    ``set_parameters_atomically`` (a rejection stops the run with its reason; theta and the
    checkpoint stay), the checkpoint (atomic), a ``learning_update``. A worker that dies or
    stalls mid-episode is marked lost (status, checkpoint, log) and its spec runs again on
@@ -70,6 +70,8 @@ from asv_learner.dispatch import (
     WorkerLost,
     dispatch,
 )
+from asv_learner.episode_collector import EpisodeCollector
+from asv_learner.episode_record import EpisodeRecord
 from asv_learner.experiment import (
     Evaluation,
     UpdateRecord,
@@ -82,14 +84,9 @@ from asv_learner.learner_diagnostics import learner_diagnostic
 from asv_learner.learner_node_config import NODE_NAME, LearnerNodeConfig, check_renamed
 from asv_learner.learner_phase import LearnerPhase
 from asv_learner.learner_status import status_message
-from asv_learner.learning_loop import (
-    EpisodeCollector,
-    EpisodeRecord,
-    LearningError,
-    episode_seed,
-)
 from asv_learner.learning_update_msg import learning_update_message
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
+from asv_learner.seeds import episode_seed
 from asv_learner.worker_client import LearnerError, WorkerClient, episode_key
 from asv_learner.worker_client import Stopped as _Stopped
 from asv_learner.worker_pool import WorkerPool
@@ -202,7 +199,7 @@ class LearnerNode(Node):
             self.exit_code = 0 if stopping else 1
             if not stopping:
                 self.error = f"{type(exc).__name__}: {exc}"
-                if not isinstance(exc, LearnerError | LearningError | CheckpointError):
+                if not isinstance(exc, LearnerError | CheckpointError):
                     self.get_logger().error(traceback.format_exc())
                 self.get_logger().error(f"learning stopped: {self.error}")
                 with self._lock:

@@ -37,13 +37,9 @@ from typing import Any
 
 import numpy as np
 
+from asv_learner.episode_collector import EpisodeCollector, outcome_from_episode
 from asv_learner.estimators import FiniteDifferenceEstimator, ParameterSpaceEstimator
 from asv_learner.learner_node_config import LearnerNodeConfig, load_node_config
-from asv_learner.learning_loop import (
-    EpisodeCollector,
-    LearningError,
-    outcome_from_episode,
-)
 from asv_learner.progress_bar import NO_PROGRESS_HELP, counting_bar
 from asv_learner.rollout import EpisodeSpec
 from asv_learner.screening import EpisodeExclusion, screen_episode
@@ -56,6 +52,10 @@ from asv_mpc_controller.theta import (
     coordinates_for_vessel,
     validate_theta,
 )
+
+
+class LearningError(RuntimeError):
+    """An offline update cannot be computed (no messages, no usable episode, too few pairs)."""
 
 
 @dataclass(frozen=True, eq=False)

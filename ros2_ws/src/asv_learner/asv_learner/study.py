@@ -52,8 +52,8 @@ from asv_learner.experiment import (
     is_evaluation_tag,
 )
 from asv_learner.learner_node_config import LearnerNodeConfig, load_node_config
-from asv_learner.learning_loop import episode_seed
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec, ParallelRunner, RolloutSetup
+from asv_learner.seeds import episode_seed
 from asv_learner.study_stats import Summary, summarize
 from asv_mpc_controller.theta import THETA, THETA_0, ThetaCoordinates, validate_theta
 

@@ -5,7 +5,7 @@ A :class:`WorkerClient` holds what the learner needs of one worker, created on t
 node: the controller's parameter clients (``<ns>/<controller_node>/set_parameters_atomically``
 and ``get_parameters``), the simulator's ``<ns>/reset_episode`` client, subscriptions to
 ``<ns>/vessel_state`` and ``<ns>/policy_sensitivity`` and an
-:class:`~asv_learner.learning_loop.EpisodeCollector` of its own, so episode ids of different
+:class:`~asv_learner.episode_collector.EpisodeCollector` of its own, so episode ids of different
 simulators never mix: transitions are joined by (worker, episode, step).
 
 :meth:`WorkerClient.run_spec` runs one :class:`~asv_learner.rollout.EpisodeSpec`: theta
@@ -34,13 +34,9 @@ from asv_common.names import THETA_SCALE_PARAMETER
 from asv_common.qos import reliable_qos
 from asv_common.workers import ROOT, join_name
 from asv_learner.dispatch import WorkerLost
+from asv_learner.episode_collector import EpisodeCollector, EpisodeStalled, outcome_from_episode
+from asv_learner.episode_record import EpisodeRecord
 from asv_learner.learner_node_config import LearnerNodeConfig
-from asv_learner.learning_loop import (
-    EpisodeCollector,
-    EpisodeRecord,
-    EpisodeStalled,
-    outcome_from_episode,
-)
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
 from asv_learner.screening import EpisodeExclusion, Screening, screen_episode
 from asv_learner.transitions import Episode

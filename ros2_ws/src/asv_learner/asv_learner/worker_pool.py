@@ -25,8 +25,8 @@ from typing import Any
 from rclpy.node import Node
 
 from asv_common.workers import find_workers, join_name, split_name
+from asv_learner.episode_collector import EpisodeCollector
 from asv_learner.learner_node_config import LearnerNodeConfig
-from asv_learner.learning_loop import EpisodeCollector
 from asv_learner.rollout import EpisodeSpec
 from asv_learner.worker_client import LearnerError, WorkerClient
 

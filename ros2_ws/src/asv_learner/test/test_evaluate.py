@@ -11,7 +11,7 @@ import yaml
 from asv_learner.checkpoint import Checkpoint, save_checkpoint
 from asv_learner.evaluate import main
 from asv_learner.experiment import evaluation_seeds, heldout_seeds
-from asv_learner.learning_loop import episode_seed
+from asv_learner.seeds import episode_seed
 from asv_mpc_controller.theta import THETA_0
 
 

@@ -1,4 +1,5 @@
-"""learning_loop on real closed-loop transitions (ROS-free MPC + simulator, short episodes):
+"""The episode collector, message adapters and records on real closed-loop transitions
+(ROS-free MPC + simulator, short episodes):
 the collector's joins, screening and safety figures, and the LSTD-DPG estimate from them."""
 
 from __future__ import annotations
@@ -13,16 +14,13 @@ import pytest
 
 from asv_learner.config import LearnerConfig
 from asv_learner.dpg import compatible_dpg_gradient, feature_map_from_config
+from asv_learner.episode_collector import EpisodeCollector, outcome_from_episode
+from asv_learner.episode_record import EpisodeRecord
 from asv_learner.estimators import LstdDpgEstimator
-from asv_learner.learning_loop import (
-    EpisodeCollector,
-    EpisodeRecord,
-    episode_seed,
-    outcome_from_episode,
-)
 from asv_learner.lstd import lstd_advantage, lstd_critic
 from asv_learner.rollout import EpisodeSpec
 from asv_learner.screening import USABLE, EpisodeExclusion, screen_episode
+from asv_learner.seeds import episode_seed
 from asv_learner.transitions import EpisodeBuilder, Transition
 from asv_model.scenario import Scenario, load_scenario_config
 from asv_model.vessel import load_vessel

@@ -1,18 +1,13 @@
-"""What the online learner and the offline update share, ROS-free: the adapters from VesselState
-/ PolicySensitivity messages (duck-typed: no ROS import) to the core's
-:class:`TransitionAssembler`, the thread-safe :class:`EpisodeCollector` built on it (with each
-episode's safety figures), the episode seeds and an episode's record.
-
-The screening of an episode (whether it can be learned from) is in ``screening``.
-"""
+"""The thread-safe join of a worker's two message streams into episodes
+(:class:`EpisodeCollector`, on the core's :class:`TransitionAssembler`), with each episode's
+safety figures, and the :class:`~asv_learner.rollout.EpisodeOutcome` of a joined episode."""
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,19 +16,12 @@ from numpy.typing import NDArray
 
 from asv_common.repeats import RepeatFilter
 from asv_learner.assembler import TransitionAssembler
+from asv_learner.message_adapters import feed_sensitivity, feed_state
 from asv_learner.performance import episode_performance
 from asv_learner.rollout import EpisodeOutcome, EpisodeSpec
-from asv_learner.screening import USABLE, EpisodeExclusion, Screening, slot_reasons
 from asv_learner.transitions import Episode, ExclusionReason
-from asv_mpc_controller.policy import SolveStatus
 
 FloatArray = NDArray[np.float64]
-
-_STREAMS = {"training": 0, "evaluation": 1, "exploration": 2, "heldout": 3}
-
-
-class LearningError(RuntimeError):
-    """An update cannot be computed (no usable episode, singular system, mixed versions)."""
 
 
 class EpisodeStalled(Exception):
@@ -47,61 +35,6 @@ class EpisodeStalled(Exception):
         )
         self.episode = episode
         self.seconds = seconds
-
-
-# -- seeds and exploration --------------------------------------------------------------------
-def episode_seed(
-    base_seed: int, update_index: int, episode_index: int, stream: str = "training"
-) -> int:
-    """Seed of episode ``episode_index`` (0-based) of update ``update_index`` (1-based), in
-    [0, 2^31); independent streams for the training and evaluation episodes' disturbance and
-    for the controller's exploration noise (``stream``)."""
-    words = [int(base_seed), int(update_index), int(episode_index), _STREAMS[stream]]
-    return int(np.random.SeedSequence(words).generate_state(1)[0] & 0x7FFFFFFF)
-
-
-# -- message adapters ------------------------------------------------------------------------
-def state_vector(msg: Any) -> FloatArray:
-    """s = [eta, nu] of a VesselState."""
-    return np.concatenate([np.asarray(msg.eta, dtype=float), np.asarray(msg.nu, dtype=float)])
-
-
-def sensitivity_matrix(msg: Any) -> FloatArray:
-    """grad_theta pi (rows x cols) of a PolicySensitivity; a malformed one stays 1-D (the
-    assembler then rejects it as invalid)."""
-    flat = np.asarray(msg.policy_sensitivity, dtype=float)
-    rows, cols = int(msg.rows), int(msg.cols)
-    if rows * cols == flat.size and flat.size > 0:
-        return flat.reshape(rows, cols)
-    return flat
-
-
-def policy_ok(msg: Any) -> bool:
-    """The solve and its sensitivity succeeded (else the transition is a FAILED_SOLVE)."""
-    return int(msg.solver_status) == SolveStatus.SUCCESS and bool(msg.sensitivity_valid)
-
-
-def feed_state(assembler: TransitionAssembler, msg: Any) -> None:
-    assembler.add_state(
-        int(msg.episode),
-        int(msg.step),
-        state_vector(msg),
-        float(msg.stage_cost),
-        bool(msg.done),
-        bool(msg.terminated),
-    )
-
-
-def feed_sensitivity(assembler: TransitionAssembler, msg: Any) -> None:
-    assembler.add_policy(
-        int(msg.episode),
-        int(msg.step),
-        np.asarray(msg.policy_action, dtype=float),
-        np.asarray(msg.applied_action, dtype=float),
-        sensitivity_matrix(msg),
-        policy_ok(msg),
-        int(msg.theta_version),
-    )
 
 
 @dataclass
@@ -321,68 +254,4 @@ def outcome_from_episode(
     )
 
 
-@dataclass(frozen=True)
-class EpisodeRecord:
-    """One episode the learner ran (an update's record, the checkpoint, the summary): its id
-    on its worker, length and ending, J, transitions and the slots excluded by reason,
-    whether it was used (else why not), and the spec it ran for (seed, tag, worker)."""
-
-    episode: int
-    length: int
-    terminated: bool
-    truncated: bool
-    J: float
-    transitions: int
-    slots_excluded: Mapping[str, int]
-    duplicates: int
-    theta_versions: tuple[int, ...]
-    used: bool
-    excluded_reason: str  # the screening's text, "" when used
-    seed: int | None = None
-    tag: str = ""
-    worker: str = ""
-    exclusion: EpisodeExclusion | None = None  # the screening's reason, None when used
-
-    @classmethod
-    def of(
-        cls,
-        episode: Episode,
-        gamma: float,
-        screening: Screening = USABLE,
-        **spec: Any,
-    ) -> EpisodeRecord:
-        """The record of a joined episode and its screening; ``spec``: seed, tag and worker."""
-        return cls(
-            episode=episode.episode,
-            length=episode.length,
-            terminated=episode.terminated,
-            truncated=episode.truncated,
-            J=episode_performance(episode, gamma) if episode.length else float("nan"),
-            transitions=len(episode.transitions),
-            slots_excluded=dict(slot_reasons(episode)),
-            duplicates=episode.count(ExclusionReason.DUPLICATE),
-            theta_versions=tuple(sorted(episode.theta_versions)),
-            used=screening.used,
-            excluded_reason=str(screening),
-            exclusion=screening.reason,
-            **spec,
-        )
-
-    def to_dict(self) -> dict[str, Any]:
-        out = dataclasses.asdict(self)
-        out["theta_versions"] = list(self.theta_versions)  # JSON: a list
-        return out
-
-
-__all__ = [
-    "EpisodeCollector",
-    "EpisodeSafety",
-    "EpisodeStalled",
-    "LearningError",
-    "EpisodeRecord",
-    "episode_seed",
-    "outcome_from_episode",
-    "feed_sensitivity",
-    "feed_state",
-    "policy_ok",
-]
+__all__ = ["EpisodeCollector", "EpisodeSafety", "EpisodeStalled", "outcome_from_episode"]
