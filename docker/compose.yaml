@@ -4,7 +4,7 @@
 # everything at the end and writes the run folder (summary.json, figures) to ../runs.
 # UNVERIFIED: written without a Docker engine at hand; checked by reading only (docs/usage.md).
 #   docker compose -f docker/compose.yaml up --build                  # the quick preset
-#   ASV_PRESET=paper docker compose -f docker/compose.yaml up --build # the paper's schedule
+#   ASV_PRESET=paper docker compose -f docker/compose.yaml up --build # the paper's LSTD-DPG
 #   docker compose -f docker/compose.yaml run --rm mission \
 #     python3 -m asv_bringup.report /ws/runs/<run>                    # any other tool
 # network_mode host + ipc host: the host's loopback (LOCALHOST discovery, e.g. Foxglove or a

@@ -82,7 +82,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     source.add_argument(
         "--preset",
         choices=preset_names(),
-        help="preset name: quick (default), paper (13 updates) or paper_lstd",
+        help="preset name: quick (default), parameter_space (13 updates of the default estimator), "
+        "paper (the paper's LSTD-DPG, 13 updates) or paper_whitened (its compatible DPG "
+        "with the exploration it used)",
     )
     source.add_argument(
         "--config", type=Path, help="a params file to run: a preset or a run's config.yaml"

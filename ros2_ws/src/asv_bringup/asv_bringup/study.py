@@ -8,10 +8,11 @@ settings (estimator, updates, step rule, evaluation seeds, base seed), the simul
 controller's files and the learner's theta_0 become the study's. asv_learner may not import
 asv_bringup, hence this thin command here; every other option is asv_learner.study's.
 
-    ./asv run asv_bringup.study --preset paper --replicates 5 --out runs/study/paper
-    ./asv run asv_bringup.study --preset paper --replicates 5 \
+    ./asv run asv_bringup.study --preset parameter_space --replicates 5 --out runs/study/ps
+    ./asv run asv_bringup.study --preset parameter_space --replicates 5 \
         --scenario ros2_ws/src/asv_model/asv_model/config/scenario_sea_state.yaml --out DIR
-    ./asv run asv_bringup.study --preset paper --method cma_es --replicates 3 --out DIR
+    ./asv run asv_bringup.study --preset parameter_space --method cma_es --replicates 3 --out DIR
+    ./asv run asv_bringup.study --preset paper --replicates 5 --out DIR   # the paper's LSTD-DPG
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The mission with a full ROS 2 install (launch is not available from the PyPI wheels):
 
-    ros2 launch asv_bringup mission.launch.py [preset:=quick|paper|paper_lstd] [config:=FILE]
-        [runs_dir:=runs] [workers:=W] [live:=true]
+    ros2 launch asv_bringup mission.launch.py [preset:=quick|parameter_space|paper|paper_whitened]
+        [config:=FILE] [runs_dir:=runs] [workers:=W] [live:=true]
 
 Starts the executables ``./asv mission`` starts, with the same parameter file: the run
 folder and its ``config.yaml`` come from ``asv_bringup.mission_prepare.prepare_run`` (the runner's

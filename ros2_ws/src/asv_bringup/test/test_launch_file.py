@@ -358,12 +358,12 @@ def test_launch_file__preset_argument__choices_from_the_presets_module(stub_laun
         a for a in actions if type(a).__name__ == "DeclareLaunchArgument" and a.args[0] == "preset"
     ]
     assert preset.kwargs["choices"] == preset_names()
-    assert {"quick", "paper", "paper_lstd"} <= set(preset.kwargs["choices"])
+    assert {"quick", "parameter_space", "paper", "paper_whitened"} <= set(preset.kwargs["choices"])
     assert preset.kwargs["default_value"] == mission_prepare.DEFAULT_PRESET
     # the runner's --preset takes the same names
     with pytest.raises(SystemExit):
         mission.parse_args(["--preset", "nonexistent"])
-    assert mission.parse_args(["--preset", "paper_lstd"]).preset == "paper_lstd"
+    assert mission.parse_args(["--preset", "paper_whitened"]).preset == "paper_whitened"
 
 
 def test_launch_file__no_log_line_is_waited_for__the_graph_is(stub_launch, tmp_path):

@@ -40,14 +40,21 @@ def resolved(preset: str, overrides=()):
     )
 
 
-def test_presets__quick_paper_and_paper_lstd__estimators_and_budgets():
-    quick, paper, lstd = resolved("quick"), resolved("paper"), resolved("paper_lstd")
-    assert quick.mission.preset == "quick" and paper.mission.preset == "paper"
-    q, p, pl = (r.params["asv_learner"] for r in (quick, paper, lstd))
+def test_presets__say_what_they_run__estimators_and_budgets():
+    names = ("quick", "parameter_space", "paper", "paper_whitened")
+    quick, paper, lstd, whitened = (resolved(n) for n in names)
+    assert [r.mission.preset for r in (quick, paper, lstd, whitened)] == list(names)
+    q, p, pl, pw = (r.params["asv_learner"] for r in (quick, paper, lstd, whitened))
     assert (q["perturbation_pairs"], q["evaluation_episodes"], q["updates"]) == (2, 2, 2)
     assert q["estimator"] == p["estimator"] == "parameter_space"
     assert (p["perturbation_pairs"], p["updates"]) == (6, 13)
     assert (pl["estimator"], pl["episodes_per_update"], pl["updates"]) == ("lstd_dpg", 10, 13)
+    # the one named after the paper runs its algorithm: LSTD-DPG in the paper's form
+    assert (pl["learning.dpg_form"], pl["learning.exploration.space"]) == ("paper", "physical")
+    assert {k: v for k, v in pw.items() if not k.startswith("learning.")} == {
+        k: v for k, v in pl.items() if not k.startswith("learning.")
+    }
+    assert (pw["learning.dpg_form"], pw["learning.exploration.space"]) == ("whitened", "gaussian")
     # everything else is the learner node's defaults
     defaults = LearnerNodeConfig()
     assert q["learning_rate"] == p["learning_rate"] == pl["learning_rate"] == defaults.learning_rate
@@ -59,7 +66,7 @@ def test_presets__quick_paper_and_paper_lstd__estimators_and_budgets():
 
 
 def test_resolve__keeps_every_node_config_typed_and_equal_to_its_params():
-    res = resolved("paper", [("asv_simulator", "state_topic", "/boat/state")])
+    res = resolved("parameter_space", [("asv_simulator", "state_topic", "/boat/state")])
     assert set(res.configs) == {n.name for n in NODES}
     assert isinstance(res.learner, LearnerNodeConfig) and res.learner.updates == 13
     assert isinstance(res.simulator, SimulatorConfig)
@@ -201,7 +208,7 @@ def test_parse_override__malformed(text):
 
 
 def test_unknown_preset__lists_the_known_ones():
-    with pytest.raises(ConfigError, match="known: paper, paper_lstd, quick"):
+    with pytest.raises(ConfigError, match="known: paper, paper_whitened, parameter_space, quick"):
         preset_path("fast")
 
 

@@ -21,7 +21,7 @@ replicate killed mid-run has no file and runs again (bit-identically: everything
 A file of another definition is refused. ``DIR/study.json`` holds the whole study.
 
     ./asv run asv_learner.study --learner-config FILE --replicates 5 --out DIR
-    ./asv run asv_bringup.study --preset paper --replicates 5 --out DIR   # presets
+    ./asv run asv_bringup.study --preset parameter_space --replicates 5 --out DIR   # presets
 """
 
 from __future__ import annotations

@@ -1,13 +1,15 @@
-# Preset "paper": the paper's schedule (Cai et al., Algorithm 1: 13 updates) with the learner's
-# default gradient estimator: per update 6 antithetic pairs of perturbed theta (12 episodes, no
-# action noise), the step (trust region 0.2 in normalised theta) checked for safety and
-# evaluated on 4 fixed evaluation seeds; an evaluation of theta_0 first and one episode of the
-# final policy last: 13 x 16 + 5 = 213 episodes (more when a step is shortened).
-# ROS --params-file format (see quick.yaml). The paper's own estimator (LSTD-DPG, m = 10):
-# preset paper_lstd.
+# Preset "paper": the paper's Algorithm 1 as written -- m = 10 exploring episodes per update,
+# LSTD critic (eq. lstdq_1) and the compatible DPG in the paper's form (Psi = grad pi e, metric
+# grad pi grad pi^T; estimator lstd_dpg), 13 updates -- with the same safe step and evaluation
+# as the other presets (4 evaluation seeds). Exploration: thrust magnitude and azimuth angle
+# noise (the learner node's defaults). 13 x 14 + 5 = 187 episodes. Named "paper_lstd" before
+# 2026-12-22. The compatible DPG with the exploration it used (issue 24): paper_whitened.
+# ROS --params-file format (see quick.yaml).
 asv_mission:
   ros__parameters:
     preset: paper
 asv_learner:
   ros__parameters:
+    estimator: lstd_dpg
+    episodes_per_update: 10
     updates: 13
