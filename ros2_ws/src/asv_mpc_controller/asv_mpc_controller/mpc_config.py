@@ -77,10 +77,8 @@ class MpcConfig:
     # Cartesian only: xi is evaluated on f / sqrt(||f||^2 + eps^2), eps = this x the azimuth's
     # f_max (0.025 x 200 N = 5 N on the default vessel)
     direction_epsilon_fraction: float = 0.025
-    # Cartesian only: smoothing (from below) of |f . c_perp|, the thrust across the forbidden
-    # sector's axis, in the sector constraint (the MPC admits a subset of the simulator's set,
-    # within 0.3 x this of it), this x the azimuth's f_max (0.005 x 200 N = 1 N on the default
-    # vessel)
+    # Cartesian only: smoothing of ||f|| in the forbidden-sector constraint, this x the
+    # azimuth's f_max (0.005 x 200 N = 1 N on the default vessel)
     sector_epsilon_fraction: float = 0.005
     # weight of sum_i ||f_i / f_max||^2 in the MPC cost (0 = paper). The thrust allocation has a
     # 2-D null space that the paper's cost fixes only through xi; this tiny term makes it

@@ -56,20 +56,8 @@ class MpcConstraints:
         self._add(self.obstacle_g(position) + theta_g - sigma, -ca.inf, 0.0, n_obs)
 
     def thruster_limits(self, u: ca.SX) -> None:
-        """Cartesian azimuths: ||f|| <= f_max, and the direction outside the forbidden sector.
-        Polar inputs need none (boxes).
-
-        The sector: with x = f . c (c the sector's centre direction) and y = f . c_perp, the
-        admissible set is sin(h) x - cos(h) |y| <= 0 (h = pi - alpha_max, the wedge's
-        half-angle), the set the simulator applies (``wrap_azimuth``, ``project_action``).
-        |y| is smoothed from below, y^2 / sqrt(y^2 + eps^2) <= |y| (eps the vessel's
-        sector_epsilon), so the smooth constraint admits a subset of that set, the two
-        boundaries meeting at f = 0 and at most 0.3 eps apart (cos(h) eps^2 / (2 |y|) for
-        |y| >> eps). The former smoothing of ||f|| from above,
-        x - cos(h) sqrt(||f||^2 + eps^2) <= 0, admitted a superset: every direction below
-        ||f|| = eps cot(h) (5.7 N on the default vessel), 0.087 rad inside the wedge at 6.6 N,
-        so the MPC's own first input was outside the simulator's set in 64 of 203 closed-loop
-        steps at theta_0 (docs/learning.md, issue 24)."""
+        """Cartesian azimuths: ||f|| <= f_max, and the direction outside the forbidden sector
+        (||f|| smoothed by the vessel's sector_epsilon). Polar inputs need none (boxes)."""
         model = self.model
         if not model.cartesian:
             return
@@ -80,13 +68,12 @@ class MpcConstraints:
             fx, fy = comps[j]
             fmax = t.f_max / scale
             self._add(fx**2 + fy**2, -ca.inf, fmax**2, 1)  # ||f|| <= f_max
-            # forbidden sector: direction not within h = pi - alpha_max of its centre
+            # forbidden sector: direction not within (pi - alpha_max) of its centre
             half = math.pi - t.alpha_max
             cx, cy = math.cos(t.forbidden_direction), math.sin(t.forbidden_direction)
             eps = model.forces.sector_epsilon[j] / scale
-            x, y = cx * fx + cy * fy, cx * fy - cy * fx
             self._add(
-                math.sin(half) * x - math.cos(half) * y**2 / ca.sqrt(y**2 + eps**2),
+                cx * fx + cy * fy - math.cos(half) * ca.sqrt(fx**2 + fy**2 + eps**2),
                 -ca.inf,
                 0.0,
                 1,

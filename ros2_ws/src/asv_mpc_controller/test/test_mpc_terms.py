@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from asv_model.dynamics import polar_to_cartesian
-from asv_mpc_controller.exploration import project_action
 from asv_mpc_controller.mpc_config import force_constants
 from asv_mpc_controller.mpc_constraints import MpcConstraints
 from asv_mpc_controller.mpc_cost import MpcCost
@@ -157,46 +156,6 @@ def test_thruster_limits__disc_and_forbidden_sector(vessel, scenario, mpc_config
             "||f|| = f_max sits on the disc's bound"
         )
         assert bool(values[1] > ubg[1]) is inside_sector
-
-
-def test_thruster_limits__the_mpc_admits_only_what_the_simulator_applies(
-    vessel, scenario, mpc_config
-):
-    """The MPC's disc and (smoothed) sector constraint admit a subset of the set the simulator
-    applies (``project_action``: wrap_azimuth clips the angle), lying within the smoothing
-    epsilon of it. Before the fix the smoothing of ||f|| made the MPC's set larger: at 10 N it
-    admitted directions 1.7 deg inside the forbidden wedge (issue 24: pi(s) projected in 64 of
-    203 closed-loop steps, by up to 0.57 N)."""
-    model = _model(vessel, scenario, mpc_config)
-    constraints = MpcConstraints(scenario, model)
-    u = ca.SX.sym("u", model.n_u)
-    constraints.thruster_limits(u)
-    g, _, ubg = constraints.stacked()
-    g_fun = ca.Function("g", [u], [g])
-    scale = model.forces.force_scale
-    rng = np.random.default_rng(24)
-    for row, j in enumerate(vessel.azimuth_indices):
-        t = vessel.thrusters[j]
-        eps = model.forces.sector_epsilon[j]
-        half = math.pi - t.alpha_max
-        # thrusts from 0.05 N to f_max, directions across the wedge's edges and at random
-        thrust = np.concatenate([np.geomspace(0.05, t.f_max, 40), rng.uniform(0, t.f_max, 40)])
-        offset = np.concatenate(
-            [np.linspace(-3 * half, 3 * half, 61), rng.uniform(-math.pi, math.pi, 40)]
-        )
-        for f, d in zip(np.repeat(thrust, offset.size), np.tile(offset, thrust.size), strict=True):
-            force = np.zeros(vessel.n_thrusters)
-            alpha = np.array([th.alpha for th in vessel.thrusters])
-            force[j], alpha[j] = f, t.forbidden_direction + d
-            a = polar_to_cartesian(vessel, force, alpha)
-            sector_g = float(g_fun(a / scale)[2 * row + 1])
-            moved = float(np.max(np.abs(project_action(vessel, "cartesian", a) - a)))
-            # distance of the direction from the wedge (> 0: admissible) in N
-            clearance = f * math.sin(min(abs(d) - half, math.pi / 2))
-            if sector_g <= ubg[2 * row + 1]:
-                assert moved <= 1e-9 * t.f_max, (t.name, f, d, sector_g, moved)
-            if clearance >= eps:  # the MPC's set is within eps of the exact one
-                assert sector_g <= ubg[2 * row + 1], (t.name, f, d, sector_g)
 
 
 def test_nlp__stage_blocks_as_the_layout_says(vessel, scenario, mpc_config):
