@@ -33,6 +33,10 @@ from asv_learner.rollout import ParallelRunner, RolloutSetup
 from asv_mpc_controller.exploration import ExplorationConfig
 from asv_mpc_controller.theta import THETA_0
 
+# Exploration.stats: "policy_outside" counts steps where pi itself is outside the admissible
+# set ("projected" leaves those moves out: benchmarks/policy_admissible.py)
+EXPLORATION_COUNTS = ("steps", "clipped", "angle_reduced", "projected", "policy_outside")
+
 
 def estimators(critic_target: str, step: str) -> dict[str, LstdDpgEstimator]:
     old_cfg = LearnerConfig()
@@ -94,7 +98,7 @@ def main() -> None:
                     outcomes = runner.run_many(specs)
                     counts = {
                         k: sum(o.exploration_stats.get(k, 0) for o in outcomes)
-                        for k in ("steps", "clipped", "angle_reduced", "projected")
+                        for k in EXPLORATION_COUNTS
                     }
                     row: dict[str, Any] = {"estimator": name, "m": m, "batch": b, **counts}
                     row["J"] = float(np.mean([o.cost for o in outcomes]))

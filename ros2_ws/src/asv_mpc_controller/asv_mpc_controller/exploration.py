@@ -5,11 +5,13 @@ zero-mean Gaussian with a covariance Sigma(pi) known per step (:func:`exploratio
 which the learner re-evaluates from the recorded pi_theta(s_k)), never clipped by construction
 of Sigma -- its spread is kept ``margin`` standard deviations inside the admissible set, so a
 sample leaves it with probability <= exp(-margin^2 / 2) (3.4e-4 at 4) and only then is
-projected (counted in :attr:`Exploration.stats`). Cartesian azimuth force: a 2-D Gaussian with
-a radial std (``std_fraction`` of the thrust range) and a tangential one (``angle_std`` rad
-times the thrust), both shrunk by one factor to keep the margin to the disc and to the
-forbidden sector; tunnel and polar coordinates: one std per coordinate, shrunk to the margin to
-its box. An azimuth at (near) zero thrust is not explored (its block of Sigma is 0).
+projected (counted in :attr:`Exploration.stats`). pi itself may lie outside the set (the MPC's
+smoothed sector constraint admits a superset, counted as "policy_outside"): its margin is then
+0, that azimuth is not explored and its projection is pi's, not the noise's. Cartesian azimuth
+force: a 2-D Gaussian with a radial std (``std_fraction`` of the thrust range) and a tangential
+one (``angle_std`` rad times the thrust), both shrunk by one factor to keep the margin to the
+disc and to the forbidden sector; tunnel and polar coordinates: one std per coordinate, shrunk
+to the margin to its box. An azimuth at (near) zero thrust is not explored (its Sigma block is 0).
 """
 
 from __future__ import annotations
@@ -218,9 +220,15 @@ class Exploration:
         self._force_ranges = np.array([t.f_max - t.f_min for t in vessel.thrusters])
         self._rng = np.random.default_rng(config.seed)
         self._noise: np.ndarray | None = None  # the AR(1) state, unit variance
-        #: per-episode counts: steps explored, and those where the noise was changed after
-        #: sampling (clipped thrust, halved/dropped angle, projection onto the admissible set)
-        self.stats = dict.fromkeys(("steps", "clipped", "angle_reduced", "projected"), 0)
+        #: per-episode counts: steps explored, those where the noise was changed after
+        #: sampling (clipped thrust, halved/dropped angle, projection onto the admissible set:
+        #: "projected" leaves out a move that is only pi's own, see below), and those where pi
+        #: itself lies outside the admissible set ("policy_outside": the MPC's smoothed sector
+        #: constraint admits a superset of it, docs/learning.md issue 24; the simulator then
+        #: applies its projection, and "gaussian" does not explore that azimuth: margin 0)
+        self.stats = dict.fromkeys(
+            ("steps", "clipped", "angle_reduced", "projected", "policy_outside"), 0
+        )
 
     def start_episode(self, seed: int | None = None) -> None:
         self._noise = None
@@ -247,18 +255,28 @@ class Exploration:
         if not self.config.enabled:
             return policy_action
         self.stats["steps"] += 1
+        # pi's own move onto the admissible set (0 unless pi is outside it)
+        own = project_action(self.vessel, self.coordinates, policy_action) - policy_action
+        self.stats["policy_outside"] += int(np.max(np.abs(own), initial=0.0) > 1e-6)
         if self.config.space == "action":
             noisy = policy_action + self._unit_noise(policy_action.size) * self.std
-            return self._project(noisy)
+            return self._project(noisy, own)
         if self.config.space == "gaussian":
             factor = exploration_factor(self.vessel, self.coordinates, self.config, policy_action)
-            return self._project(policy_action + factor @ self._unit_noise(policy_action.size))
+            return self._project(policy_action + factor @ self._unit_noise(policy_action.size), own)
         return self._apply_physical(policy_action)
 
-    def _project(self, action: np.ndarray) -> np.ndarray:
+    def _project(self, action: np.ndarray, own: np.ndarray | None = None) -> np.ndarray:
+        """The projection of ``action``, counted as "projected" when it moved the action by
+        more than round-off (the MPC's own action may sit 1e-9 past a bound) and by more than
+        ``own``, pi's own move (an unexplored block of "gaussian" keeps pi: its move is not
+        the noise's)."""
         out = project_action(self.vessel, self.coordinates, action)
-        # moved by more than round-off (the MPC's own action may sit 1e-9 past a bound)
-        self.stats["projected"] += int(np.max(np.abs(out - action), initial=0.0) > 1e-6)
+        moved = out - action
+        left = np.max(np.abs(moved), initial=0.0) > 1e-6
+        if own is not None:
+            left = left and np.max(np.abs(moved - own), initial=0.0) > 1e-6
+        self.stats["projected"] += int(left)
         return out
 
     def _apply_physical(self, a: np.ndarray) -> np.ndarray:

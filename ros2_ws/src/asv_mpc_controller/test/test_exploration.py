@@ -97,3 +97,36 @@ def test_config__rejects_bad_values() -> None:
     ):
         with pytest.raises(Exception, match="exploration"):
             ExplorationConfig(**bad)
+
+
+def test_gaussian__pi_outside_the_set_is_counted_apart_from_the_noise_leaving_it(vessel) -> None:
+    """pi inside a forbidden wedge, as the MPC's smoothed sector constraint admits at low thrust
+    (issue 24: 64 of 203 closed-loop steps at theta_0): that azimuth has margin 0, so no noise,
+    and its projection is pi's own move ("policy_outside"), not the noise leaving the set
+    ("projected": before the fix every such step was counted there, 60 of 202 in the pilot)."""
+    cfg = ExplorationConfig(enabled=True, space="gaussian", seed=3)
+    ex = Exploration(vessel, "cartesian", cfg)
+    j, block = 1, slice(1, 3)  # the starboard azimuth: a = [tunnel, (fx, fy), (fx, fy)]
+    t = vessel.thrusters[j]
+    alpha = [th.alpha for th in vessel.thrusters]
+    # 10 N, 0.03 rad inside the wedge: MPC-feasible (its smoothed boundary is 0.031 rad inside)
+    alpha[j] = t.forbidden_direction + (math.pi - t.alpha_max) - 0.03
+    pi = _policy_action(vessel, [20.0, 10.0, 100.0], alpha)
+    # what the simulator applies: the angle clipped to the allowed range (wrap_azimuth)
+    applied = _policy_action(vessel, [20.0, 10.0, 100.0], cartesian_to_polar(vessel, pi)[1])
+    n = 500
+    moved_elsewhere = 0
+    for _ in range(n):
+        a = ex.apply(pi)
+        assert _admissible(vessel, a)
+        np.testing.assert_allclose(a[block], applied[block], atol=1e-12)  # not explored
+        moved_elsewhere += int(np.max(np.abs(np.delete(a - pi, np.r_[block]))) > 1e-6)
+    assert moved_elsewhere == n  # the tunnel and the other azimuth are explored
+    assert ex.stats["projected"] == 0
+    assert ex.stats["policy_outside"] == n
+    # pi in the set: nothing to count
+    inside = _policy_action(vessel, [20.0, 10.0, 100.0], [th.alpha for th in vessel.thrusters])
+    ex.start_episode()
+    for _ in range(n):
+        ex.apply(inside)
+    assert ex.stats["policy_outside"] == 0 and ex.stats["projected"] == 0

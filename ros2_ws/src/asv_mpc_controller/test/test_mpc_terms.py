@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from asv_model.dynamics import polar_to_cartesian
+from asv_mpc_controller.exploration import project_action
 from asv_mpc_controller.mpc_config import force_constants
 from asv_mpc_controller.mpc_constraints import MpcConstraints
 from asv_mpc_controller.mpc_cost import MpcCost
@@ -156,6 +157,50 @@ def test_thruster_limits__disc_and_forbidden_sector(vessel, scenario, mpc_config
             "||f|| = f_max sits on the disc's bound"
         )
         assert bool(values[1] > ubg[1]) is inside_sector
+
+
+def test_thruster_limits__the_smoothed_sector_admits_a_superset_within_eps(
+    vessel, scenario, mpc_config
+):
+    """The sector constraint smooths ||f|| from above (sqrt(||f||^2 + eps^2)), so the MPC admits
+    every direction the simulator applies and more: all directions below eps cot(h) (h the
+    wedge's half-angle; 5.7 N), less and less beyond. What it admits outside is moved by the
+    simulator's projection (``project_action``, the angle clipped by ``wrap_azimuth``) by at
+    most 2 eps cot(h) sin(h / 2) = eps cos(h) / cos(h / 2) < eps (1 N; measured in the closed
+    loop at theta_0: up to 0.58 N, in ~30 % of the steps, docs/learning.md issue 24). A subset
+    (smoothing from below) docks worse: J 848 -> 1351, 43 docking steps outside S (docs/learning.md,
+    issue 24)."""
+    model = _model(vessel, scenario, mpc_config)
+    constraints = MpcConstraints(scenario, model)
+    u = ca.SX.sym("u", model.n_u)
+    constraints.thruster_limits(u)
+    g, _, ubg = constraints.stacked()
+    g_fun = ca.Function("g", [u], [g])
+    scale = model.forces.force_scale
+    rng = np.random.default_rng(24)
+    for row, j in enumerate(vessel.azimuth_indices):
+        t = vessel.thrusters[j]
+        eps, half = model.forces.sector_epsilon[j], math.pi - t.alpha_max
+        bound = eps * math.cos(half) / math.cos(half / 2)
+        largest = 0.0
+        thrust = np.concatenate([np.geomspace(0.05, t.f_max, 40), rng.uniform(0, t.f_max, 40)])
+        offset = np.concatenate(
+            [np.linspace(-1.5 * half, 1.5 * half, 61), rng.uniform(-math.pi, math.pi, 40)]
+        )
+        for f, d in zip(np.repeat(thrust, offset.size), np.tile(offset, thrust.size), strict=True):
+            force = np.zeros(vessel.n_thrusters)
+            alpha = np.array([th.alpha for th in vessel.thrusters])
+            force[j], alpha[j] = f, t.forbidden_direction + d
+            a = polar_to_cartesian(vessel, force, alpha)
+            feasible = float(g_fun(a / scale)[2 * row + 1]) <= ubg[2 * row + 1]
+            k = 1 + 2 * row  # a = [tunnel, (fx, fy) per azimuth]
+            moved = float(np.hypot(*(project_action(vessel, "cartesian", a) - a)[k : k + 2]))
+            if abs(d) >= half:  # admissible: the MPC admits it too
+                assert feasible, (t.name, f, d)
+            if feasible:
+                assert moved <= bound, (t.name, f, d, moved)
+                largest = max(largest, moved)
+        assert largest > 0.9 * bound  # the bound is attained (near ||f|| = eps cot(h))
 
 
 def test_nlp__stage_blocks_as_the_layout_says(vessel, scenario, mpc_config):
