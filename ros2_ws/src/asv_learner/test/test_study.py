@@ -162,17 +162,13 @@ def test_study__unsafe_episodes_deployed_are_counted(tmp_path: Path) -> None:
     )
 
 
-def test_study__resume_after_a_kill_between_replicates(tmp_path: Path) -> None:
-    study = _study()
-    whole = run_study(
-        study, tmp_path / "whole", AnalyticRunner(), COORDS, progress=False, log=lambda _: None
-    )
+def _kill_after_replicate_0(study: StudyConfig, out: Path) -> None:
+    """Run ``study`` into ``out`` and stop it (as a kill would) once replicate 0 is written."""
 
     def stop_after_first(i: int) -> None:
         if i == 0:
             raise Stop("killed after replicate 0")
 
-    out = tmp_path / "resumed"
     with pytest.raises(Stop):
         run_study(
             study,
@@ -183,6 +179,16 @@ def test_study__resume_after_a_kill_between_replicates(tmp_path: Path) -> None:
             after_replicate=stop_after_first,
             log=lambda _: None,
         )
+
+
+def test_study__resume_after_a_kill_between_replicates(tmp_path: Path) -> None:
+    study = _study()
+    whole = run_study(
+        study, tmp_path / "whole", AnalyticRunner(), COORDS, progress=False, log=lambda _: None
+    )
+
+    out = tmp_path / "resumed"
+    _kill_after_replicate_0(study, out)
     assert replicate_path(out, 0).is_file() and not replicate_path(out, 1).is_file()
     assert not (out / "study.json").exists()
     second = AnalyticRunner()
@@ -199,20 +205,7 @@ def test_study__one_written_before_the_step_fields_were_removed_resumes(tmp_path
     study = _study(replicates=2)
     out = tmp_path / "before"
 
-    def stop_after_first(i: int) -> None:
-        if i == 0:
-            raise Stop("killed after replicate 0")
-
-    with pytest.raises(Stop):
-        run_study(
-            study,
-            out,
-            AnalyticRunner(),
-            COORDS,
-            progress=False,
-            after_replicate=stop_after_first,
-            log=lambda _: None,
-        )
+    _kill_after_replicate_0(study, out)
     # the replicate as the version before wrote it: LearnerConfig with its test-only step
     path = replicate_path(out, 0)
     saved = json.loads(path.read_text(encoding="utf-8"))
